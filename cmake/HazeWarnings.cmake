@@ -1,0 +1,14 @@
+# haze_target_defaults(<target>): warnings on, shared include layout.
+function(haze_target_defaults target)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic)
+  if(HAZE_WERROR)
+    target_compile_options(${target} PRIVATE -Werror)
+  endif()
+endfunction()
+option(HAZE_WERROR "Treat warnings as errors" OFF)
+
+set(HAZE_SANITIZE "" CACHE STRING "Sanitizers to build with (e.g. address,undefined)")
+if(HAZE_SANITIZE)
+  add_compile_options(-fsanitize=${HAZE_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${HAZE_SANITIZE})
+endif()

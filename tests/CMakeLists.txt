@@ -1,0 +1,38 @@
+include(GoogleTest)
+
+set(HAZE_TEST_DEFINITIONS
+  HAZE_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+  HAZE_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
+  HAZE_SHARED_TESTDATA_DIR="${HAZE_SHARED_DIR}/testdata"
+  HAZE_BINARY_DIR="${CMAKE_BINARY_DIR}")
+
+# One test executable per module: tests/<module>/*_test.cpp.
+function(haze_module_tests module)
+  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*_test.cpp)
+  if(NOT sources)
+    return()
+  endif()
+  set(target haze_${module}_tests)
+  add_executable(${target} ${sources})
+  target_link_libraries(${target} PRIVATE ${ARGN} GTest::gtest_main nlohmann_json::nlohmann_json)
+  target_compile_definitions(${target} PRIVATE ${HAZE_TEST_DEFINITIONS})
+  target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  haze_target_defaults(${target})
+  gtest_discover_tests(${target} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endfunction()
+
+haze_module_tests(format haze_format)
+haze_module_tests(baker haze_scene $<TARGET_NAME_IF_EXISTS:haze_bake>)
+haze_module_tests(viewer haze_view)
+
+# Tool paths for end-to-end tests.
+foreach(t haze_format_tests haze_baker_tests haze_viewer_tests)
+  if(TARGET ${t})
+    target_compile_definitions(${t} PRIVATE HAZE_VIEW_EXE="$<TARGET_FILE:haze-view>")
+    if(TARGET haze-bake)
+      target_compile_definitions(${t} PRIVATE HAZE_BAKE_EXE="$<TARGET_FILE:haze-bake>")
+      add_dependencies(${t} haze-bake)
+    endif()
+    add_dependencies(${t} haze-view)
+  endif()
+endforeach()
