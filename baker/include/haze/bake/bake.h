@@ -56,6 +56,8 @@ struct AssetRecord {
     std::string fileSha256;
     std::string meshHash;
     std::string parametersHash;
+    std::string parametersJson;  ///< canonical JSON of the parameters that shaped this asset
+    bool repairEnabled = true;
     scene::RepairReport repair;
     std::int64_t raysPerSample = 0;
     std::int64_t raysTraced = 0;
@@ -80,6 +82,19 @@ struct BakeReport {
     std::string manifestPath;
     double totalSeconds = 0;
 };
+
+/// Rays per sample when BakeParameters::raysPerSample is 0. Chosen so that
+/// the projection noise of the default layout stays below 1e-3 of the DC
+/// term on the example scene (README, "Bake accuracy"); every asset records
+/// its own estimate (`haze:projection_noise`).
+constexpr int kDefaultRaysPerSample = 2048;
+
+/// `<objectName>.srf.vdb` / `<objectName>.oof.vdb`.
+std::string assetFileName(const std::string& objectName, FieldKind kind);
+
+/// One asset as the JSON object of manifest.json's "assets" array (and of
+/// haze-bake --json), on one line.
+std::string assetRecordJson(const AssetRecord& record);
 
 /// Bakes `scene` into `outputDirectory` (created if missing):
 /// `<name>.srf.vdb`, `<name>.oof.vdb`, then `manifest.json`, each written

@@ -1,0 +1,46 @@
+#pragma once
+// The per-sample SH projection of the bake (DESIGN.md §4, §7): what a sample
+// point sees of one object, projected onto SH with a deterministic
+// stratified direction set restricted to the object's bounding cone.
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include "haze/format/field.h"
+#include "haze/scene/ray_tracer.h"
+#include "haze/scene/scene.h"
+
+namespace haze::bake {
+
+/// The object as the projection sees it: world-space triangles in a ray
+/// tracer, per-triangle emission and sidedness, and its bounding sphere.
+struct ProjectionTarget {
+    const scene::RayTracer* tracer = nullptr;
+    std::vector<Vec3> triangleEmission;   ///< per triangle, linear RGB; 0 if not emissive
+    std::vector<std::uint8_t> triangleDoubleSided;
+    Vec3 centre;
+    double radius = 0;
+};
+
+/// Sums over a whole asset, reduced in sample order (deterministic).
+struct ProjectionStatistics {
+    std::int64_t raysTraced = 0;
+    /// √(Σ‖Δ‖² / Σ DC²) over every sample and channel, Δ the half-difference
+    /// of the even- and odd-ray estimates: the RMS projection noise relative
+    /// to the RMS DC term (an upper estimate for the stratified set).
+    double relativeNoise = 0;
+};
+
+/// Fills field.coefficients (already allocated for field.layout) with the SH
+/// projection of S (SRF, paper eq. (2)) or O (OOF, paper eq. (3)) at every
+/// sample, using `threads` worker threads. `onProgress(samplesDone)` runs on
+/// the calling thread every ~50 ms; the bake stops early (returns false) when
+/// `cancel` is set.
+/// Deterministic: the result does not depend on `threads`.
+bool projectField(Field& field, const ProjectionTarget& target, int raysPerSample, double sigmaT, int threads,
+                  const std::function<void(std::int64_t)>& onProgress, const std::atomic<bool>* cancel,
+                  ProjectionStatistics& statistics);
+
+} // namespace haze::bake

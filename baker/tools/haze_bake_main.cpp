@@ -1,0 +1,153 @@
+// haze-bake: bakes a scene's lights and objects into SRF/OOF field assets.
+// A thin main over haze::bake::bake().
+
+#include <unistd.h>
+
+#include <atomic>
+#include <clocale>
+#include <csignal>
+#include <cstdio>
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+#include "haze/bake/bake.h"
+#include "haze/format/error.h"
+#include "haze/format/version.h"
+
+namespace {
+
+constexpr int kExitOk = 0, kExitBadInput = 1, kExitUsage = 2;
+
+std::atomic<bool> gCancel{false};
+extern "C" void onSignal(int) { gCancel.store(true); }
+
+struct Terminal {
+    bool quiet = false, verbose = false, json = false;
+    bool progressBar = isatty(STDERR_FILENO) != 0;
+    bool barShown = false;
+
+    void clearBar() {
+        if (barShown) std::fputs("\r\033[K", stderr);
+        barShown = false;
+    }
+    void log(haze::bake::LogLevel level, const std::string& message) {
+        if (quiet && level != haze::bake::LogLevel::Warning) return;
+        if (level == haze::bake::LogLevel::Detail && !verbose) return;
+        clearBar();
+        std::fprintf(stderr, "%s%s\n", level == haze::bake::LogLevel::Warning ? "haze-bake: warning: " : "",
+                     message.c_str());
+    }
+    void progress(const haze::bake::Progress& p) {
+        if (quiet || !progressBar) return;
+        constexpr int kWidth = 30;
+        const int filled = static_cast<int>(p.overallFraction * kWidth + 0.5);
+        char bar[kWidth + 1];
+        for (int i = 0; i < kWidth; ++i) bar[i] = i < filled ? '#' : '.';
+        bar[kWidth] = 0;
+        const double eta = p.overallFraction > 1e-3 ? p.elapsedSeconds * (1 / p.overallFraction - 1) : 0;
+        std::fprintf(stderr, "\r\033[K[%s] %3.0f%%  asset %d/%d %s.%s %3.0f%%  %.0fs elapsed, ETA %.0fs", bar,
+                     p.overallFraction * 100, p.assetIndex + 1, p.assetCount, p.objectName.c_str(),
+                     std::string(haze::toString(p.kind)).c_str(), p.assetFraction * 100, p.elapsedSeconds, eta);
+        std::fflush(stderr);
+        barShown = true;
+    }
+};
+
+} // namespace
+
+int main(int argc, char** argv) {
+    std::setlocale(LC_ALL, "C");
+    namespace bake = haze::bake;
+    bake::BakeParameters parameters;
+    std::string scenePath, outputDirectory;
+    double sigmaT = -1, rMin = -1, rMax = -1;
+    bool noRepair = false;
+    Terminal terminal;
+
+    CLI::App app{"haze-bake: bakes a scene into field assets, one Source Radiance Field (SRF) per light and one "
+                 "Object Occlusion Field (OOF) per object, written as <DIR>/<name>.srf.vdb, <name>.oof.vdb and "
+                 "<DIR>/manifest.json.",
+                 "haze-bake"};
+    app.set_version_flag("--version",
+                         std::string("haze-bake ") + haze::kHazeVersion + "\nwrites haze-field " +
+                             std::to_string(haze::kFieldFormatMajor) + "." +
+                             std::to_string(haze::kFieldFormatMinor));
+    app.add_option("scene", scenePath, "Scene: .gltf, .glb, .obj, .ply, .off or .stl")->required();
+    app.add_option("-o,--output", outputDirectory, "Output folder (created if missing)")->required();
+    app.add_option("--sigma-t", sigmaT,
+                   "Extinction σt in 1/m (default: the scene's extras.haze.medium.sigma_t; required with lights)");
+    app.add_option("--shells", parameters.nShells, "Number of shells")->default_val(32)->check(CLI::Range(2, 1024));
+    app.add_option("--theta", parameters.nTheta, "Polar samples per shell")->default_val(32)->check(CLI::Range(1, 1024));
+    app.add_option("--phi", parameters.nPhi, "Azimuth samples per shell")->default_val(32)->check(CLI::Range(1, 2048));
+    app.add_option("--sh-order", parameters.shOrder, "SH order L (N = L² coefficients)")
+        ->default_val(4)
+        ->check(CLI::Range(2, 8));
+    app.add_option("--rays", parameters.raysPerSample,
+                   "Rays per sample (0: " + std::to_string(bake::kDefaultRaysPerSample) + ")")
+        ->default_val(0)
+        ->check(CLI::Range(0, 1 << 22));
+    app.add_option("--r-min", rMin, "Innermost shell radius in m (default: 0.2 × bounding radius)");
+    app.add_option("--r-max", rMax, "Outermost shell radius in m (default: 8 × R for OOFs, from --srf-cutoff for SRFs)");
+    app.add_option("--srf-cutoff", parameters.srfCutoff, "SRF r_max: fraction of the peak left beyond it")
+        ->default_val(1e-3)
+        ->check(CLI::Range(1e-9, 0.5));
+    app.add_option("--threads", parameters.threads, "Worker threads (0: all cores)")->default_val(0)->check(CLI::Range(0, 1024));
+    app.add_flag("--half", parameters.halfStorage, "Store coefficients as half floats");
+    app.add_option("--only", parameters.only, "Bake only these objects (names as in the manifest)");
+    app.add_flag("--no-repair", noRepair, "Bake the meshes as they are (no CGAL repair)");
+    app.add_flag("-v,--verbose", terminal.verbose, "More detail");
+    app.add_flag("-q,--quiet", terminal.quiet, "Errors and warnings only");
+    app.add_flag("--json", terminal.json, "Print one JSON object per written asset on stdout");
+    app.footer("Exit codes: 0 success, 1 bad input or failed bake, 2 usage error.\n\n"
+               "Examples:\n"
+               "  haze-bake examples/table/scene.gltf -o out/table\n"
+               "  haze-bake lamp.glb -o out --sigma-t 0.1 --shells 16 --theta 16 --phi 32 --half\n"
+               "  haze-bake scene.gltf -o out --only AreaLight Table --json");
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+        const int code = app.exit(e);
+        return code == 0 ? kExitOk : kExitUsage;
+    }
+    if (sigmaT >= 0) parameters.sigmaT = sigmaT;
+    if (rMin > 0) parameters.rMin = rMin;
+    if (rMax > 0) parameters.rMax = rMax;
+    parameters.repair = !noRepair;
+
+    std::signal(SIGINT, onSignal);
+    std::signal(SIGTERM, onSignal);
+    bake::BakeCallbacks callbacks;
+    callbacks.cancel = &gCancel;
+    callbacks.log = [&](bake::LogLevel level, const std::string& message) { terminal.log(level, message); };
+    callbacks.progress = [&](const bake::Progress& p) { terminal.progress(p); };
+    callbacks.assetWritten = [&](const bake::AssetRecord& record) {
+        if (terminal.json) {
+            std::printf("%s\n", bake::assetRecordJson(record).c_str());
+            std::fflush(stdout);
+        }
+    };
+    try {
+        haze::scene::LoadOptions load;
+        load.warnUser = &terminal;
+        load.warn = [](void* user, const std::string& message) {
+            static_cast<Terminal*>(user)->log(bake::LogLevel::Warning, message);
+        };
+        const haze::scene::Scene scene = haze::scene::loadScene(scenePath, load);
+        const bake::BakeReport report = bake::bake(scene, parameters, outputDirectory, callbacks);
+        terminal.clearBar();
+        if (!terminal.quiet)
+            std::fprintf(stderr, "haze-bake: %zu assets written to %s in %.1f s (manifest %s)\n",
+                         report.assets.size(), outputDirectory.c_str(), report.totalSeconds,
+                         report.manifestPath.c_str());
+        return kExitOk;
+    } catch (const haze::Error& e) {
+        terminal.clearBar();
+        std::fprintf(stderr, "haze-bake: %s\n", e.what());
+        return kExitBadInput;
+    } catch (const std::exception& e) {
+        terminal.clearBar();
+        std::fprintf(stderr, "haze-bake: internal error: %s\n", e.what());
+        return kExitBadInput;
+    }
+}
