@@ -21,6 +21,8 @@ struct RepairReport {
     std::int64_t selfIntersections = 0;     ///< intersecting face pairs (detected, kept)
     bool closed = false;                    ///< watertight after repair
     bool orientationChanged = false;        ///< any face flipped (for an emitter this changes which side emits)
+    bool selfIntersectionsTested = false;   ///< false when no halfedge mesh could be built (then selfIntersections is 0)
+    std::string notes;                      ///< human-readable remarks, e.g. why a test was skipped (empty: none)
     bool anyChange() const {
         return mergedVertices || removedDegenerateFaces || removedDuplicateFaces || flippedFaces;
     }
