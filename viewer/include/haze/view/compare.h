@@ -99,4 +99,9 @@ std::string compareReportJson(const CompareResult& result, const CompareSources&
 /// A figure as text for tables: "%.6g", "inf", "-inf" or "nan".
 std::string formatFigure(double value);
 
+/// The `haze-view compare` subcommand: argv[0] is the subcommand name, the
+/// options follow. Prints to stdout/stderr; returns 0 when compared, 1 for
+/// unreadable or mismatched images, 2 for a usage error.
+int runCompare(int argc, char** argv);
+
 } // namespace haze::view

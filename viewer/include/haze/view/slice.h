@@ -42,4 +42,9 @@ Image sliceShell(const Field& field, const SliceOptions& options, const std::str
 /// Throws haze::Error for another extension or a failed write.
 void writeSliceImage(const Image& slice, const std::string& path, double exposureEv = 0.0);
 
+/// The `haze-view slice` subcommand: argv[0] is the subcommand name, the
+/// options follow. Prints to stdout/stderr; returns 0 when written, 1 for an
+/// unreadable asset, a bad shell or a failed write, 2 for a usage error.
+int runSlice(int argc, char** argv);
+
 } // namespace haze::view

@@ -1,0 +1,122 @@
+// `haze-view qa SCENE --fields DIR -o REPORT_DIR`: render with both methods,
+// compare, write the report, and exit 1 when the gate fails so that a
+// pipeline can stop on it. Command-line layer only; the work is qa.h.
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <string>
+
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+
+#include "haze/format/error.h"
+#include "haze/scene/scene.h"
+#include "haze/view/qa.h"
+
+namespace haze::view {
+
+namespace {
+
+void printWarning(void*, const std::string& message) { std::fprintf(stderr, "haze-view qa: warning: %s\n", message.c_str()); }
+
+} // namespace
+
+int runQa(int argc, char** argv) {
+    std::string scenePath, fieldsDir, reportDir;
+    QaSettings qa;
+    RenderSettings render;
+    double exposureEv = 0;
+    bool json = false, quiet = false;
+
+    CLI::App app("Render SCENE with the fields method and with the reference (Monte Carlo) method using the same "
+                 "settings, compare them per layer, and write REPORT_DIR/{fields,reference}.{exr,png}, diff.png, "
+                 "report.json and report.html. The gate: relative RMSE (RMSE / RMS of the reference) of the gate "
+                 "layer must not exceed --max-rel-error.",
+                 "haze-view qa");
+    app.add_option("SCENE", scenePath, "scene (.gltf, .glb, ...)")->required();
+    app.add_option("--fields,-f", fieldsDir, "folder with the scene's <object>.srf.vdb / .oof.vdb assets")->required();
+    app.add_option("--output,-o", reportDir, "report folder (created if missing)")->required();
+    app.add_option("--max-rel-error", qa.maxRelativeError, "gate threshold on the relative RMSE (> 0)")
+        ->capture_default_str()
+        ->check(CLI::PositiveNumber);
+    app.add_option("--gate-layer", qa.gateLayer, "layer the gate reads: combined, airlight or surface")
+        ->capture_default_str()
+        ->check(CLI::IsMember({"combined", "airlight", "surface"}));
+    app.add_option("--epsilon", qa.epsilon, "eps of the mean relative error, absolute, image units")
+        ->capture_default_str()
+        ->check(CLI::PositiveNumber);
+    CLI::Option* exposure =
+        app.add_option("--exposure,-e", exposureEv, "PNG exposure in stops (default: auto, reference p99 -> 0.8)");
+    app.add_flag("--half", qa.halfExr, "write the EXRs as half floats (default: float)");
+    app.add_option("--width,-W", render.width, "image width in pixels")->capture_default_str()->check(CLI::Range(1, 16384));
+    app.add_option("--height,-H", render.height, "image height in pixels")->capture_default_str()->check(CLI::Range(1, 16384));
+    app.add_option("--camera,-c", render.camera, "camera name or index (default: the first)");
+    app.add_option("--planes", render.planes, "fields method: sample planes")->capture_default_str()->check(CLI::Range(1, 65536));
+    app.add_option("--lattice-width", render.latticeWidth, "fields method: lattice width per plane")
+        ->capture_default_str()
+        ->check(CLI::Range(1, 16384));
+    app.add_option("--lattice-height", render.latticeHeight, "fields method: lattice height per plane")
+        ->capture_default_str()
+        ->check(CLI::Range(1, 16384));
+    app.add_option("--spp", render.spp, "reference: samples per pixel")->capture_default_str()->check(CLI::Range(1, 1 << 20));
+    app.add_option("--seed", render.seed, "reference: random seed")->capture_default_str();
+    CLI::Option* sigmaT = app.add_option("--sigma-t", "extinction sigma_t, 1/m (default: the scene's, else 0.1)");
+    CLI::Option* sigmaS = app.add_option("--sigma-s", "scattering sigma_s, 1/m (default: the scene's, else sigma_t)");
+    CLI::Option* g = app.add_option("-g,--g", "Henyey-Greenstein g, -1 < g < 1 (default: the scene's, else 0)");
+    app.add_flag("--allow-sigma-mismatch", render.allowSigmaMismatch,
+                 "warn instead of failing when an SRF was baked with another sigma_t");
+    app.add_option("--threads,-j", render.threads, "worker threads (0: all cores)")->capture_default_str()->check(CLI::NonNegativeNumber);
+    app.add_flag("--json", json, "print report.json to stdout");
+    app.add_flag("--quiet,-q", quiet, "errors only");
+    app.footer("Examples:\n"
+               "  haze-view qa scene.gltf --fields assets/ -o qa/\n"
+               "  haze-view qa scene.gltf --fields assets/ -o qa/ --gate-layer airlight --max-rel-error 0.05 --spp 256\n"
+               "Exit codes: 0 gate passed, 1 gate failed or bad input (scene, assets, renders, report), 2 usage error.");
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+        const int code = app.exit(e);
+        return code == 0 ? 0 : 2;
+    }
+    if (*exposure) qa.exposureEv = exposureEv;
+    if (*sigmaT) render.sigmaT = sigmaT->as<double>();
+    if (*sigmaS) render.sigmaS = sigmaS->as<double>();
+    if (*g) render.g = g->as<double>();
+
+    try {
+        scene::LoadOptions load;
+        load.warn = quiet ? nullptr : printWarning;
+        const scene::Scene scene = scene::loadScene(scenePath, load);
+        RenderCallbacks callbacks;
+        if (!quiet) {
+            callbacks.log = [](const std::string& message) { printWarning(nullptr, message); };
+            if (isatty(STDERR_FILENO))
+                callbacks.progress = [](const std::string& stage, double fraction) {
+                    std::fprintf(stderr, "\r%-24s %5.1f%%", stage.c_str(), 100.0 * fraction);
+                    if (fraction >= 1) std::fputc('\n', stderr);
+                };
+        }
+        const QaRun run = renderAndEvaluateQa(scene, fieldsDir, render, qa, callbacks);
+        writeQaReport(reportDir, run.fields, run.reference, run.result, qa, run.provenance);
+        if (json) {
+            // Exactly the file written, automatic exposure included.
+            std::ifstream report((std::filesystem::path(reportDir) / "report.json").string());
+            std::cout << report.rdbuf();
+        } else if (!quiet || !run.result.passed) {
+            std::printf("%s: relative RMSE of \"%s\" = %s (threshold %s); report %s/report.html\n",
+                        run.result.passed ? "PASS" : "FAIL", run.result.gateLayer.c_str(),
+                        formatFigure(run.result.gateValue).c_str(), formatFigure(run.result.threshold).c_str(),
+                        reportDir.c_str());
+            for (const std::string& failure : run.result.failures) std::printf("  %s\n", failure.c_str());
+        }
+        return run.result.passed ? 0 : 1;
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "haze-view qa: error: %s\n", e.what());
+        return 1;
+    }
+}
+
+} // namespace haze::view
