@@ -91,9 +91,9 @@ PreparedObject prepare(const scene::Scene& scene, const scene::Object& object, c
         const std::uint32_t m = mesh.triangleMaterials[t];
         if (m < scene.materials.size() && scene.materials[m].isEmissive()) prepared.emissiveArea += triArea;
     }
-    if (!(area > 0) || !std::isfinite(area)) throw Error(where + ": mesh has zero surface area");
-    if (prepared.isLight && !(prepared.emissiveArea > 1e-12 * area) )
+    if (prepared.isLight && !(prepared.emissiveArea > 0))
         throw Error(where + ": emitter has zero area (its emissive triangles are degenerate)");
+    if (!(area > 0) || !std::isfinite(area)) throw Error(where + ": mesh has zero surface area");
     prepared.centre = weighted / area;
     for (const auto& tri : mesh.triangles)
         for (std::uint32_t v : tri)
@@ -397,7 +397,8 @@ BakeReport bake(const scene::Scene& scene, const BakeParameters& parameters, con
     manifest["generator"] = std::string("haze-bake ") + kHazeVersion;
     manifest["schema_version"] = kJsonSchemaVersion;
     manifest["scene"] = scene.sourcePath;
-    {
+    // A scene built in memory by a caller has no file to hash.
+    if (std::filesystem::is_regular_file(scene.sourcePath)) {
         std::int64_t size = 0;
         manifest["scene_sha256"] = fileSha256(scene.sourcePath, size);
     }

@@ -1,0 +1,354 @@
+// The bake against closed forms and independent quadrature (issue 3).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "bake_fixtures.h"
+#include "haze/bake/bake.h"
+#include "haze/format/error.h"
+#include "haze/format/field_io.h"
+#include "haze/format/sh.h"
+
+namespace haze {
+namespace {
+
+constexpr double kFourPi = 4 * M_PI;
+
+bake::BakeParameters smallLayout(int rays) {
+    bake::BakeParameters p;
+    p.nShells = 3;
+    p.nTheta = 6;
+    p.nPhi = 8;
+    p.shOrder = 4;
+    p.raysPerSample = rays;
+    p.rMin = 1.5;
+    p.rMax = 6;
+    p.repair = false;
+    p.threads = 2;
+    return p;
+}
+
+Field bakeOne(const scene::Scene& scene, const bake::BakeParameters& p, const std::string& name, FieldKind kind) {
+    const std::string dir = test::freshDirectory(name);
+    const bake::BakeReport report = bake::bake(scene, p, dir);
+    for (const bake::AssetRecord& a : report.assets)
+        if (a.kind == kind) return readField(a.path);
+    ADD_FAILURE() << "no asset of that kind";
+    return {};
+}
+
+/// Coefficients of the cap of half-angle asin(a/r) toward `axis`, times `scale`.
+std::vector<double> capCoefficients(int order, double a, double r, const Vec3& axis) {
+    const double s = a / r;
+    const sh::ZonalKernel cap = sh::capKernel(order, std::sqrt(1 - s * s));
+    std::vector<double> out(order * order);
+    sh::kernelCoefficients(order, cap, axis, out.data());
+    return out;
+}
+
+// Largest |y_i| over the sphere for L = 4 is y_30's 0.7463 at the poles; 0.75 bounds it.
+constexpr double kMaxBasisL4 = 0.75;
+
+TEST(BakeOof, SphereOccluderMatchesAnalyticCap) {
+    double inradius = 0;
+    scene::Scene scene;
+    scene.sourcePath = "<sphere occluder>";
+    scene.materials = {test::grey()};
+    scene.objects = {test::icosphere("Ball", {0.5, -0.25, 1}, 1.0, 4, &inradius)};
+    const int rays = 1024;
+    const Field field = bakeOne(scene, smallLayout(rays), "oof-sphere", FieldKind::ObjectOcclusion);
+    ASSERT_EQ(field.kind, FieldKind::ObjectOcclusion);
+    const int n = field.coefficientCount();
+    double worst = 0;
+    for (int i = 0; i < field.layout.nShells; ++i)
+        for (int j = 0; j < field.layout.nTheta; ++j)
+            for (int k = 0; k < field.layout.nPhi; ++k) {
+                const double r = field.layout.shellRadius(i);
+                const Vec3 axis = -field.layout.direction(j, k);
+                // The mesh lies between its inscribed and circumscribed spheres;
+                // the exact answer lies between their caps.
+                const auto outer = capCoefficients(4, 1.0, r, axis);
+                const auto inner = capCoefficients(4, inradius, r, axis);
+                // Equal-area strata: at most a couple of strata straddle the rim.
+                const double coneSolidAngle = 2 * M_PI * (1 - std::sqrt(1 - 1 / (r * r)));
+                const double noise = 4 * coneSolidAngle / rays * kMaxBasisL4;
+                const float* got = field.sample(i, j, k);
+                for (int c = 0; c < n; ++c) {
+                    const double unoccluded = c == 0 ? std::sqrt(kFourPi) : 0.0;
+                    const double expected = unoccluded - 0.5 * (outer[c] + inner[c]);
+                    const double tolerance = 0.5 * std::abs(outer[c] - inner[c]) + noise + 1e-6;
+                    worst = std::max(worst, std::abs(got[c] - expected) / tolerance);
+                    ASSERT_NEAR(got[c], expected, tolerance)
+                        << "sample (" << i << "," << j << "," << k << ") coefficient " << c << " baked: " << got[c]
+                        << ", closed form: " << expected;
+                }
+            }
+    std::printf("sphere OOF: worst error / tolerance = %.3f\n", worst);
+    EXPECT_GT(field.metadata.projectionNoise, 0);
+    EXPECT_EQ(field.metadata.farField, FarField::Cap);
+    // Far-field sphere radius reproduces the mean occlusion at r_max: ~ the sphere itself.
+    EXPECT_NEAR(field.metadata.farFieldRadius, 1.0, 0.01);
+}
+
+/// 2π ∫_{cos α}^{1} L e^(−σt·d(t)) P_l(t) dt, d(t) = r t − √(a² − r²(1 − t²)): the
+/// attenuated cap's Funk–Hecke eigenvalues, by Gauss–Legendre in the
+/// variable s = √(t − cos α), which removes the square-root endpoint.
+std::vector<double> attenuatedCapKernel(int order, double a, double r, double sigmaT) {
+    const double cosAlpha = std::sqrt(1 - (a / r) * (a / r));
+    const sh::QuadratureRule rule = sh::gaussLegendreRule(200, 1); // nodes in z = cos θ on [−1, 1]
+    std::vector<double> lambda(order, 0.0);
+    const double sMax = std::sqrt(1 - cosAlpha);
+    for (std::size_t q = 0; q < rule.directions.size(); ++q) {
+        const double x = rule.directions[q].z;       // in [−1, 1]
+        const double w = rule.weights[q] / (2 * M_PI); // GL weight in z
+        const double s = 0.5 * sMax * (x + 1);
+        const double t = cosAlpha + s * s;
+        const double dtds = 2 * s;
+        const double d = r * t - std::sqrt(std::max(0.0, a * a - r * r * (1 - t * t)));
+        const double f = std::exp(-sigmaT * d);
+        double legendre[sh::kMaxOrder] = {1, t};
+        for (int l = 1; l + 1 < order; ++l)
+            legendre[l + 1] = ((2 * l + 1) * t * legendre[l] - l * legendre[l - 1]) / (l + 1);
+        for (int l = 0; l < order; ++l) lambda[l] += 2 * M_PI * f * legendre[l] * dtds * 0.5 * sMax * w;
+    }
+    return lambda;
+}
+
+void checkSphereEmitter(double sigmaT) {
+    double inradius = 0;
+    const Vec3 radiance{2.0, 1.0, 0.5};
+    scene::Scene scene;
+    scene.sourcePath = "<sphere emitter>";
+    scene.materials = {test::emitter(radiance)};
+    scene.objects = {test::icosphere("Bulb", {0, 1, 0}, 1.0, 4, &inradius)};
+    bake::BakeParameters p = smallLayout(1024);
+    p.sigmaT = sigmaT;
+    const Field field = bakeOne(scene, p, "srf-sphere", FieldKind::SourceRadiance);
+    ASSERT_EQ(field.kind, FieldKind::SourceRadiance);
+    EXPECT_EQ(field.metadata.sigmaT, sigmaT);
+    const int n = field.coefficientCount();
+    for (int i = 0; i < field.layout.nShells; ++i) {
+        const double r = field.layout.shellRadius(i);
+        const auto outer = attenuatedCapKernel(4, 1.0, r, sigmaT);
+        const auto inner = attenuatedCapKernel(4, inradius, r, sigmaT);
+        const double coneSolidAngle = 2 * M_PI * (1 - std::sqrt(1 - 1 / (r * r)));
+        for (int j = 0; j < field.layout.nTheta; ++j)
+            for (int k = 0; k < field.layout.nPhi; ++k) {
+                const Vec3 axis = -field.layout.direction(j, k);
+                double yAxis[16];
+                sh::evaluateBasis(4, axis, yAxis);
+                const float* got = field.sample(i, j, k);
+                for (int ch = 0; ch < 3; ++ch) {
+                    const double le = radiance[ch];
+                    const double noise = 4 * coneSolidAngle / 1024 * kMaxBasisL4 * le;
+                    for (int c = 0; c < n; ++c) {
+                        const int l = sh::bandOf(c);
+                        const double hi = le * outer[l] * yAxis[c], lo = le * inner[l] * yAxis[c];
+                        const double expected = 0.5 * (hi + lo);
+                        const double tolerance = 0.5 * std::abs(hi - lo) + noise + 1e-6;
+                        ASSERT_NEAR(got[ch * n + c], expected, tolerance)
+                            << "σt " << sigmaT << " sample (" << i << "," << j << "," << k << ") channel " << ch
+                            << " coefficient " << c << " baked: " << got[ch * n + c] << ", quadrature: " << expected;
+                    }
+                }
+            }
+    }
+}
+
+TEST(BakeSrf, SphereEmitterInClearMediumMatchesCap) { checkSphereEmitter(0.0); }
+TEST(BakeSrf, SphereEmitterInFogMatchesAttenuatedCapQuadrature) { checkSphereEmitter(0.4); }
+
+TEST(BakeSrf, AttenuatedQuadratureReducesToCapWithoutExtinction) {
+    // The test's own quadrature against the closed-form cap.
+    const auto lambda = attenuatedCapKernel(4, 1.0, 2.5, 0.0);
+    const sh::ZonalKernel cap = sh::capKernel(4, std::sqrt(1 - 1 / 6.25));
+    for (int l = 0; l < 4; ++l) EXPECT_NEAR(lambda[l], cap.lambda[l], 1e-9) << "band " << l;
+}
+
+/// SH projection of a one-sided unit quad's indicator seen from p, by
+/// Gauss–Legendre quadrature over its area: ∫ y(ω(q)) |p_y| / |p − q|³ dA.
+std::vector<double> quadProjection(const Vec3& p, double size) {
+    const sh::QuadratureRule rule = sh::gaussLegendreRule(64, 1);
+    std::vector<double> out(16, 0.0);
+    double y[16];
+    for (std::size_t a = 0; a < rule.directions.size(); ++a)
+        for (std::size_t b = 0; b < rule.directions.size(); ++b) {
+            const double x = 0.5 * size * rule.directions[a].z, z = 0.5 * size * rule.directions[b].z;
+            const double w = rule.weights[a] / (2 * M_PI) * rule.weights[b] / (2 * M_PI) * 0.25 * size * size;
+            const Vec3 toQuad = Vec3{x, 0, z} - p;
+            const double d = length(toQuad);
+            sh::evaluateBasis(4, toQuad / d, y);
+            const double jacobian = std::abs(p.y) / (d * d * d);
+            for (int c = 0; c < 16; ++c) out[c] += w * jacobian * y[c];
+        }
+    return out;
+}
+
+void checkQuadLight(bool doubleSided) {
+    scene::Scene scene;
+    scene.sourcePath = "<quad light>";
+    scene.materials = {test::emitter({1, 1, 1}, doubleSided)};
+    scene.objects = {test::quad("Panel", 1.0, 0.0, true, 0)};
+    bake::BakeParameters p = smallLayout(4096);
+    p.sigmaT = 0.0;
+    p.rMin = 1.0;
+    p.rMax = 3.0;
+    p.nTheta = 8;
+    const Field field = bakeOne(scene, p, doubleSided ? "srf-quad2" : "srf-quad1", FieldKind::SourceRadiance);
+    const int n = field.coefficientCount();
+    int behind = 0, front = 0;
+    for (int i = 0; i < field.layout.nShells; ++i)
+        for (int j = 0; j < field.layout.nTheta; ++j)
+            for (int k = 0; k < field.layout.nPhi; ++k) {
+                const Vec3 point = field.layout.samplePosition(i, j, k);
+                const float* got = field.sample(i, j, k);
+                if (point.y < 0 && !doubleSided) {
+                    ++behind;
+                    for (int c = 0; c < 3 * n; ++c) ASSERT_EQ(got[c], 0.0f) << "behind the light, sample " << i << j << k;
+                    continue;
+                }
+                ++front;
+                const auto expected = quadProjection(point, 1.0);
+                // Bounding cone of the quad's circumsphere, and the fraction it
+                // covers: the Bernoulli variance of a ray hitting it bounds the
+                // stratified estimator's error.
+                const double r = length(point - field.layout.centre);
+                const double R = std::sqrt(0.5);
+                const double cone = 2 * M_PI * (1 - std::sqrt(1 - R * R / (r * r)));
+                const double hitFraction = std::min(1.0, expected[0] / (0.28209479177387814 * cone));
+                const double sigma = cone * std::sqrt(hitFraction * (1 - hitFraction) / 4096) * kMaxBasisL4;
+                for (int ch = 0; ch < 3; ++ch)
+                    for (int c = 0; c < n; ++c)
+                        ASSERT_NEAR(got[ch * n + c], expected[c], 4 * sigma + 1e-5)
+                            << "sample (" << i << "," << j << "," << k << ") coefficient " << c << " baked: "
+                            << got[ch * n + c] << ", quadrature: " << expected[c];
+            }
+    EXPECT_GT(front, 0);
+    if (!doubleSided) EXPECT_GT(behind, 0);
+}
+
+TEST(BakeSrf, OneSidedQuadLightIsDarkBehindAndMatchesQuadratureInFront) { checkQuadLight(false); }
+TEST(BakeSrf, DoubleSidedQuadLightEmitsBothWays) { checkQuadLight(true); }
+
+TEST(BakeRepair, SoupBakesLikeTheCleanMeshAndCountsTheFixes) {
+    scene::Scene clean;
+    clean.sourcePath = "<clean>";
+    clean.materials = {test::grey()};
+    clean.objects = {test::icosphere("Ball", {0, 0, 0}, 1.0, 2, nullptr)};
+    const scene::Object& ball = clean.objects[0];
+
+    scene::Scene soup = clean;
+    soup.sourcePath = "<soup>";
+    scene::Object& broken = soup.objects[0];
+    broken.positions.clear();
+    broken.triangles.clear();
+    broken.triangleMaterials.clear();
+    const std::size_t faces = ball.triangles.size();
+    for (std::size_t f = 0; f < faces; ++f) {
+        // duplicate points: every face gets its own three vertices
+        auto tri = ball.triangles[f];
+        if (f % 16 == 3) std::swap(tri[1], tri[2]); // flipped face
+        const auto base = std::uint32_t(broken.positions.size());
+        for (std::uint32_t v : tri) broken.positions.push_back(ball.positions[v]);
+        broken.triangles.push_back({base, base + 1, base + 2});
+        broken.triangleMaterials.push_back(0);
+    }
+    broken.triangles.push_back({0, 0, 1}); // degenerate face (repeated index)
+    broken.triangleMaterials.push_back(0);
+    std::int64_t flipped = 0;
+    for (std::size_t f = 0; f < faces; ++f) flipped += f % 16 == 3;
+
+    bake::BakeParameters p = smallLayout(1024);
+    p.repair = true;
+    const std::string dirClean = test::freshDirectory("repair-clean"), dirSoup = test::freshDirectory("repair-soup");
+    const bake::BakeReport cleanReport = bake::bake(clean, p, dirClean);
+    const bake::BakeReport soupReport = bake::bake(soup, p, dirSoup);
+    const scene::RepairReport& r = soupReport.assets.at(0).repair;
+    EXPECT_EQ(r.mergedVertices, std::int64_t(3 * faces - ball.positions.size()));
+    EXPECT_EQ(r.removedDegenerateFaces, 1);
+    EXPECT_EQ(r.flippedFaces, flipped);
+    EXPECT_TRUE(r.closed);
+    EXPECT_FALSE(cleanReport.assets.at(0).repair.anyChange());
+
+    const Field a = readField(cleanReport.assets.at(0).path), b = readField(soupReport.assets.at(0).path);
+    ASSERT_EQ(a.coefficients.size(), b.coefficients.size());
+    // Same triangles in the same places: only the float rounding of the
+    // BVH may differ, so agreement is far inside the projection noise.
+    for (std::size_t c = 0; c < a.coefficients.size(); ++c)
+        ASSERT_NEAR(a.coefficients[c], b.coefficients[c], 1e-3) << "coefficient " << c;
+
+    std::ifstream manifest(soupReport.manifestPath);
+    std::stringstream text;
+    text << manifest.rdbuf();
+    EXPECT_NE(text.str().find("\"removed_degenerate_faces\": 1"), std::string::npos) << text.str();
+}
+
+std::string fileBytes(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    std::stringstream s;
+    s << in.rdbuf();
+    return s.str();
+}
+
+TEST(BakeDeterminism, OneAndTwoThreadsGiveByteIdenticalAssets) {
+    scene::Scene scene;
+    scene.sourcePath = "<determinism>";
+    scene.materials = {test::emitter({3, 2, 1}), test::grey()};
+    scene.objects = {test::icosphere("Bulb", {0, 2, 0}, 0.5, 2, nullptr, 0), test::quad("Floor", 4, 0, true, 1)};
+    bake::BakeParameters p = smallLayout(256);
+    p.rMin.reset();
+    p.rMax.reset();
+    p.sigmaT = 0.2;
+    p.threads = 1;
+    const bake::BakeReport one = bake::bake(scene, p, test::freshDirectory("det-1"));
+    p.threads = 2;
+    const bake::BakeReport two = bake::bake(scene, p, test::freshDirectory("det-2"));
+    ASSERT_EQ(one.assets.size(), 3u); // Bulb SRF + OOF, Floor OOF
+    ASSERT_EQ(one.assets.size(), two.assets.size());
+    for (std::size_t a = 0; a < one.assets.size(); ++a) {
+        EXPECT_EQ(one.assets[a].fileSha256, two.assets[a].fileSha256) << one.assets[a].path;
+        EXPECT_EQ(fileBytes(one.assets[a].path), fileBytes(two.assets[a].path)) << one.assets[a].path;
+    }
+}
+
+TEST(BakeErrors, RefusesBadParametersAndScenesBeforeWriting) {
+    scene::Scene scene;
+    scene.sourcePath = "lamp.gltf";
+    scene.materials = {test::emitter({1, 1, 1})};
+    scene.objects = {test::quad("Panel", 1.0, 0.0, true, 0)};
+    const std::string dir = test::freshDirectory("bake-errors");
+    bake::BakeParameters p = smallLayout(64);
+    auto expectError = [&](const bake::BakeParameters& params, const scene::Scene& s, const std::string& text) {
+        try {
+            bake::bake(s, params, dir);
+            ADD_FAILURE() << "no error, expected: " << text;
+        } catch (const Error& e) {
+            EXPECT_NE(std::string(e.what()).find(text), std::string::npos) << e.what();
+        }
+        EXPECT_TRUE(std::filesystem::is_empty(dir));
+    };
+    expectError(p, scene, "lamp.gltf: no extinction for the lights' SRFs");
+    p.sigmaT = 0.1;
+    bake::BakeParameters bad = p;
+    bad.shOrder = 9;
+    expectError(bad, scene, "sh_order: must be 2..8 (got 9)");
+    bad = p;
+    bad.nShells = 1;
+    expectError(bad, scene, "n_shells: must be 2..1024 (got 1)");
+    bad = p;
+    bad.only = {"Nope"};
+    expectError(bad, scene, "--only Nope: no such object (objects: Panel)");
+    scene::Scene flat = scene;
+    for (Vec3& v : flat.objects[0].positions) v.z = 0; // every triangle collapses onto a line
+    expectError(p, flat, "lamp.gltf: object \"Panel\": emitter has zero area");
+    scene::Scene empty = scene;
+    empty.objects.clear();
+    expectError(p, empty, "lamp.gltf: no objects to bake");
+}
+
+} // namespace
+} // namespace haze
