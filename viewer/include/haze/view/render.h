@@ -1,0 +1,238 @@
+#pragma once
+/// \file render.h
+/// The two renderers of `haze-view render`:
+///
+/// - the **fields** method (DESIGN.md §5, the paper's sample planes): the
+///   airlight of paper eq. (1) integrated over view-aligned planes whose
+///   lattice points read every Source Radiance Field (SRF) and Object
+///   Occlusion Field (OOF) and combine them with the Henyey–Greenstein phase
+///   function by SH triple products (Zhou et al. 2005);
+/// - the **reference** method (DESIGN.md §6): Monte Carlo single scattering
+///   with Embree, the ground truth the fields method is measured against.
+///
+/// Both produce the same layers (all linear RGB radiance, W/(m²·sr) per unit
+/// emission): `airlight` (the integral term of DESIGN.md §2), `surface`
+/// (e^(−σt·t_hit)·L_surf, including visible emitters), `combined` (their sum)
+/// and `depth` (one channel: distance in metres from the camera along the
+/// pixel's ray to the first surface, +inf where the ray leaves the scene).
+///
+/// Pixels are point-sampled at their centres (no anti-aliasing), so that the
+/// two methods see exactly the same primary ray per pixel and can be compared
+/// pixel for pixel.
+///
+/// Frames: everything is in the world frame of the scene as loaded (the
+/// render pose). A field asset lives in the world frame of its bake pose;
+/// FieldSet maps between the two (rigid motions only).
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "haze/format/field.h"
+#include "haze/format/math.h"
+#include "haze/format/sh.h"
+#include "haze/scene/scene.h"
+#include "haze/view/image.h"
+
+namespace haze::view {
+
+enum class RenderMethod { Fields, Reference };
+
+/// The homogeneous medium of DESIGN.md §2.
+struct Medium {
+    double sigmaT = 0.1; ///< extinction σt (1/m), ≥ 0
+    double sigmaS = 0.1; ///< scattering σs (1/m), 0 ≤ σs ≤ σt
+    double g = 0.0;      ///< Henyey–Greenstein asymmetry, −1 < g < 1 (g > 0: forward)
+};
+
+struct RenderSettings {
+    RenderMethod method = RenderMethod::Fields;
+    /// Overrides of the scene's `extras.haze.medium`; unset members fall back
+    /// to the scene, then to Medium's defaults (σs defaults to σt: albedo 1).
+    std::optional<double> sigmaT, sigmaS, g;
+    int width = 640, height = 480;
+    /// Camera by name, or by index ("0", "1", ...); empty: the first camera.
+    std::string camera;
+
+    // Fields method.
+    int planes = 64;                       ///< number of sample planes (≥ 1)
+    int latticeWidth = 128, latticeHeight = 128; ///< lattice per plane; capped at the image size
+    /// A light baked with another σt is an error, or only a warning when set.
+    bool allowSigmaMismatch = false;
+
+    // Reference method.
+    int spp = 64;          ///< samples per pixel (≥ 1)
+    std::uint64_t seed = 0;
+
+    /// Worker threads; 0: std::thread::hardware_concurrency(). The image does
+    /// not depend on this number (bit for bit).
+    int threads = 0;
+};
+
+/// Caller-supplied sinks. `progress(stage, fraction)` is called on the thread
+/// that called render(), with fraction in [0, 1]; `log` receives warnings.
+struct RenderCallbacks {
+    std::function<void(const std::string& stage, double fraction)> progress;
+    std::function<void(const std::string& message)> log;
+};
+
+/// The medium of a render: settings override the scene's medium, which
+/// overrides Medium's defaults. Throws haze::Error (naming the scene) for
+/// σt < 0, σs < 0, σs > σt, |g| ≥ 1 or non-finite values.
+Medium resolveMedium(const scene::Scene& scene, const RenderSettings& settings);
+
+/// The camera chosen by `selector` (a name, or a decimal index; empty: the
+/// first). Throws haze::Error
+/// `<scene>: no camera (the scene has no perspective camera; pass one in the glTF)`
+/// when the scene has none, or naming the selector when it matches none.
+const scene::Camera& selectCamera(const scene::Scene& scene, const std::string& selector);
+
+/// A pinhole camera of glTF conventions (looks down −Z of its frame, +Y up,
+/// vertical field of view yfov, aspect = width/height of the image). Pixel
+/// (px, py) has its centre at (px + ½, py + ½), row 0 at the top.
+class PinholeCamera {
+public:
+    PinholeCamera(const scene::Camera& camera, int width, int height);
+    const Vec3& origin() const { return mOrigin; }
+    /// Unit viewing axis (world −Z of the camera frame).
+    const Vec3& forward() const { return mForward; }
+    /// Unit world direction through the image point (x, y) in pixels
+    /// (continuous; the centre of pixel (px, py) is (px + 0.5, py + 0.5)).
+    Vec3 direction(double x, double y) const;
+    Vec3 pixelDirection(int px, int py) const { return direction(px + 0.5, py + 0.5); }
+    int width() const { return mWidth; }
+    int height() const { return mHeight; }
+    double znear() const { return mZnear; }
+    double zfar() const { return mZfar; }
+
+private:
+    Vec3 mOrigin, mForward, mRight, mUp; // world; mRight/mUp scaled by tan(fov/2)
+    int mWidth, mHeight;
+    double mZnear, mZfar;
+};
+
+/// One field asset as handed to FieldSet: where it came from (for messages)
+/// and its content.
+struct NamedField {
+    std::string path; ///< file path, or any label for in-memory fields
+    Field field;
+};
+
+/// The assets of one scene, matched to its objects, with the rigid motion of
+/// every object since its bake, and the per-point evaluation of DESIGN.md §5.
+///
+/// Matching: every object needs an OOF (`<name>.oof.vdb`), every light (an
+/// object with an emissive material) also an SRF (`<name>.srf.vdb`), where
+/// `<name>` is scene::Object::name. Each asset must have the expected kind,
+/// metadata.nodeName equal to the object's name (when recorded), and
+/// metadata.sourceMeshHash equal to scene::meshHash(); all assets must share
+/// one SH order. M = T_now · T_bake⁻¹ (T = worldFromObject) must be rigid.
+///
+/// After construction every const member is thread-safe; the per-point
+/// functions take a caller-owned Scratch (one per thread) and never allocate.
+class FieldSet {
+public:
+    struct Options {
+        double sigmaT = 0;              ///< the render's σt, checked against every SRF
+        bool allowSigmaMismatch = false;///< warn through `log` instead of throwing
+        std::function<void(const std::string&)> log;
+    };
+
+    /// Reads `<dir>/<name>.srf.vdb` and `<dir>/<name>.oof.vdb` for every
+    /// object and matches them. Throws haze::Error naming the asset path and
+    /// the object for a missing, unreadable, wrong-kind or stale asset, a
+    /// σt mismatch (unless allowed), mixed SH orders or a non-rigid motion:
+    ///   `<asset>: stale asset for object "X": mesh changed since the bake (hash A != B); rebake it`
+    ///   `<asset>: object "X" moved non-rigidly since the bake (scale/shear); rebake it`
+    static FieldSet load(const scene::Scene& scene, const std::string& dir, const Options& options);
+
+    /// Matches in-memory assets (each NamedField.path ends in
+    /// `<name>.srf.vdb` / `<name>.oof.vdb`, or any label whose field kind and
+    /// nodeName say what it is). Same checks and errors as load(); an object
+    /// without its assets is an error naming the expected path under `dir`.
+    static FieldSet fromFields(const scene::Scene& scene, std::vector<NamedField> fields,
+                               const Options& options, const std::string& dir = ".");
+
+    FieldSet(FieldSet&&) noexcept;
+    FieldSet& operator=(FieldSet&&) noexcept;
+    ~FieldSet();
+
+    int order() const;
+    int coefficientCount() const { return order() * order(); }
+    /// Number of lights (objects with an SRF).
+    int lightCount() const;
+    /// The support of all SRFs in the render frame: for each light, its
+    /// centre and rMax (an SRF is 0 beyond rMax).
+    struct Support {
+        Vec3 centre;
+        double radius;
+    };
+    std::vector<Support> lightSupports() const;
+
+    /// Per-thread work space for the functions below (allocates once).
+    class Scratch {
+    public:
+        explicit Scratch(const FieldSet& set);
+        ~Scratch();
+        Scratch(Scratch&&) noexcept;
+        Scratch& operator=(Scratch&&) noexcept;
+
+    private:
+        friend class FieldSet;
+        struct Data;
+        std::unique_ptr<Data> mData;
+    };
+
+    /// ∫ Σ_lights S(x, ω) · Π_objects O(x, ω) · k(ω) dω, the triple product of
+    /// DESIGN.md §3 for a kernel k given by its N SH coefficients (world
+    /// frame). Each light's own OOF is not applied to its own SRF (its
+    /// self-occlusion is inside the SRF); `excludeObject` (a scene object
+    /// index, or −1) drops that object's OOF and, if it is a light, its SRF.
+    /// Several OOFs are multiplied pairwise with truncation to N first
+    /// (Zhou et al. 2005), in object order. Objects whose OOF is identically
+    /// 1 at x (beyond rMax without a far-field model) cost nothing.
+    /// The result may be slightly negative from SH ringing; callers clamp.
+    Vec3 integrate(const Vec3& x, const float* kernel, int excludeObject, Scratch& scratch) const;
+
+    /// Henyey–Greenstein phase coefficients for view direction v (unit,
+    /// camera → x): ρ_lm = g^l · y_lm(v) (DESIGN.md §3), N floats.
+    void phaseCoefficients(const Vec3& viewDirection, double g, float* out) const;
+    /// Clamped-cosine coefficients max(0, ω·n) about the unit normal n.
+    void cosineCoefficients(const Vec3& normal, float* out) const;
+
+    /// In-scattered radiance L_in(x, v) = σs · Σ_lights ∫ S·ΠO·ρ(ω·v) dω of
+    /// DESIGN.md §2 (paper eq. (1), inner integral), clamped at 0.
+    /// Convenience for tests: allocates its scratch.
+    Vec3 inScattering(const Vec3& x, const Vec3& viewDirection, const Medium& medium) const;
+    /// Irradiance ∫ L(x, ω) max(0, ω·n) dω from the fields, excluding
+    /// `excludeObject` as in integrate(), clamped at 0. Allocates its scratch.
+    Vec3 irradiance(const Vec3& x, const Vec3& normal, int excludeObject) const;
+
+private:
+    struct Impl;
+    explicit FieldSet(std::unique_ptr<Impl> impl);
+    std::unique_ptr<Impl> mImpl;
+};
+
+/// Renders `scene` from the camera of `settings`. The fields method reads the
+/// assets from `fieldsDir` (FieldSet::load); the reference method ignores it.
+/// Throws haze::Error for bad settings, a missing camera, or bad assets.
+Image render(const scene::Scene& scene, const std::string& fieldsDir, const RenderSettings& settings,
+             const RenderCallbacks& callbacks = {});
+
+/// The fields method with an already matched FieldSet (tests, benchmarks).
+Image renderFields(const scene::Scene& scene, const FieldSet& fields, const RenderSettings& settings,
+                   const RenderCallbacks& callbacks = {});
+/// The reference method.
+Image renderReference(const scene::Scene& scene, const RenderSettings& settings,
+                      const RenderCallbacks& callbacks = {});
+
+/// The `haze-view render` subcommand: argv[0] is the subcommand name, the
+/// options follow. Prints to stdout/stderr; returns the exit status
+/// (0 success, 1 failure, 2 usage error).
+int runRender(int argc, char** argv);
+
+} // namespace haze::view

@@ -1,0 +1,225 @@
+// Shared by both renderers: medium and camera selection, the pinhole camera,
+// the world-space scene geometry, the thread pool, and render() itself.
+
+#include <algorithm>
+#include <atomic>
+#include <charconv>
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <exception>
+#include <mutex>
+#include <thread>
+
+#include "haze/format/error.h"
+#include "render_internal.h"
+
+namespace haze::view {
+
+namespace {
+std::string sceneLabel(const scene::Scene& scene) {
+    return scene.sourcePath.empty() ? std::string("scene") : scene.sourcePath;
+}
+} // namespace
+
+Medium resolveMedium(const scene::Scene& scene, const RenderSettings& settings) {
+    Medium m;
+    const std::optional<double> sigmaT = settings.sigmaT ? settings.sigmaT : scene.medium.sigmaT;
+    const std::optional<double> sigmaS = settings.sigmaS ? settings.sigmaS : scene.medium.sigmaS;
+    const std::optional<double> g = settings.g ? settings.g : scene.medium.g;
+    if (sigmaT) m.sigmaT = *sigmaT;
+    m.sigmaS = sigmaS ? *sigmaS : m.sigmaT;
+    if (g) m.g = *g;
+    const std::string where = sceneLabel(scene) + ": medium: ";
+    if (!std::isfinite(m.sigmaT) || m.sigmaT < 0)
+        throw Error(where + "sigma_t = " + std::to_string(m.sigmaT) + " must be finite and >= 0");
+    if (!std::isfinite(m.sigmaS) || m.sigmaS < 0)
+        throw Error(where + "sigma_s = " + std::to_string(m.sigmaS) + " must be finite and >= 0");
+    if (m.sigmaS > m.sigmaT * (1 + 1e-12))
+        throw Error(where + "sigma_s = " + std::to_string(m.sigmaS) + " exceeds sigma_t = " +
+                    std::to_string(m.sigmaT) + " (albedo above 1)");
+    if (!std::isfinite(m.g) || !(std::abs(m.g) < 1))
+        throw Error(where + "g = " + std::to_string(m.g) + " must lie in (-1, 1)");
+    return m;
+}
+
+const scene::Camera& selectCamera(const scene::Scene& scene, const std::string& selector) {
+    if (scene.cameras.empty())
+        throw Error(sceneLabel(scene) + ": no camera (the scene has no perspective camera; pass one in the glTF)");
+    if (selector.empty()) return scene.cameras.front();
+    for (const scene::Camera& c : scene.cameras)
+        if (c.name == selector) return c;
+    std::size_t index = 0;
+    const char* end = selector.data() + selector.size();
+    auto [ptr, ec] = std::from_chars(selector.data(), end, index);
+    if (ec == std::errc() && ptr == end) {
+        if (index < scene.cameras.size()) return scene.cameras[index];
+        throw Error(sceneLabel(scene) + ": camera index " + selector + " out of range (" +
+                    std::to_string(scene.cameras.size()) + " cameras)");
+    }
+    std::string names;
+    for (const scene::Camera& c : scene.cameras) names += (names.empty() ? "\"" : ", \"") + c.name + "\"";
+    throw Error(sceneLabel(scene) + ": no camera named \"" + selector + "\" (cameras: " + names + ")");
+}
+
+PinholeCamera::PinholeCamera(const scene::Camera& camera, int width, int height)
+    : mWidth(width), mHeight(height), mZnear(camera.znear), mZfar(camera.zfar) {
+    const Affine& t = camera.worldFromCamera;
+    mOrigin = t.translation;
+    // Columns of the linear part, normalized: a camera node may carry scale.
+    const Vec3 x = normalize(t.applyVector({1, 0, 0}));
+    const Vec3 y = normalize(t.applyVector({0, 1, 0}));
+    const Vec3 z = normalize(t.applyVector({0, 0, 1}));
+    mForward = -z;
+    const double tanHalf = std::tan(0.5 * camera.yfov);
+    const double aspect = double(width) / double(height);
+    mRight = x * (tanHalf * aspect);
+    mUp = y * tanHalf;
+}
+
+Vec3 PinholeCamera::direction(double x, double y) const {
+    const double sx = 2.0 * x / mWidth - 1.0;
+    const double sy = 1.0 - 2.0 * y / mHeight;
+    return normalize(mForward + mRight * sx + mUp * sy);
+}
+
+Image render(const scene::Scene& scene, const std::string& fieldsDir, const RenderSettings& settings,
+             const RenderCallbacks& callbacks) {
+    detail::checkSettings(settings);
+    if (settings.method == RenderMethod::Reference) return renderReference(scene, settings, callbacks);
+    selectCamera(scene, settings.camera); // a missing camera is reported before any asset
+    if (fieldsDir.empty()) throw Error("render: the fields method needs a fields folder (--fields DIR)");
+    const Medium medium = resolveMedium(scene, settings);
+    FieldSet::Options options;
+    options.sigmaT = medium.sigmaT;
+    options.allowSigmaMismatch = settings.allowSigmaMismatch;
+    options.log = callbacks.log;
+    const FieldSet fields = FieldSet::load(scene, fieldsDir, options);
+    return renderFields(scene, fields, settings, callbacks);
+}
+
+namespace detail {
+
+void checkSettings(const RenderSettings& s) {
+    auto positive = [](int v, int maxValue, const char* what) {
+        if (v < 1 || v > maxValue)
+            throw Error(std::string("render: ") + what + " = " + std::to_string(v) + " must be between 1 and " +
+                        std::to_string(maxValue));
+    };
+    positive(s.width, 32768, "width");
+    positive(s.height, 32768, "height");
+    positive(s.planes, 65536, "planes");
+    positive(s.latticeWidth, 32768, "lattice width");
+    positive(s.latticeHeight, 32768, "lattice height");
+    positive(s.spp, 1 << 24, "spp");
+    if (s.threads < 0 || s.threads > 4096)
+        throw Error("render: threads = " + std::to_string(s.threads) + " must be between 0 and 4096");
+}
+
+int resolveThreadCount(int threads) {
+    if (threads > 0) return threads;
+    const unsigned h = std::thread::hardware_concurrency();
+    return h == 0 ? 1 : int(h);
+}
+
+void parallelFor(std::size_t count, std::size_t grain, int threads,
+                 const std::function<void(std::size_t, std::size_t, int)>& body, const RenderCallbacks& callbacks,
+                 const std::string& stage) {
+    if (count == 0) return;
+    grain = std::max<std::size_t>(grain, 1);
+    const std::size_t chunks = (count + grain - 1) / grain;
+    const int workers = int(std::min<std::size_t>(std::size_t(resolveThreadCount(threads)), chunks));
+    std::atomic<std::size_t> next{0}, done{0};
+    std::atomic<bool> failed{false};
+    std::exception_ptr error;
+    std::mutex mutex;
+    std::condition_variable finished;
+    int running = workers;
+
+    auto work = [&](int worker) {
+        try {
+            for (;;) {
+                if (failed.load(std::memory_order_relaxed)) break;
+                const std::size_t c = next.fetch_add(1);
+                if (c >= chunks) break;
+                const std::size_t begin = c * grain, end = std::min(count, begin + grain);
+                body(begin, end, worker);
+                done.fetch_add(1);
+            }
+        } catch (...) {
+            std::lock_guard lock(mutex);
+            if (!error) error = std::current_exception();
+            failed = true;
+        }
+        std::lock_guard lock(mutex);
+        if (--running == 0) finished.notify_all();
+    };
+
+    std::vector<std::thread> pool;
+    pool.reserve(std::size_t(workers));
+    for (int w = 0; w < workers; ++w) pool.emplace_back(work, w);
+    {
+        std::unique_lock lock(mutex);
+        while (running > 0) {
+            finished.wait_for(lock, std::chrono::milliseconds(100));
+            if (callbacks.progress && running > 0) {
+                const double f = double(done.load()) / double(chunks);
+                lock.unlock();
+                callbacks.progress(stage, f);
+                lock.lock();
+            }
+        }
+    }
+    for (std::thread& t : pool) t.join();
+    if (error) std::rethrow_exception(error);
+    if (callbacks.progress) callbacks.progress(stage, 1.0);
+}
+
+SceneGeometry::SceneGeometry(const scene::Scene& scene) : mScene(&scene) {
+    mWorld.reserve(scene.objects.size());
+    for (std::size_t o = 0; o < scene.objects.size(); ++o) {
+        mWorld.push_back(scene::worldPositions(scene.objects[o]));
+        mTracer.addMesh(std::uint32_t(o), mWorld.back(), scene.objects[o].triangles);
+    }
+    mTracer.commit();
+}
+
+Vec3 SceneGeometry::triangleNormal(std::uint32_t object, std::uint32_t triangle) const {
+    const scene::Triangle& tri = mScene->objects[object].triangles[triangle];
+    const std::vector<Vec3>& p = mWorld[object];
+    const Vec3 n = cross(p[tri[1]] - p[tri[0]], p[tri[2]] - p[tri[0]]);
+    const double len = length(n);
+    return len > 0 ? n / len : Vec3(0, 0, 0);
+}
+
+const scene::Material& SceneGeometry::material(std::uint32_t object, std::uint32_t triangle) const {
+    static const scene::Material kDefault{};
+    const scene::Object& o = mScene->objects[object];
+    if (triangle >= o.triangleMaterials.size()) return kDefault;
+    const std::uint32_t m = o.triangleMaterials[triangle];
+    return m < mScene->materials.size() ? mScene->materials[m] : kDefault;
+}
+
+Vec3 shadingNormal(const SceneGeometry& geometry, const PrimaryHit& hit, const Vec3& viewDirection) {
+    Vec3 n = geometry.triangleNormal(hit.object, hit.triangle);
+    if (geometry.material(hit.object, hit.triangle).doubleSided && dot(n, viewDirection) > 0) n = -n;
+    return n;
+}
+
+bool seesEmittingSide(const scene::Material& material, bool frontFacing) {
+    return material.isEmissive() && (frontFacing || material.doubleSided);
+}
+
+Image makeImage(int width, int height) {
+    Image image;
+    image.width = width;
+    image.height = height;
+    image.addLayer("airlight", 3);
+    image.addLayer("surface", 3);
+    image.addLayer("combined", 3);
+    image.addLayer("depth", 1);
+    return image;
+}
+
+} // namespace detail
+} // namespace haze::view

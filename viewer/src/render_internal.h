@@ -1,0 +1,77 @@
+#pragma once
+// Pieces shared by the two renderers (not a public header).
+
+#include <cstdint>
+#include <functional>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "haze/format/math.h"
+#include "haze/scene/ray_tracer.h"
+#include "haze/scene/scene.h"
+#include "haze/view/render.h"
+
+namespace haze::view::detail {
+
+constexpr float kInfinity = std::numeric_limits<float>::infinity();
+
+/// Runs body(begin, end, worker) over [0, count) in chunks of `grain` on
+/// `threads` workers (0: hardware concurrency) and reports progress(stage, f)
+/// from the calling thread. Results must depend only on the index, never on
+/// the worker, so that images are identical for any thread count. Exceptions
+/// thrown by body are rethrown on the calling thread.
+void parallelFor(std::size_t count, std::size_t grain, int threads,
+                 const std::function<void(std::size_t begin, std::size_t end, int worker)>& body,
+                 const RenderCallbacks& callbacks, const std::string& stage);
+int resolveThreadCount(int threads);
+
+/// The scene's triangles in the world frame of the render pose, in one
+/// RayTracer whose geometry ids are object indices.
+class SceneGeometry {
+public:
+    explicit SceneGeometry(const scene::Scene& scene);
+    const scene::RayTracer& tracer() const { return mTracer; }
+    const scene::Scene& scene() const { return *mScene; }
+    /// World positions of object o.
+    const std::vector<Vec3>& positions(std::uint32_t o) const { return mWorld[o]; }
+    /// Unit counter-clockwise normal of a triangle (world frame).
+    Vec3 triangleNormal(std::uint32_t object, std::uint32_t triangle) const;
+    const scene::Material& material(std::uint32_t object, std::uint32_t triangle) const;
+
+private:
+    const scene::Scene* mScene;
+    std::vector<std::vector<Vec3>> mWorld;
+    scene::RayTracer mTracer;
+};
+
+/// First surface along the primary ray of every pixel.
+struct PrimaryHit {
+    float t = kInfinity;              ///< distance along the unit ray; ∞ if none
+    std::uint32_t object = scene::Hit::kInvalidId;
+    std::uint32_t triangle = 0;
+    bool frontFacing = false;
+};
+
+/// The shading normal rule shared by both renderers: the CCW normal, turned
+/// toward the camera when the material is doubleSided.
+Vec3 shadingNormal(const SceneGeometry& geometry, const PrimaryHit& hit, const Vec3& viewDirection);
+/// Whether a hit sees the emitting side (front, or any side if doubleSided).
+bool seesEmittingSide(const scene::Material& material, bool frontFacing);
+
+inline scene::Ray makeRay(const Vec3& origin, const Vec3& direction, float tNear, float tFar) {
+    scene::Ray r;
+    r.origin[0] = float(origin.x), r.origin[1] = float(origin.y), r.origin[2] = float(origin.z);
+    r.direction[0] = float(direction.x), r.direction[1] = float(direction.y), r.direction[2] = float(direction.z);
+    r.tNear = tNear;
+    r.tFar = tFar;
+    return r;
+}
+
+/// Adds the four output layers (airlight, surface, combined, depth).
+Image makeImage(int width, int height);
+
+/// Checks width/height/planes/lattice/spp/threads; throws haze::Error.
+void checkSettings(const RenderSettings& settings);
+
+} // namespace haze::view::detail
