@@ -88,12 +88,32 @@ double signedVolume(const std::vector<Point>& pts, const std::vector<Polygon>& p
     return v / 6;
 }
 
-std::optional<Mesh> buildMesh(const std::vector<Point>& points, const std::vector<Polygon>& polygons) {
-    if (!PMP::is_polygon_soup_a_polygon_mesh(polygons)) return std::nullopt;
+/// A halfedge mesh of the soup's referenced points only (isolated vertices
+/// crash CGAL's volume orientation); `pointOf` maps mesh vertex → point.
+struct BuiltMesh {
     Mesh mesh;
-    PMP::polygon_soup_to_polygon_mesh(points, polygons, mesh);
-    if (mesh.number_of_faces() != polygons.size()) return std::nullopt;
-    return mesh;
+    std::vector<std::size_t> pointOf;
+};
+
+std::optional<BuiltMesh> buildMesh(const std::vector<Point>& points, const std::vector<Polygon>& polygons) {
+    if (!PMP::is_polygon_soup_a_polygon_mesh(polygons)) return std::nullopt;
+    BuiltMesh out;
+    std::vector<std::size_t> compact(points.size(), std::size_t(-1));
+    std::vector<Point> used;
+    std::vector<Polygon> local = polygons;
+    for (Polygon& p : local)
+        for (std::size_t& i : p) {
+            if (compact[i] == std::size_t(-1)) {
+                compact[i] = used.size();
+                used.push_back(points[i]);
+                out.pointOf.push_back(i);
+            }
+            i = compact[i];
+        }
+    PMP::polygon_soup_to_polygon_mesh(used, local, out.mesh);
+    if (out.mesh.number_of_faces() != polygons.size() || out.mesh.number_of_vertices() != used.size())
+        return std::nullopt;
+    return out;
 }
 
 } // namespace
@@ -198,15 +218,16 @@ RepairReport repairObject(Object& object, const std::string& context) {
     // volume, and each open component keeps the orientation that flips fewer
     // of its input faces (no "outside" is defined for it).
     bool oriented = false;
-    if (auto mesh = buildMesh(points, polygons); mesh && CGAL::is_closed(*mesh)) {
-        PMP::orient_to_bound_a_volume(*mesh);
+    if (auto built = buildMesh(points, polygons); built && CGAL::is_closed(built->mesh)) {
+        Mesh& mesh = built->mesh;
+        PMP::orient_to_bound_a_volume(mesh);
         std::vector<int> verdict(polygons.size(), -1);
         std::size_t f = 0;
-        for (Mesh::Face_index fi : mesh->faces()) {
+        for (Mesh::Face_index fi : mesh.faces()) {
             std::array<std::size_t, 3> vs{};
             std::size_t k = 0;
-            for (Mesh::Vertex_index vi : CGAL::vertices_around_face(mesh->halfedge(fi), *mesh))
-                if (k < 3) vs[k++] = std::size_t(vi);
+            for (Mesh::Vertex_index vi : CGAL::vertices_around_face(mesh.halfedge(fi), mesh))
+                if (k < 3) vs[k++] = built->pointOf[std::size_t(vi)];
             if (k == 3 && f < polygons.size())
                 verdict[f] = compareCyclic(vs, {polygons[f][0], polygons[f][1], polygons[f][2]});
             ++f;
@@ -250,9 +271,9 @@ RepairReport repairObject(Object& object, const std::string& context) {
 
     // 7. Self-intersections need a halfedge mesh; a soup CGAL cannot turn into
     // one (left non-manifold after orientation) is reported as not tested.
-    if (auto mesh = buildMesh(points, polygons)) {
+    if (auto built = buildMesh(points, polygons)) {
         std::vector<std::pair<Mesh::Face_index, Mesh::Face_index>> pairs;
-        PMP::self_intersections(*mesh, std::back_inserter(pairs));
+        PMP::self_intersections(built->mesh, std::back_inserter(pairs));
         report.selfIntersections = std::int64_t(pairs.size());
         report.selfIntersectionsTested = true;
     } else {
