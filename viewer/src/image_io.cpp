@@ -18,6 +18,8 @@
 
 #include <png.h>
 
+#include <Imath/half.h>
+
 #include <OpenEXR/IexBaseExc.h>
 #include <OpenEXR/ImfChannelList.h>
 #include <OpenEXR/ImfFrameBuffer.h>
@@ -189,17 +191,27 @@ void writeExr(const Image& image, const std::string& path, bool half) {
             Imf::Header header(image.width, image.height);
             header.compression() = Imf::ZIP_COMPRESSION; // lossless, and half/float data compresses well
             header.insert("software", Imf::StringAttribute(std::string("haze-view ") + kHazeVersion));
-            const Imf::PixelType fileType = half ? Imf::HALF : Imf::FLOAT;
+            // OpenEXR does not convert on write: half channels need half slices.
+            std::vector<std::vector<Imath::half>> halfPixels(half ? image.layers.size() : 0);
             Imf::FrameBuffer frameBuffer;
-            for (const Layer& layer : image.layers) {
+            for (std::size_t l = 0; l < image.layers.size(); ++l) {
+                const Layer& layer = image.layers[l];
                 const std::vector<std::string> suffixes = channelSuffixes(layer, path);
-                const std::size_t xStride = sizeof(float) * std::size_t(layer.channels);
+                const char* base = reinterpret_cast<const char*>(layer.pixels.data());
+                std::size_t valueSize = sizeof(float);
+                if (half) {
+                    halfPixels[l].assign(layer.pixels.begin(), layer.pixels.end());
+                    base = reinterpret_cast<const char*>(halfPixels[l].data());
+                    valueSize = sizeof(Imath::half);
+                }
+                const std::size_t xStride = valueSize * std::size_t(layer.channels);
                 const std::size_t yStride = xStride * std::size_t(image.width);
                 for (int c = 0; c < layer.channels; ++c) {
                     const std::string name = channelName(layer.name, suffixes[std::size_t(c)]);
-                    header.channels().insert(name, Imf::Channel(fileType));
-                    // OpenEXR converts the float slices to half on write.
-                    frameBuffer.insert(name, Imf::Slice(Imf::FLOAT, (char*)(layer.pixels.data() + c), xStride, yStride));
+                    header.channels().insert(name, Imf::Channel(half ? Imf::HALF : Imf::FLOAT));
+                    frameBuffer.insert(name, Imf::Slice(half ? Imf::HALF : Imf::FLOAT,
+                                                        const_cast<char*>(base + std::size_t(c) * valueSize), xStride,
+                                                        yStride));
                 }
             }
             Imf::OutputFile file(temporaryPath.c_str(), header);

@@ -1,0 +1,71 @@
+#pragma once
+// Helpers shared by the viewer tests: temporary folders and running tools.
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <string>
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+namespace haze::test {
+
+/// An empty folder under the system temp dir, unique to this process.
+inline std::filesystem::path freshTestDir(const std::string& name) {
+    const std::filesystem::path dir =
+        std::filesystem::temp_directory_path() / ("haze_viewer_test_" + name + "_" + std::to_string(::getpid()));
+    std::filesystem::remove_all(dir);
+    std::filesystem::create_directories(dir);
+    return dir;
+}
+
+inline std::string readTextFile(const std::filesystem::path& path) {
+    std::ifstream in(path, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+/// Single-quotes `text` for /bin/sh.
+inline std::string shellQuote(const std::string& text) {
+    std::string out = "'";
+    for (const char c : text) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
+    return out + "'";
+}
+
+struct CommandResult {
+    int exitCode = -1; ///< -1 when the command did not exit normally
+    std::string out, err;
+};
+
+/// Runs `command` through /bin/sh with stdout and stderr captured in `dir`.
+inline CommandResult runCommand(const std::string& command, const std::filesystem::path& dir) {
+    const std::filesystem::path out = dir / "cmd.stdout", err = dir / "cmd.stderr";
+    const int status = std::system((command + " >" + shellQuote(out.string()) + " 2>" + shellQuote(err.string())).c_str());
+    CommandResult result;
+    if (status != -1 && WIFEXITED(status)) result.exitCode = WEXITSTATUS(status);
+    result.out = readTextFile(out);
+    result.err = readTextFile(err);
+    return result;
+}
+
+/// Validates the JSON file `document` against `schema` with Debian's
+/// python3-jsonschema; returns "" when valid, else the validator's message.
+inline std::string validateJsonSchema(const std::filesystem::path& document, const std::filesystem::path& schema,
+                                      const std::filesystem::path& dir) {
+    const std::string script =
+        "import json, sys, jsonschema\n"
+        "schema = json.load(open(sys.argv[2]))\n"
+        "jsonschema.Draft7Validator.check_schema(schema)\n"
+        "jsonschema.Draft7Validator(schema).validate(json.load(open(sys.argv[1])))\n"
+        "print('valid')\n";
+    const std::filesystem::path scriptPath = dir / "validate.py";
+    std::ofstream(scriptPath) << script;
+    const CommandResult r = runCommand("/usr/bin/python3 " + shellQuote(scriptPath.string()) + " " +
+                                           shellQuote(document.string()) + " " + shellQuote(schema.string()),
+                                       dir);
+    if (r.exitCode == 0 && r.out.find("valid") != std::string::npos) return "";
+    return "exit " + std::to_string(r.exitCode) + ": " + r.err + r.out;
+}
+
+} // namespace haze::test
