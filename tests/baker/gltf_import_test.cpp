@@ -361,6 +361,13 @@ TEST(GltfImport, ShortBuffer) {
     EXPECT_NE(msg.find("POSITION: accessor 0: 5 elements of 12 bytes"), std::string::npos) << msg;
     EXPECT_NE(msg.find("exceed bufferView 0 (48 bytes)"), std::string::npos) << msg;
 
+    GltfBuilder huge = quadScene();
+    huge.j["accessors"][0]["count"] = 1000000000; // a lying count must not make the importer allocate
+    msg = errorOf([&] { loadScene(huge.writeGltf("hugecount.gltf")); });
+    EXPECT_NE(msg.find("hugecount.gltf: node 0 mesh \"Quad\" primitive 0: POSITION: accessor 0: 1000000000 elements"),
+              std::string::npos)
+        << msg;
+
     GltfBuilder c = quadScene();
     c.j["bufferViews"][1]["byteLength"] = 4096; // view runs past the end of the buffer
     msg = errorOf([&] { loadScene(c.writeGltf("shortview.gltf")); });

@@ -199,7 +199,7 @@ std::vector<double> readAccessor(const Context& ctx, const std::string& where, i
     constexpr std::size_t kMaxCount = std::size_t(1) << 32;
     if (acc.count > kMaxCount) ctx.fail(accWhere, "count " + std::to_string(acc.count) + " is too large");
 
-    std::vector<double> out(acc.count * nComp, 0.0);
+    std::vector<double> out;
     if (acc.bufferView >= 0) {
         const tinygltf::BufferView& view =
             std::size_t(acc.bufferView) < model.bufferViews.size() ? model.bufferViews[std::size_t(acc.bufferView)]
@@ -211,11 +211,16 @@ std::vector<double> readAccessor(const Context& ctx, const std::string& where, i
                                    std::to_string(elementSize) + " bytes");
         if (acc.byteOffset % compSize != 0)
             ctx.fail(accWhere, "byteOffset " + std::to_string(acc.byteOffset) + " is not a multiple of the component size");
+        // Range checks first, so a lying count cannot make us allocate.
         const unsigned char* base = viewData(ctx, accWhere, acc.bufferView, acc.byteOffset, acc.count, elementSize, stride);
+        out.assign(acc.count * nComp, 0.0);
         for (std::size_t i = 0; i < acc.count; ++i)
             for (std::size_t c = 0; c < nComp; ++c)
                 out[i * nComp + c] = readComponent(base + i * stride + c * compSize, acc.componentType, acc.normalized);
-    } else if (!acc.sparse.isSparse) {
+    } else {
+        out.assign(acc.count * nComp, 0.0);
+    }
+    if (acc.bufferView < 0 && !acc.sparse.isSparse) {
         // Spec: an accessor without a buffer view is all zeros; that is what
         // `out` holds. Worth a warning, since it is almost always a mistake.
         ctx.warning(accWhere + ": no bufferView, read as zeros");
@@ -695,7 +700,7 @@ Scene loadGltf(const std::string& path, const LoadOptions& options) {
     } catch (const std::exception& e) {
         // tinygltf parses with nlohmann::json, which throws on out-of-range
         // numbers and type errors.
-        throw Error(path + ": invalid glTF (" + std::string(e.what()) + ")");
+        throw Error(path + ": invalid glTF (tinygltf failed: " + std::string(e.what()) + ")");
     } catch (...) {
         throw Error(path + ": invalid glTF (unknown exception in tinygltf)");
     }

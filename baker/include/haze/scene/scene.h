@@ -30,7 +30,11 @@ struct Material {
 /// One mesh node of the scene. Geometry is in the object frame;
 /// `worldFromObject` places it (the node's global transform).
 struct Object {
-    std::string name;        ///< unique in the scene (node name, else mesh name, else "node<i>"; duplicates get "_2", "_3", ...)
+    /// Unique in the scene and safe in a file name: node name, else mesh name,
+    /// else "node<i>" (glTF; the file stem for single meshes), with every byte
+    /// outside [A-Za-z0-9._-] replaced by '_'; duplicates get "_2", "_3", ...
+    /// in node order (skipping names already taken), so the result is deterministic.
+    std::string name;
     std::string nodeName;    ///< the glTF node's own name (may be empty)
     int nodeIndex = -1;      ///< glTF node index; -1 for single-mesh formats
     std::string meshName;
