@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <regex>
 #include <string>
 
@@ -100,34 +101,46 @@ Report writeReport(const std::string& name, float gain, float wobble, double thr
 
 } // namespace
 
-TEST(QaReportTest, GateUsesTheRelativeRmseOfTheCombinedLayer) {
+TEST(QaReportTest, GateUsesTheRelativeRmseOfTheAirlightLayer) {
     const Image reference = syntheticRender(1.0f, 0.0f);
-    const Image fields = syntheticRender(1.05f, 0.0f);
+    const Image fields = syntheticRender(1.05f, 0.0f); // 5% more airlight everywhere
     QaSettings settings;
-    EXPECT_EQ(settings.gateLayer, "combined");
+    EXPECT_EQ(settings.gateLayer, "airlight");
     EXPECT_DOUBLE_EQ(settings.maxRelativeError, 0.15);
     const QaResult pass = haze::view::evaluateQa(fields, reference, settings);
     ASSERT_EQ(pass.comparison.layers.size(), 4u);
-    const auto* combined = pass.comparison.find("combined");
-    ASSERT_NE(combined, nullptr);
-    EXPECT_EQ(pass.gateValue, combined->relativeRmse);
-    EXPECT_GT(pass.gateValue, 0.0);
-    EXPECT_LT(pass.gateValue, 0.05); // 5% more airlight, diluted by the surfaces
+    const auto* airlight = pass.comparison.find("airlight");
+    ASSERT_NE(airlight, nullptr);
+    EXPECT_EQ(pass.gateValue, airlight->relativeRmse);
+    EXPECT_NEAR(pass.gateValue, 0.05, 1e-6);
     EXPECT_TRUE(pass.passed);
     EXPECT_TRUE(pass.failures.empty());
-    // airlight alone: exactly 5% off everywhere.
-    EXPECT_NEAR(pass.comparison.find("airlight")->relativeRmse, 0.05, 1e-6);
+    // In combined the same error is diluted by the surfaces.
+    EXPECT_LT(pass.comparison.find("combined")->relativeRmse, 0.05);
 
-    settings.gateLayer = "airlight";
     settings.maxRelativeError = 0.04;
     const QaResult fail = haze::view::evaluateQa(fields, reference, settings);
     EXPECT_FALSE(fail.passed);
     ASSERT_EQ(fail.failures.size(), 1u);
     EXPECT_NE(fail.failures[0].find("relative RMSE of layer \"airlight\" is 0.05"), std::string::npos) << fail.failures[0];
 
+    settings.gateLayer = "combined"; // the diluted error (4.1%) passes a 4.5% threshold
+    settings.maxRelativeError = 0.045;
+    EXPECT_TRUE(haze::view::evaluateQa(fields, reference, settings).passed)
+        << haze::view::evaluateQa(fields, reference, settings).gateValue;
+
+    Image broken = fields;
+    broken.find("airlight")->pixels[5] = std::numeric_limits<float>::quiet_NaN();
+    settings.gateLayer = "airlight";
+    settings.maxRelativeError = 0.15;
+    const QaResult nan = haze::view::evaluateQa(broken, reference, settings);
+    EXPECT_FALSE(nan.passed);
+    ASSERT_EQ(nan.failures.size(), 1u);
+    EXPECT_NE(nan.failures[0].find("1 non-finite samples"), std::string::npos) << nan.failures[0];
+
     settings.gateLayer = "missing";
     EXPECT_THROW(haze::view::evaluateQa(fields, reference, settings), haze::Error);
-    settings.gateLayer = "combined";
+    settings.gateLayer = "airlight";
     settings.maxRelativeError = 0;
     EXPECT_THROW(haze::view::evaluateQa(fields, reference, settings), haze::Error);
 }
@@ -234,3 +247,28 @@ TEST(QaCommandTest, UsageAndMissingSceneExitCodes) {
     EXPECT_EQ(missing.exitCode, 1) << missing.err;
     EXPECT_NE(missing.err.find("/nonexistent/scene.gltf"), std::string::npos) << missing.err;
 }
+
+#ifdef HAZE_BAKE_EXE
+// End to end through both tools on the example scene with a coarse bake:
+// the gate's exit code follows --max-rel-error, and report.json validates.
+TEST(QaCommandTest, GatesTheExampleSceneEndToEnd) {
+    const fs::path dir = haze::test::freshTestDir("qa_e2e");
+    const std::string scene = haze::test::shellQuote(std::string(HAZE_SOURCE_DIR) + "/examples/table/scene.gltf");
+    const std::string fields = haze::test::shellQuote((dir / "fields").string());
+    const auto bake = haze::test::runCommand(haze::test::shellQuote(HAZE_BAKE_EXE) + " " + scene + " -o " + fields +
+                                                 " --shells 8 --theta 12 --phi 16 --rays 128 --threads 2 -q",
+                                             dir);
+    ASSERT_EQ(bake.exitCode, 0) << bake.err;
+    const std::string qa = haze::test::shellQuote(HAZE_VIEW_EXE) + " qa " + scene + " --fields " + fields +
+                           " -W 40 -H 30 --spp 4 --planes 16 -j 2 -q -o ";
+    const auto pass = haze::test::runCommand(qa + haze::test::shellQuote((dir / "pass").string()) + " --max-rel-error 100", dir);
+    EXPECT_EQ(pass.exitCode, 0) << pass.out << pass.err;
+    EXPECT_EQ(haze::test::validateJsonSchema(dir / "pass" / "report.json",
+                                             fs::path(HAZE_SOURCE_DIR) / "schemas/qa-report.schema.json", dir),
+              "");
+    const auto fail = haze::test::runCommand(qa + haze::test::shellQuote((dir / "fail").string()) + " --max-rel-error 1e-9", dir);
+    EXPECT_EQ(fail.exitCode, 1) << fail.out << fail.err;
+    EXPECT_NE(fail.out.find("FAIL: relative RMSE of \"airlight\""), std::string::npos) << fail.out;
+    EXPECT_NE(haze::test::readTextFile(dir / "fail" / "report.json").find("\"verdict\": \"fail\""), std::string::npos);
+}
+#endif

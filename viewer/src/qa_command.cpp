@@ -42,9 +42,9 @@ int runQa(int argc, char** argv) {
     app.add_option("--max-rel-error", qa.maxRelativeError, "gate threshold on the relative RMSE (> 0)")
         ->capture_default_str()
         ->check(CLI::PositiveNumber);
-    app.add_option("--gate-layer", qa.gateLayer, "layer the gate reads: combined, airlight or surface")
+    app.add_option("--gate-layer", qa.gateLayer, "layer the gate reads: airlight, combined or surface")
         ->capture_default_str()
-        ->check(CLI::IsMember({"combined", "airlight", "surface"}));
+        ->check(CLI::IsMember({"airlight", "combined", "surface"}));
     app.add_option("--epsilon", qa.epsilon, "eps of the mean relative error, absolute, image units")
         ->capture_default_str()
         ->check(CLI::PositiveNumber);
@@ -63,9 +63,10 @@ int runQa(int argc, char** argv) {
         ->check(CLI::Range(1, 16384));
     app.add_option("--spp", render.spp, "reference: samples per pixel")->capture_default_str()->check(CLI::Range(1, 1 << 20));
     app.add_option("--seed", render.seed, "reference: random seed")->capture_default_str();
-    CLI::Option* sigmaT = app.add_option("--sigma-t", "extinction sigma_t, 1/m (default: the scene's, else 0.1)");
-    CLI::Option* sigmaS = app.add_option("--sigma-s", "scattering sigma_s, 1/m (default: the scene's, else sigma_t)");
-    CLI::Option* g = app.add_option("-g,--g", "Henyey-Greenstein g, -1 < g < 1 (default: the scene's, else 0)");
+    double sigmaTValue = 0, sigmaSValue = 0, gValue = 0;
+    CLI::Option* sigmaT = app.add_option("--sigma-t", sigmaTValue, "extinction sigma_t, 1/m (default: the scene's, else 0.1)");
+    CLI::Option* sigmaS = app.add_option("--sigma-s", sigmaSValue, "scattering sigma_s, 1/m (default: the scene's, else sigma_t)");
+    CLI::Option* g = app.add_option("-g,--g", gValue, "Henyey-Greenstein g, -1 < g < 1 (default: the scene's, else 0)");
     app.add_flag("--allow-sigma-mismatch", render.allowSigmaMismatch,
                  "warn instead of failing when an SRF was baked with another sigma_t");
     app.add_option("--threads,-j", render.threads, "worker threads (0: all cores)")->capture_default_str()->check(CLI::NonNegativeNumber);
@@ -73,7 +74,8 @@ int runQa(int argc, char** argv) {
     app.add_flag("--quiet,-q", quiet, "errors only");
     app.footer("Examples:\n"
                "  haze-view qa scene.gltf --fields assets/ -o qa/\n"
-               "  haze-view qa scene.gltf --fields assets/ -o qa/ --gate-layer airlight --max-rel-error 0.05 --spp 256\n"
+               "  haze-view qa scene.gltf --fields assets/ -o qa/ --max-rel-error 0.05 --spp 256\n"
+               "  haze-view qa scene.gltf --fields assets/ -o qa/ --gate-layer combined --json\n"
                "Exit codes: 0 gate passed, 1 gate failed or bad input (scene, assets, renders, report), 2 usage error.");
     try {
         app.parse(argc, argv);
@@ -82,9 +84,9 @@ int runQa(int argc, char** argv) {
         return code == 0 ? 0 : 2;
     }
     if (*exposure) qa.exposureEv = exposureEv;
-    if (*sigmaT) render.sigmaT = sigmaT->as<double>();
-    if (*sigmaS) render.sigmaS = sigmaS->as<double>();
-    if (*g) render.g = g->as<double>();
+    if (*sigmaT) render.sigmaT = sigmaTValue;
+    if (*sigmaS) render.sigmaS = sigmaSValue;
+    if (*g) render.g = gValue;
 
     try {
         scene::LoadOptions load;

@@ -6,11 +6,17 @@
 /// and writes a report a pipeline can gate on.
 ///
 /// The gate: the relative RMSE (RMSE / RMS of the reference, compare.h) of
-/// one layer, `combined` by default — what a viewer of the render sees,
-/// airlight and surfaces together — must not exceed the threshold
-/// (kDefaultMaxRelativeError = 0.15, chosen above the method's own floor with
-/// lit surfaces at L = 4, 11% in DESIGN.md §7). Non-finite pixels in the gate
-/// layer of either image also fail it.
+/// one layer, `airlight` by default, must not exceed the threshold
+/// (kDefaultMaxRelativeError = 0.15). Airlight rather than `combined`
+/// because airlight is what the fields deliver, and in `combined` the
+/// visible emitters and directly lit surfaces dominate the reference RMS and
+/// hide airlight errors: on examples/table a 29% airlight error showed as 4.8%
+/// in `combined`. 0.15 leaves room above the method's own floor (1.6% at
+/// L = 4, g = 0.3, DESIGN.md §7) for the reference's Monte Carlo noise and
+/// the bake's projection noise (the default bake of examples/table measured
+/// 9% at 256 spp); strongly forward-scattering media (g ≥ 0.6, where the
+/// floor itself is tens of percent) need an explicit, higher threshold.
+/// Non-finite pixels in the gate layer of either image also fail it.
 ///
 /// Split in two so that the report can be built without rendering (tests,
 /// or images rendered elsewhere): evaluateQa() + writeQaReport() work on given
@@ -30,7 +36,7 @@ namespace haze::view {
 /// Default gate threshold on the relative RMSE of the gate layer.
 constexpr double kDefaultMaxRelativeError = 0.15;
 /// Default gate layer.
-constexpr const char* kDefaultGateLayer = "combined";
+constexpr const char* kDefaultGateLayer = "airlight";
 
 struct QaSettings {
     double maxRelativeError = kDefaultMaxRelativeError; ///< > 0
