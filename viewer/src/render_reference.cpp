@@ -2,15 +2,20 @@
 // Embree, the integrand of DESIGN.md §2 without any field.
 //
 // Per pixel (one primary ray through the pixel centre), spp samples, each:
-// - an emitter point y chosen over all emitting triangles with probability
-//   ∝ area · luminance(L_e) (× 2 for doubleSided, which emit on both sides),
-//   i.e. a light by power and a point on it by area;
-// - airlight: a distance t on [0, t_hit) by equiangular sampling toward y
-//   (Kulla & Fajardo 2012), shadow ray x → y through every object (the
-//   emitter too, tFar = d·(1 − 1e−4)), emitting-side test, contribution
-//   σs·ρ(ω·v)·L_e·e^(−σt(t+d))·cosθ_e/d² / (pdf_y · pdf_t);
-// - surface: the same y lights the primary hit (Lambertian baseColor/π,
-//   shadow ray, e^(−σt(t_hit + d)));
+// - airlight, two strategies combined by the balance heuristic (Veach 1997):
+//   (A) an emitter point y over all emitting triangles with probability
+//       ∝ area · luminance(L_e) (× 2 for doubleSided), i.e. a light by power
+//       and a point on it by area, then a distance t on [0, t_hit) by
+//       equiangular sampling toward y (Kulla & Fajardo 2012), and a shadow
+//       ray x → y through every object (the emitter too, tFar = d·(1 − 1e−4));
+//   (B) a light by the same power, t equiangular toward its bounding
+//       sphere's centre, and a direction uniform in the cone the sphere
+//       subtends at x, traced to its first hit (which must be an emitting
+//       side of that light). (A) alone has unbounded variance where x comes
+//       close to the emitter (rays that end on a light); (B) is bounded there.
+//   Both evaluate σs·ρ(ω·v)·L_e·e^(−σt(t+d)) (solid-angle measure at x);
+// - surface: the point y of (A) lights the primary hit (Lambertian
+//   baseColor/π, shadow ray, e^(−σt(t_hit + d)));
 // plus the visible emitter's own radiance e^(−σt·t_hit)·L_e (deterministic).
 //
 // Sample numbers come from a rank-1 lattice (Kronecker sequence of the
@@ -41,13 +46,31 @@ struct EmitterTriangle {
     Vec3 emission;
     double area = 0;
     bool doubleSided = false;
+    std::uint32_t light = 0; // index into Emitters::lights
+};
+
+// One emissive object: its power share and bounding sphere (strategy B).
+struct LightBound {
+    std::uint32_t object = 0;
+    double probability = 0;
+    Vec3 centre;
+    double radius = 0;
 };
 
 struct Emitters {
     std::vector<EmitterTriangle> triangles;
     std::vector<double> cdf; // inclusive, normalised to 1
     std::vector<double> probability;
+    std::vector<LightBound> lights;
+    std::vector<double> lightCdf;
+    /// Per object, per triangle: index into triangles, or −1.
+    std::vector<std::vector<std::int32_t>> triangleIndex;
     bool empty() const { return triangles.empty(); }
+
+    std::size_t pickLight(double u) const {
+        return std::min<std::size_t>(std::size_t(std::upper_bound(lightCdf.begin(), lightCdf.end(), u) - lightCdf.begin()),
+                                     lightCdf.size() - 1);
+    }
 
     // Chooses a triangle with u ∈ [0, 1) and returns u rescaled to [0, 1).
     std::size_t pick(double u, double& rest) const {
@@ -65,9 +88,13 @@ Emitters collectEmitters(const detail::SceneGeometry& geometry) {
     Emitters out;
     const scene::Scene& scene = geometry.scene();
     std::vector<double> weights;
+    out.triangleIndex.resize(scene.objects.size());
     for (std::uint32_t o = 0; o < scene.objects.size(); ++o) {
         const scene::Object& object = scene.objects[o];
         const std::vector<Vec3>& p = geometry.positions(o);
+        out.triangleIndex[o].assign(object.triangles.size(), -1);
+        Vec3 lo(1e300, 1e300, 1e300), hi(-1e300, -1e300, -1e300);
+        const std::size_t first = out.triangles.size();
         for (std::uint32_t t = 0; t < object.triangles.size(); ++t) {
             const scene::Material& m = geometry.material(o, t);
             if (!m.isEmissive()) continue;
@@ -82,22 +109,69 @@ Emitters collectEmitters(const detail::SceneGeometry& geometry) {
             e.normal = c / (2 * e.area);
             e.emission = m.emission;
             e.doubleSided = m.doubleSided;
+            e.light = std::uint32_t(out.lights.size());
             double lum = luminance(m.emission);
             if (!(lum > 0)) lum = (m.emission.x + m.emission.y + m.emission.z) / 3;
             weights.push_back(e.area * lum * (m.doubleSided ? 2.0 : 1.0));
+            out.triangleIndex[o][t] = std::int32_t(out.triangles.size());
             out.triangles.push_back(e);
+            for (int k = 0; k < 3; ++k)
+                for (int a = 0; a < 3; ++a) {
+                    lo[a] = std::min(lo[a], p[tri[std::size_t(k)]][a]);
+                    hi[a] = std::max(hi[a], p[tri[std::size_t(k)]][a]);
+                }
         }
+        if (out.triangles.size() == first) continue;
+        LightBound light;
+        light.object = o;
+        light.centre = (lo + hi) * 0.5;
+        for (std::size_t i = first; i < out.triangles.size(); ++i) {
+            const EmitterTriangle& e = out.triangles[i];
+            for (const Vec3& q : {e.p0, e.p0 + e.e1, e.p0 + e.e2})
+                light.radius = std::max(light.radius, length(q - light.centre));
+        }
+        light.radius *= 1 + 1e-6;
+        out.lights.push_back(light);
     }
     double total = 0;
     for (double w : weights) total += w;
     double running = 0;
-    for (double w : weights) {
-        running += w;
+    for (std::size_t i = 0; i < weights.size(); ++i) {
+        running += weights[i];
         out.cdf.push_back(running / total);
-        out.probability.push_back(w / total);
+        out.probability.push_back(weights[i] / total);
+        out.lights[out.triangles[i].light].probability += weights[i] / total;
     }
     if (!out.cdf.empty()) out.cdf.back() = 1.0;
+    running = 0;
+    for (const LightBound& l : out.lights) out.lightCdf.push_back(running += l.probability);
+    if (!out.lightCdf.empty()) out.lightCdf.back() = 1.0;
     return out;
+}
+
+// Equiangular sampling of t ∈ [0, tMax) toward point p (Kulla & Fajardo 2012).
+struct Equiangular {
+    double delta, dd, thetaA, thetaB;
+    Equiangular(const Vec3& origin, const Vec3& v, const Vec3& p, double tMax) {
+        delta = dot(p - origin, v);
+        dd = std::max(length(p - origin - v * delta), 1e-7 * (1 + std::abs(delta)));
+        thetaA = std::atan2(-delta, dd);
+        thetaB = std::isfinite(tMax) ? std::atan2(tMax - delta, dd) : 0.5 * kPi;
+    }
+    bool valid() const { return thetaB > thetaA; }
+    double sample(double u) const { return delta + dd * std::tan(thetaA + std::min(u, 1 - 1e-12) * (thetaB - thetaA)); }
+    double pdf(double t) const { return dd / ((thetaB - thetaA) * (dd * dd + (t - delta) * (t - delta))); }
+};
+
+// Density of strategy B's direction at x (solid angle): uniform in the cone
+// of the light's bounding sphere, or over the sphere when x is inside it.
+double coneDensity(const LightBound& l, const Vec3& x, const Vec3& w) {
+    const Vec3 toC = l.centre - x;
+    const double r2 = dot(toC, toC);
+    if (r2 <= l.radius * l.radius) return 1 / (4 * kPi);
+    const double cosMax = std::sqrt(1 - l.radius * l.radius / r2);
+    if (dot(toC, w) < cosMax * std::sqrt(r2)) return 0;
+    return 1 / (2 * kPi * (1 - cosMax));
 }
 
 std::uint64_t mix64(std::uint64_t z) {
@@ -182,23 +256,16 @@ Image renderReference(const scene::Scene& scene, const RenderSettings& settings,
                             }
                             double rest;
                             const std::size_t ti = emitters.pick(u[0], rest);
-                            (void)rest;
                             const EmitterTriangle& e = emitters.triangles[ti];
                             const double su = std::sqrt(u[1]);
                             const Vec3 y = e.p0 + e.e1 * (su * (1 - u[2])) + e.e2 * (su * u[2]);
                             const double pdfY = emitters.probability[ti] / e.area;
 
-                            // Airlight: equiangular distance toward y.
+                            // Airlight, strategy A: y by area, t equiangular toward y.
                             {
-                                const double delta = dot(y - origin, v);
-                                const Vec3 perp = y - origin - v * delta;
-                                const double dd = std::max(length(perp), 1e-7 * (1 + std::abs(delta)));
-                                const double thetaA = std::atan2(-delta, dd);
-                                const double thetaB = std::isfinite(tHit) ? std::atan2(tHit - delta, dd) : 0.5 * kPi;
-                                if (thetaB > thetaA) {
-                                    const double theta = thetaA + std::min(u[3], 1 - 1e-12) * (thetaB - thetaA);
-                                    const double t = delta + dd * std::tan(theta);
-                                    const double pdfT = dd / ((thetaB - thetaA) * (dd * dd + (t - delta) * (t - delta)));
+                                const Equiangular eq(origin, v, y, tHit);
+                                if (eq.valid()) {
+                                    const double t = eq.sample(u[3]);
                                     const Vec3 x = origin + v * t;
                                     Vec3 w = y - x;
                                     const double dist = length(w);
@@ -206,13 +273,63 @@ Image renderReference(const scene::Scene& scene, const RenderSettings& settings,
                                         w = w / dist;
                                         double cosE = -dot(e.normal, w);
                                         if (e.doubleSided) cosE = std::abs(cosE);
-                                        if (cosE > 0) {
-                                            const float tFar = float(dist * (1 - 1e-4));
-                                            if (!geometry.tracer().occluded(detail::makeRay(x, w, 0.f, tFar))) {
+                                        if (cosE > 0 &&
+                                            !geometry.tracer().occluded(
+                                                detail::makeRay(x, w, 0.f, float(dist * (1 - 1e-4))))) {
+                                            const LightBound& lb = emitters.lights[e.light];
+                                            const double pA = eq.pdf(t) * pdfY * dist * dist / cosE;
+                                            const double pB = lb.probability *
+                                                              Equiangular(origin, v, lb.centre, tHit).pdf(t) *
+                                                              coneDensity(lb, x, w);
+                                            const double f = sigmaS * henyeyGreenstein(g, dot(w, v)) *
+                                                             std::exp(-sigmaT * (t + dist)) / (pA + pB);
+                                            air += e.emission * f;
+                                        }
+                                    }
+                                }
+                            }
+                            // Airlight, strategy B: a light by power, t equiangular toward its
+                            // bounding sphere, a direction in the cone it subtends.
+                            {
+                                const LightBound& lb = emitters.lights[emitters.pickLight(u[0])];
+                                const Equiangular eq(origin, v, lb.centre, tHit);
+                                if (eq.valid()) {
+                                    const double t = eq.sample(u[3]);
+                                    const Vec3 x = origin + v * t;
+                                    const Vec3 toC = lb.centre - x;
+                                    const double r2 = dot(toC, toC);
+                                    Vec3 w;
+                                    const double phi = 2 * kPi * u[2];
+                                    if (r2 <= lb.radius * lb.radius) {
+                                        const double z = 1 - 2 * u[1], sr = std::sqrt(std::max(0.0, 1 - z * z));
+                                        w = Vec3(sr * std::cos(phi), sr * std::sin(phi), z);
+                                    } else {
+                                        const double cosMax = std::sqrt(1 - lb.radius * lb.radius / r2);
+                                        const double z = 1 - u[1] * (1 - cosMax), sr = std::sqrt(std::max(0.0, 1 - z * z));
+                                        const Vec3 axis = toC / std::sqrt(r2);
+                                        const Vec3 helper = std::abs(axis.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0);
+                                        const Vec3 b1 = normalize(cross(helper, axis)), b2 = cross(axis, b1);
+                                        w = normalize(axis * z + b1 * (sr * std::cos(phi)) + b2 * (sr * std::sin(phi)));
+                                    }
+                                    const scene::Hit lh =
+                                        std::isfinite(t) ? geometry.tracer().intersect(detail::makeRay(x, w, 0.f, detail::kInfinity))
+                                                         : scene::Hit{};
+                                    if (lh.hit() && lh.geometryId == lb.object) {
+                                        const std::int32_t ei = emitters.triangleIndex[lh.geometryId][lh.primitiveId];
+                                        if (ei >= 0) {
+                                            const EmitterTriangle& eh = emitters.triangles[std::size_t(ei)];
+                                            const double dist = double(lh.t);
+                                            double cosE = -dot(eh.normal, w);
+                                            if (eh.doubleSided) cosE = std::abs(cosE);
+                                            if (cosE > 0 && (lh.frontFacing || eh.doubleSided)) {
+                                                const Vec3 yh = x + w * dist;
+                                                const double pA = Equiangular(origin, v, yh, tHit).pdf(t) *
+                                                                  emitters.probability[std::size_t(ei)] / eh.area *
+                                                                  dist * dist / cosE;
+                                                const double pB = lb.probability * eq.pdf(t) * coneDensity(lb, x, w);
                                                 const double f = sigmaS * henyeyGreenstein(g, dot(w, v)) *
-                                                                 std::exp(-sigmaT * (t + dist)) * cosE /
-                                                                 (dist * dist * pdfY * pdfT);
-                                                air += e.emission * f;
+                                                                 std::exp(-sigmaT * (t + dist)) / (pA + pB);
+                                                air += eh.emission * f;
                                             }
                                         }
                                     }
@@ -220,7 +337,9 @@ Image renderReference(const scene::Scene& scene, const RenderSettings& settings,
                             }
                             // Surface: direct light from y.
                             if (surfaceHit) {
-                                Vec3 w = y - xs;
+                                // From the offset origin, so that the shadow ray ends exactly at y.
+                                const Vec3 o = xs + normal * eps;
+                                Vec3 w = y - o;
                                 const double dist = length(w);
                                 if (dist > 0) {
                                     w = w / dist;
@@ -228,7 +347,6 @@ Image renderReference(const scene::Scene& scene, const RenderSettings& settings,
                                     double cosE = -dot(e.normal, w);
                                     if (e.doubleSided) cosE = std::abs(cosE);
                                     if (cosS > 0 && cosE > 0) {
-                                        const Vec3 o = xs + normal * eps;
                                         const float tFar = float(dist * (1 - 1e-4));
                                         if (!geometry.tracer().occluded(detail::makeRay(o, w, 0.f, tFar))) {
                                             const double f = cosS * cosE * std::exp(-sigmaT * dist) /

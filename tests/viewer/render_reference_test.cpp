@@ -1,0 +1,245 @@
+// The reference renderer against independent quadrature: a spherical emitter
+// in fog, no occluder (DESIGN.md §6).
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <vector>
+
+#include "analytic_fields.h"
+#include "haze/view/render.h"
+
+namespace haze::view {
+namespace {
+
+using test::kPi;
+
+constexpr double kRadius = 0.5;
+
+scene::Scene emitterScene(const Vec3& emission, const scene::Camera& camera, double sigmaT, double sigmaS, double g) {
+    scene::Scene s = test::baseScene(emission);
+    s.objects.push_back(test::uvSphere("Lamp", kRadius, 64, 128, 1, test::translation({0, 0, 0})));
+    s.cameras.push_back(camera);
+    s.medium.sigmaT = sigmaT;
+    s.medium.sigmaS = sigmaS;
+    s.medium.g = g;
+    return s;
+}
+
+double hg(double g, double mu) {
+    const double d = 1 + g * g - 2 * g * mu;
+    return (1 - g * g) / (4 * kPi * d * std::sqrt(d));
+}
+
+// ∫_cap e^(−σt·d(ω)) ρ(ω·v) dω at x, for a unit-radiance sphere (centre c, radius a).
+double capIntegral(const Vec3& x, const Vec3& c, double a, const Vec3& v, double sigmaT, double g) {
+    const Vec3 toC = c - x;
+    const double r = length(toC);
+    const Vec3 axis = toC / r;
+    const Vec3 helper = std::abs(axis.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0);
+    const Vec3 e1 = normalize(cross(helper, axis)), e2 = cross(axis, e1);
+    const double cosAlpha = std::sqrt(std::max(0.0, 1 - (a / r) * (a / r)));
+    std::vector<double> s, w;
+    test::gaussLegendre(32, 0, 1, s, w);
+    const int nPhi = 64;
+    double sum = 0;
+    for (std::size_t q = 0; q < s.size(); ++q) {
+        const double t = cosAlpha + (1 - cosAlpha) * s[q] * s[q];
+        const double jac = 2 * (1 - cosAlpha) * s[q];
+        const double sinT = std::sqrt(std::max(0.0, 1 - t * t));
+        const double att = std::exp(-sigmaT * test::nearSurfaceDistance(r, a, t));
+        double ring = 0;
+        for (int k = 0; k < nPhi; ++k) {
+            const double phi = 2 * kPi * (k + 0.5) / nPhi;
+            const Vec3 omega = axis * t + e1 * (sinT * std::cos(phi)) + e2 * (sinT * std::sin(phi));
+            ring += hg(g, dot(omega, v));
+        }
+        sum += w[q] * jac * att * ring * (2 * kPi / nPhi);
+    }
+    return sum;
+}
+
+// Airlight of the ray o + t·v, t ∈ [0, tMax), by Gauss–Legendre panels.
+double airlightQuadrature(const Vec3& o, const Vec3& v, const Vec3& c, double a, double sigmaT, double sigmaS, double g,
+                          double tMax) {
+    const double tc = std::max(0.0, dot(c - o, v));
+    std::vector<double> edges = {0, std::max(0.0, tc - 2), tc, tc + 2, tc + 10, tc + 80};
+    double total = 0;
+    std::vector<double> t, w;
+    for (std::size_t p = 0; p + 1 < edges.size(); ++p) {
+        const double lo = std::min(edges[p], tMax), hi = std::min(edges[p + 1], tMax);
+        if (hi <= lo) continue;
+        test::gaussLegendre(64, lo, hi, t, w);
+        for (std::size_t q = 0; q < t.size(); ++q)
+            total += w[q] * sigmaS * std::exp(-sigmaT * t[q]) * capIntegral(o + v * t[q], c, a, v, sigmaT, g);
+    }
+    return total;
+}
+
+// Distance to the true sphere along the ray (∞ if none).
+double sphereHit(const Vec3& o, const Vec3& v, const Vec3& c, double a) {
+    const double b = dot(c - o, v);
+    const double disc = b * b - (dot(c - o, c - o) - a * a);
+    return disc < 0 ? INFINITY : b - std::sqrt(disc);
+}
+
+struct Estimate {
+    double mean = 0, standardError = 0;
+};
+
+// Mean and standard error of one pixel's channel over `seeds` independent renders.
+std::vector<Estimate> estimatePixels(const scene::Scene& s, RenderSettings settings, int seeds,
+                                     const std::vector<std::pair<int, int>>& pixels, const char* layer) {
+    std::vector<std::vector<double>> values(pixels.size());
+    for (int k = 0; k < seeds; ++k) {
+        settings.seed = std::uint64_t(1000 + k);
+        const Image image = renderReference(s, settings);
+        const Layer* l = image.find(layer);
+        for (std::size_t p = 0; p < pixels.size(); ++p)
+            values[p].push_back(
+                l->pixels[(std::size_t(pixels[p].second) * image.width + std::size_t(pixels[p].first)) * 3]);
+    }
+    std::vector<Estimate> out;
+    for (const std::vector<double>& v : values) {
+        Estimate e;
+        for (double x : v) e.mean += x;
+        e.mean /= double(v.size());
+        double var = 0;
+        for (double x : v) var += (x - e.mean) * (x - e.mean);
+        e.standardError = std::sqrt(var / double(v.size() - 1) / double(v.size()));
+        out.push_back(e);
+    }
+    return out;
+}
+
+TEST(RenderReference, UvSphereIsOutwardFacing) {
+    const scene::Object o = test::uvSphere("S", 1.0, 8, 16, 0, {});
+    for (const scene::Triangle& t : o.triangles) {
+        const Vec3 n = cross(o.positions[t[1]] - o.positions[t[0]], o.positions[t[2]] - o.positions[t[0]]);
+        const Vec3 centroid = (o.positions[t[0]] + o.positions[t[1]] + o.positions[t[2]]) / 3.0;
+        EXPECT_GT(dot(n, centroid), 0);
+    }
+}
+
+// Spherical emitter in fog, seen from 4 m: the airlight of a ray that passes
+// beside it and of one that ends on it, against nested Gauss–Legendre
+// quadrature of DESIGN.md §2. 8 seeds × 1024 spp per pixel.
+TEST(RenderReference, MatchesQuadratureForSphericalEmitter) {
+    const double sigmaT = 0.2, sigmaS = 0.16, g = 0.3;
+    const Vec3 emission(2, 1, 0.5);
+    const scene::Camera cam = test::lookAt("cam", {0, 0, 4}, {0, 0, 0}, 0.7);
+    const scene::Scene s = emitterScene(emission, cam, sigmaT, sigmaS, g);
+    RenderSettings settings;
+    settings.method = RenderMethod::Reference;
+    settings.width = settings.height = 15;
+    settings.spp = 1024;
+    settings.threads = 2;
+    const std::vector<std::pair<int, int>> pixels = {{7, 2}, {7, 7}, {12, 9}, {4, 5}};
+    const std::vector<Estimate> est = estimatePixels(s, settings, 8, pixels, "airlight");
+    const PinholeCamera camera(cam, settings.width, settings.height);
+    for (std::size_t p = 0; p < pixels.size(); ++p) {
+        const Vec3 v = camera.pixelDirection(pixels[p].first, pixels[p].second);
+        const double tMax = sphereHit(camera.origin(), v, {0, 0, 0}, kRadius);
+        const double quad = emission.x * airlightQuadrature(camera.origin(), v, {0, 0, 0}, kRadius, sigmaT, sigmaS, g, tMax);
+        const double rel = std::abs(est[p].mean - quad) / quad;
+        std::printf("pixel (%d,%d)%s: reference %.6g ± %.2g (SE), quadrature %.6g, relative error %.3f%%\n",
+                    pixels[p].first, pixels[p].second, std::isfinite(tMax) ? " (ends on the emitter)" : "",
+                    est[p].mean, est[p].standardError, quad, 100 * rel);
+        EXPECT_LT(rel, 0.01) << "reference " << est[p].mean << ", quadrature " << quad;
+        // Unbiased up to the faceting of the 64×128 UV sphere (≈0.1% of its solid angle).
+        EXPECT_LT(std::abs(est[p].mean - quad), 4 * est[p].standardError + 2e-3 * quad)
+            << "reference " << est[p].mean << " ± " << est[p].standardError << ", quadrature " << quad;
+    }
+}
+
+// The visible emitter: L_e·e^(−σt·t_hit) exactly.
+TEST(RenderReference, VisibleEmitterIsAttenuated) {
+    const double sigmaT = 0.2;
+    const scene::Camera cam = test::lookAt("cam", {0, 0, 4}, {0, 0, 0}, 0.7);
+    const scene::Scene s = emitterScene({2, 1, 0.5}, cam, sigmaT, 0.1, 0);
+    RenderSettings settings;
+    settings.method = RenderMethod::Reference;
+    settings.width = settings.height = 15;
+    settings.spp = 4;
+    const Image image = renderReference(s, settings);
+    const std::size_t centre = 7 * 15 + 7;
+    const double t = image.find("depth")->pixels[centre];
+    EXPECT_NEAR(t, 3.5, 2e-3);
+    EXPECT_NEAR(image.find("surface")->pixels[centre * 3], 2 * std::exp(-sigmaT * t), 1e-5);
+    EXPECT_NEAR(image.find("surface")->pixels[centre * 3 + 2], 0.5 * std::exp(-sigmaT * t), 1e-5);
+    EXPECT_TRUE(std::isinf(image.find("depth")->pixels[0]));
+    EXPECT_EQ(image.find("surface")->pixels[0], 0.f);
+}
+
+// Surface lighting in clear air: a floor point at height h below a sphere of
+// radiance L_e gets E = π·L_e·(a/h)², so its radiance is albedo·L_e·(a/h)².
+TEST(RenderReference, LambertianFloorUnderSphereMatchesClosedForm) {
+    scene::Scene s = test::baseScene({3, 3, 3});
+    const double h = 2.0;
+    s.objects.push_back(test::uvSphere("Lamp", kRadius, 64, 128, 1, test::translation({0, h, 0})));
+    s.objects.push_back(test::floorQuad("Floor", 0, 4, 0));
+    s.cameras.push_back(test::lookAt("cam", {0, 1, 3}, {0, 0, 0}, 0.5));
+    s.medium.sigmaT = 0;
+    s.medium.sigmaS = 0;
+    RenderSettings settings;
+    settings.method = RenderMethod::Reference;
+    settings.width = settings.height = 11;
+    settings.spp = 4096;
+    const Image image = renderReference(s, settings);
+    const PinholeCamera camera(s.cameras[0], 11, 11);
+    const std::size_t centre = 5 * 11 + 5;
+    const double t = image.find("depth")->pixels[centre];
+    const Vec3 x = camera.origin() + camera.pixelDirection(5, 5) * t;
+    const double dist = length(Vec3(0, h, 0) - x);
+    const double cosN = h / dist;                              // floor normal +Y to the centre
+    const double expected = 0.8 * 3 * (kRadius / dist) * (kRadius / dist) * cosN; // albedo/π · π L_e sin²α cosθ
+    const double got = image.find("surface")->pixels[centre * 3];
+    std::printf("floor: reference %.6g, closed form %.6g\n", got, expected);
+    EXPECT_NEAR(got, expected, 0.01 * expected);
+    EXPECT_EQ(image.find("airlight")->pixels[centre * 3], 0.f); // σs = 0
+}
+
+// Error ∝ 1/√spp: the spread over seeds falls ≥ 3× from 64 to 1024 spp
+// (4× for plain Monte Carlo; the stratified lattice may do better).
+TEST(RenderReference, ConvergesWithSamples) {
+    const scene::Camera cam = test::lookAt("cam", {0, 0, 4}, {0, 0, 0}, 0.7);
+    const scene::Scene s = emitterScene({2, 1, 0.5}, cam, 0.2, 0.16, 0.3);
+    RenderSettings settings;
+    settings.method = RenderMethod::Reference;
+    settings.width = settings.height = 15;
+    const std::vector<std::pair<int, int>> pixels = {{7, 2}, {12, 9}};
+    settings.spp = 64;
+    const std::vector<Estimate> low = estimatePixels(s, settings, 16, pixels, "airlight");
+    settings.spp = 1024;
+    const std::vector<Estimate> high = estimatePixels(s, settings, 16, pixels, "airlight");
+    for (std::size_t p = 0; p < pixels.size(); ++p) {
+        std::printf("pixel (%d,%d): SE %.3g at 64 spp, %.3g at 1024 spp (ratio %.2f; 1/sqrt(spp) gives 4)\n",
+                    pixels[p].first, pixels[p].second, low[p].standardError, high[p].standardError,
+                    low[p].standardError / high[p].standardError);
+        EXPECT_GT(low[p].standardError / high[p].standardError, 3.0);
+        EXPECT_NEAR(low[p].mean, high[p].mean, 4 * low[p].standardError);
+    }
+}
+
+TEST(RenderReference, DeterministicPerSeedForAnyThreadCount) {
+    const scene::Camera cam = test::lookAt("cam", {0, 0, 4}, {0, 0, 0}, 0.7);
+    const scene::Scene s = emitterScene({2, 1, 0.5}, cam, 0.2, 0.16, 0.3);
+    RenderSettings settings;
+    settings.method = RenderMethod::Reference;
+    settings.width = 16;
+    settings.height = 12;
+    settings.spp = 16;
+    settings.seed = 7;
+    settings.threads = 1;
+    const Image a = renderReference(s, settings);
+    settings.threads = 3;
+    const Image b = renderReference(s, settings);
+    settings.seed = 8;
+    const Image c = renderReference(s, settings);
+    EXPECT_EQ(a.find("combined")->pixels, b.find("combined")->pixels);
+    EXPECT_NE(a.find("combined")->pixels, c.find("combined")->pixels);
+}
+
+} // namespace
+} // namespace haze::view
