@@ -6,7 +6,7 @@ add_library(haze_view STATIC ${HAZE_VIEW_SOURCES})
 add_library(haze::view ALIAS haze_view)
 target_include_directories(haze_view PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(haze_view PUBLIC haze_format haze_scene
-  PRIVATE OpenEXR::OpenEXR Imath::Imath PNG::PNG nlohmann_json::nlohmann_json TBB::tbb Threads::Threads)
+  PRIVATE OpenEXR::OpenEXR Imath::Imath PNG::PNG CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb Threads::Threads)
 haze_target_defaults(haze_view)
 
 add_executable(haze-view ${CMAKE_CURRENT_SOURCE_DIR}/tools/haze_view_main.cpp)

@@ -101,16 +101,26 @@ void expectRefused(const std::string& scene, const std::vector<std::string>& mes
     const std::string out = haze::test::freshDirectory("cli-out-" + tag);
     const RunResult r = run(scene + " -o " + out + kSmall);
     EXPECT_EQ(r.exitCode, 1) << tag << ": " << r.err;
-    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << tag << ": one line expected: " << r.err;
-    EXPECT_EQ(r.err.rfind("haze-bake: ", 0), 0u) << r.err;
+    // Exactly one error line (warnings before it are fine).
+    std::istringstream lines(r.err);
+    std::string line, error;
+    int errors = 0;
+    while (std::getline(lines, line))
+        if (line.rfind("haze-bake: warning: ", 0) != 0) ++errors, error = line;
+    EXPECT_EQ(errors, 1) << tag << ": one error line expected: " << r.err;
+    EXPECT_EQ(error.rfind("haze-bake: ", 0), 0u) << r.err;
     for (const std::string& part : messageParts) EXPECT_NE(r.err.find(part), std::string::npos) << tag << ": " << r.err;
     EXPECT_TRUE(fs::is_empty(out)) << tag << ": something was written";
 }
 
+// bad/zero-sized-bin-chunk-issue-440.glb is a conformant file: tinygltf's own
+// regression test for issue 440 REQUIREs that it loads (the spec only says a
+// BIN chunk SHOULD be omitted when empty), and it holds one valid triangle.
+// Refusing it would refuse a valid asset, so it is baked like the good ones.
 TEST(BakeCli, GoodTinygltfFilesBake) {
-    for (const std::string name : {"Cube.gltf", "box01.glb"}) {
-        const std::string out = haze::test::freshDirectory("cli-good-" + name);
-        const RunResult r = run(std::string(HAZE_SHARED_TESTDATA_DIR) + "/tinygltf/good/" + name + " -o " + out +
+    for (const std::string name : {"good/Cube.gltf", "good/box01.glb", "bad/zero-sized-bin-chunk-issue-440.glb"}) {
+        const std::string out = haze::test::freshDirectory("cli-good-" + fs::path(name).stem().string());
+        const RunResult r = run(std::string(HAZE_SHARED_TESTDATA_DIR) + "/tinygltf/" + name + " -o " + out +
                                 kSmall + " --json");
         ASSERT_EQ(r.exitCode, 0) << name << ": " << r.err;
         ASSERT_TRUE(fs::exists(out + "/manifest.json"));
@@ -149,10 +159,11 @@ TEST(BakeCli, BadTinygltfFilesAreRefused) {
     for (const auto& entry : fs::directory_iterator(bad)) {
         const std::string ext = entry.path().extension().string();
         if (ext != ".gltf" && ext != ".glb") continue;
+        if (entry.path().filename() == "zero-sized-bin-chunk-issue-440.glb") continue; // valid: see above
         expectRefused(entry.path().string(), {entry.path().filename().string()}, entry.path().stem().string());
         ++count;
     }
-    EXPECT_GE(count, 7);
+    EXPECT_EQ(count, 6);
 }
 
 TEST(BakeCli, MissingFileIsRefused) {

@@ -228,7 +228,9 @@ void checkQuadLight(bool doubleSided) {
                             << got[ch * n + c] << ", quadrature: " << expected[c];
             }
     EXPECT_GT(front, 0);
-    if (!doubleSided) EXPECT_GT(behind, 0);
+    if (!doubleSided) {
+        EXPECT_GT(behind, 0);
+    }
 }
 
 TEST(BakeSrf, OneSidedQuadLightIsDarkBehindAndMatchesQuadratureInFront) { checkQuadLight(false); }
@@ -311,7 +313,12 @@ TEST(BakeDeterminism, OneAndTwoThreadsGiveByteIdenticalAssets) {
     ASSERT_EQ(one.assets.size(), two.assets.size());
     for (std::size_t a = 0; a < one.assets.size(); ++a) {
         EXPECT_EQ(one.assets[a].fileSha256, two.assets[a].fileSha256) << one.assets[a].path;
-        EXPECT_EQ(fileBytes(one.assets[a].path), fileBytes(two.assets[a].path)) << one.assets[a].path;
+        const std::string x = fileBytes(one.assets[a].path), y = fileBytes(two.assets[a].path);
+        std::size_t firstDifference = 0;
+        while (firstDifference < std::min(x.size(), y.size()) && x[firstDifference] == y[firstDifference])
+            ++firstDifference;
+        EXPECT_TRUE(x == y) << one.assets[a].path << ": sizes " << x.size() << " and " << y.size()
+                            << ", first difference at byte " << firstDifference;
     }
 }
 
