@@ -225,6 +225,40 @@ inline Field makeUnoccludedField(const scene::Scene& scene, std::size_t objectIn
     return f;
 }
 
+/// Henyey–Greenstein phase function.
+inline double hg(double g, double mu) {
+    const double d = 1 + g * g - 2 * g * mu;
+    return (1 - g * g) / (4 * kPi * d * std::sqrt(d));
+}
+
+/// ∫_cap e^(−σt·d(ω)) ρ(ω·v) dω at x, for a unit-radiance sphere (centre c, radius a).
+inline double capIntegral(const Vec3& x, const Vec3& c, double a, const Vec3& v, double sigmaT, double g) {
+    const Vec3 toC = c - x;
+    const double r = length(toC);
+    const Vec3 axis = toC / r;
+    const Vec3 helper = std::abs(axis.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0);
+    const Vec3 e1 = normalize(cross(helper, axis)), e2 = cross(axis, e1);
+    const double cosAlpha = std::sqrt(std::max(0.0, 1 - (a / r) * (a / r)));
+    std::vector<double> s, w;
+    gaussLegendre(32, 0, 1, s, w);
+    const int nPhi = 64;
+    double sum = 0;
+    for (std::size_t q = 0; q < s.size(); ++q) {
+        const double t = cosAlpha + (1 - cosAlpha) * s[q] * s[q];
+        const double jac = 2 * (1 - cosAlpha) * s[q];
+        const double sinT = std::sqrt(std::max(0.0, 1 - t * t));
+        const double att = std::exp(-sigmaT * nearSurfaceDistance(r, a, t));
+        double ring = 0;
+        for (int k = 0; k < nPhi; ++k) {
+            const double phi = 2 * kPi * (k + 0.5) / nPhi;
+            const Vec3 omega = axis * t + e1 * (sinT * std::cos(phi)) + e2 * (sinT * std::sin(phi));
+            ring += hg(g, dot(omega, v));
+        }
+        sum += w[q] * jac * att * ring * (2 * kPi / nPhi);
+    }
+    return sum;
+}
+
 // ---------------------------------------------------------------------------
 // A minimal glTF 2.0 writer (one buffer as a data URI) for CLI tests.
 

@@ -1,0 +1,344 @@
+// FieldSet: matching assets to scene objects and refusing bad ones, by the
+// text of their messages; camera and medium selection; the `render` command's
+// exit codes on bad input.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "analytic_fields.h"
+#include "haze/format/error.h"
+#include "haze/format/field_io.h"
+#include "haze/view/render.h"
+#include "viewer_test_util.h"
+
+namespace haze::view {
+namespace {
+
+scene::Scene twoSpheres(const Affine& ballPose = test::translation({0, 1.4, 0})) {
+    scene::Scene s = test::baseScene({5, 4, 3});
+    s.objects.push_back(test::uvSphere("Lamp", 0.4, 12, 24, 1, test::translation({0, 2.5, 0})));
+    s.objects.push_back(test::uvSphere("Ball", 0.4, 12, 24, 0, ballPose));
+    s.cameras.push_back(test::lookAt("cam", {0, 1.3, 5.5}, {0, 1.3, 0}, 0.9));
+    s.cameras.push_back(test::lookAt("side", {5.5, 1.3, 0}, {0, 1.3, 0}, 0.9));
+    s.medium.sigmaT = 0.25;
+    s.medium.sigmaS = 0.2;
+    s.medium.g = 0.3;
+    return s;
+}
+
+test::LayoutSpec smallLayout() {
+    test::LayoutSpec spec;
+    spec.nShells = 4;
+    spec.nTheta = 8;
+    spec.nPhi = 8;
+    spec.rMax = 8;
+    return spec;
+}
+
+std::vector<NamedField> fieldsFor(const scene::Scene& s, double sigmaT = 0.25) {
+    return {{"Lamp.srf.vdb", test::makeSphereField(FieldKind::SourceRadiance, s, 0, 0.4, sigmaT, 3, smallLayout())},
+            {"Lamp.oof.vdb", test::makeSphereField(FieldKind::ObjectOcclusion, s, 0, 0.4, 0, 3, smallLayout())},
+            {"Ball.oof.vdb", test::makeSphereField(FieldKind::ObjectOcclusion, s, 1, 0.4, 0, 3, smallLayout())}};
+}
+
+FieldSet::Options options(double sigmaT = 0.25) {
+    FieldSet::Options o;
+    o.sigmaT = sigmaT;
+    return o;
+}
+
+std::string errorOf(const std::function<void()>& f) {
+    try {
+        f();
+    } catch (const Error& e) {
+        return e.what();
+    }
+    return "(no error)";
+}
+
+TEST(FieldSet, MatchesAssetsToObjects) {
+    const scene::Scene s = twoSpheres();
+    const FieldSet set = FieldSet::fromFields(s, fieldsFor(s), options());
+    EXPECT_EQ(set.order(), 3);
+    EXPECT_EQ(set.lightCount(), 1);
+    ASSERT_EQ(set.lightSupports().size(), 1u);
+    EXPECT_NEAR(set.lightSupports()[0].centre.y, 2.5, 1e-12);
+    EXPECT_EQ(set.lightSupports()[0].radius, 8);
+}
+
+TEST(FieldSet, MissingAssetIsNamed) {
+    const scene::Scene s = twoSpheres();
+    std::vector<NamedField> f = fieldsFor(s);
+    f.pop_back(); // no Ball.oof.vdb
+    EXPECT_EQ(errorOf([&] { FieldSet::fromFields(s, std::move(f), options(), "baked"); }),
+              "baked/Ball.oof.vdb: missing asset for object \"Ball\" (every object needs an OOF; bake it with haze-bake)");
+    std::vector<NamedField> g = fieldsFor(s);
+    g.erase(g.begin()); // no Lamp.srf.vdb
+    EXPECT_EQ(errorOf([&] { FieldSet::fromFields(s, std::move(g), options(), "baked"); }),
+              "baked/Lamp.srf.vdb: missing asset for light \"Lamp\" (every light needs an SRF; bake it with haze-bake)");
+}
+
+TEST(FieldSet, StaleAssetIsRefused) {
+    scene::Scene s = twoSpheres();
+    std::vector<NamedField> f = fieldsFor(s);
+    s.objects[1].positions[5].x += 0.01; // the mesh changed after the bake
+    const std::string hash = scene::meshHash(s.objects[1], s.materials);
+    const std::string message = errorOf([&] { FieldSet::fromFields(s, std::move(f), options()); });
+    EXPECT_EQ(message, "Ball.oof.vdb: stale asset for object \"Ball\": mesh changed since the bake (hash " +
+                           fieldsFor(twoSpheres())[2].field.metadata.sourceMeshHash + " != " + hash + "); rebake it");
+}
+
+TEST(FieldSet, WrongKindIsRefused) {
+    const scene::Scene s = twoSpheres();
+    std::vector<NamedField> f = fieldsFor(s);
+    f[0].field = f[1].field; // an OOF where the SRF should be
+    EXPECT_EQ(errorOf([&] { FieldSet::fromFields(s, std::move(f), options()); }),
+              "Lamp.srf.vdb: wrong kind: expected an SRF (source radiance field) for object \"Lamp\", the file holds "
+              "an OOF (object occlusion field)");
+}
+
+TEST(FieldSet, SigmaMismatchIsAnErrorOrAWarning) {
+    const scene::Scene s = twoSpheres();
+    EXPECT_EQ(errorOf([&] { FieldSet::fromFields(s, fieldsFor(s), options(0.3)); }),
+              "Lamp.srf.vdb: light \"Lamp\" was baked with sigma_t = 0.25 1/m but the render uses sigma_t = 0.3 1/m; "
+              "rebake it or pass --allow-sigma-mismatch");
+    FieldSet::Options allowed = options(0.3);
+    allowed.allowSigmaMismatch = true;
+    std::vector<std::string> warnings;
+    allowed.log = [&](const std::string& m) { warnings.push_back(m); };
+    EXPECT_NO_THROW(FieldSet::fromFields(s, fieldsFor(s), allowed));
+    ASSERT_EQ(warnings.size(), 1u);
+    EXPECT_NE(warnings[0].find("baked with sigma_t = 0.25 1/m"), std::string::npos) << warnings[0];
+}
+
+TEST(FieldSet, NonRigidMotionIsRefusedRigidIsAccepted) {
+    const scene::Scene baked = twoSpheres();
+    Affine scaled = test::translation({0, 1.4, 0});
+    scaled.linear.m[0][0] = 1.1;
+    const scene::Scene stretched = twoSpheres(scaled);
+    EXPECT_EQ(errorOf([&] { FieldSet::fromFields(stretched, fieldsFor(baked), options()); }),
+              "Ball.oof.vdb: object \"Ball\" moved non-rigidly since the bake (scale/shear); rebake it");
+    Affine rigid = test::translation({0.3, 1.0, -0.2});
+    rigid.linear = test::rotationAbout({1, 2, 3}, 1.1);
+    const scene::Scene moved = twoSpheres(rigid);
+    EXPECT_NO_THROW(FieldSet::fromFields(moved, fieldsFor(baked), options()));
+}
+
+// The ball's shadow moves with it: sample just under the ball in its new pose.
+TEST(FieldSet, MovedOccluderShadowFollowsIt) {
+    const scene::Scene baked = twoSpheres();
+    const scene::Scene moved = twoSpheres(test::translation({1.0, 1.4, 0}));
+    const FieldSet set = FieldSet::fromFields(moved, fieldsFor(baked), options());
+    const Medium medium{0.25, 0.2, 0.0};
+    const Vec3 underNew(1.0, 0.6, 0), underOld(0, 0.6, 0);
+    // Under the moved ball's position, relative to the same spot with the
+    // ball gone (a far-away pose): darker.
+    const FieldSet far = FieldSet::fromFields(twoSpheres(test::translation({50, 1.4, 0})), fieldsFor(baked), options());
+    EXPECT_LT(set.inScattering(underNew, {0, 0, -1}, medium).x, 0.9 * far.inScattering(underNew, {0, 0, -1}, medium).x);
+    EXPECT_NEAR(set.inScattering(underOld, {0, 0, -1}, medium).x, far.inScattering(underOld, {0, 0, -1}, medium).x,
+                0.1 * far.inScattering(underOld, {0, 0, -1}, medium).x);
+}
+
+TEST(FieldSet, MixedOrdersAreRefused) {
+    const scene::Scene s = twoSpheres();
+    std::vector<NamedField> f = fieldsFor(s);
+    f[2].field = test::makeSphereField(FieldKind::ObjectOcclusion, s, 1, 0.4, 0, 4, smallLayout());
+    EXPECT_EQ(errorOf([&] { FieldSet::fromFields(s, std::move(f), options()); }),
+              "Ball.oof.vdb: SH order L = 4 differs from Lamp.srf.vdb (L = 3); bake every asset with one order");
+}
+
+TEST(RenderSetup, CameraSelection) {
+    scene::Scene s = twoSpheres();
+    EXPECT_EQ(selectCamera(s, "").name, "cam");
+    EXPECT_EQ(selectCamera(s, "side").name, "side");
+    EXPECT_EQ(selectCamera(s, "1").name, "side");
+    EXPECT_EQ(errorOf([&] { selectCamera(s, "7"); }), "analytic.gltf: camera index 7 out of range (2 cameras)");
+    EXPECT_EQ(errorOf([&] { selectCamera(s, "top"); }),
+              "analytic.gltf: no camera named \"top\" (cameras: \"cam\", \"side\")");
+    s.cameras.clear();
+    EXPECT_EQ(errorOf([&] { selectCamera(s, ""); }),
+              "analytic.gltf: no camera (the scene has no perspective camera; pass one in the glTF)");
+    RenderSettings settings;
+    EXPECT_EQ(errorOf([&] { render(s, "anywhere", settings); }),
+              "analytic.gltf: no camera (the scene has no perspective camera; pass one in the glTF)");
+}
+
+TEST(RenderSetup, PinholeCameraFollowsGltf) {
+    const scene::Camera cam = test::lookAt("cam", {0, 0, 5}, {0, 0, 0}, 0.8);
+    const PinholeCamera c(cam, 200, 100);
+    const Vec3 centre = c.direction(100, 50);
+    EXPECT_NEAR(centre.z, -1, 1e-12);
+    const Vec3 top = c.direction(100, 0); // top edge: +Y at half the vertical fov
+    EXPECT_NEAR(std::atan2(top.y, -top.z), 0.4, 1e-12);
+    const Vec3 right = c.direction(200, 50); // aspect = width / height
+    EXPECT_NEAR(right.x / -right.z, 2 * std::tan(0.4), 1e-12);
+}
+
+TEST(RenderSetup, MediumFlagsOverrideScene) {
+    scene::Scene s = twoSpheres();
+    RenderSettings settings;
+    Medium m = resolveMedium(s, settings);
+    EXPECT_EQ(m.sigmaT, 0.25);
+    EXPECT_EQ(m.sigmaS, 0.2);
+    EXPECT_EQ(m.g, 0.3);
+    settings.sigmaT = 0.5;
+    settings.g = -0.2;
+    m = resolveMedium(s, settings);
+    EXPECT_EQ(m.sigmaT, 0.5);
+    EXPECT_EQ(m.sigmaS, 0.2);
+    EXPECT_EQ(m.g, -0.2);
+    s.medium = {};
+    m = resolveMedium(s, RenderSettings{});
+    EXPECT_EQ(m.sigmaT, 0.1);
+    EXPECT_EQ(m.sigmaS, 0.1); // albedo 1 by default
+    settings = {};
+    settings.sigmaS = 0.2;
+    EXPECT_EQ(errorOf([&] { resolveMedium(s, settings); }),
+              "analytic.gltf: medium: sigma_s = 0.200000 exceeds sigma_t = 0.100000 (albedo above 1)");
+}
+
+// ---------------------------------------------------------------------------
+// The command line: assets on disk, a glTF scene, exit codes and messages.
+
+// Runs through haze-view when its main dispatches `render`, else in process
+// through runRender() (same code, stderr captured by GoogleTest).
+class RenderCommand : public ::testing::Test {
+protected:
+    void SetUp() override {
+        const test::CommandResult help = test::runCommand(std::string(HAZE_VIEW_EXE) + " render --help", dir());
+        mViaExe = help.out.find("Usage: haze-view render") != std::string::npos;
+    }
+    bool mViaExe = false;
+    static std::filesystem::path dir() {
+        static const std::filesystem::path d = test::freshTestDir("render_command");
+        return d;
+    }
+    // Writes the scene as glTF, loads it back (names and hashes as imported)
+    // and bakes its analytic fields to disk.
+    std::string writeSceneAndFields(const scene::Scene& s, bool camera, const std::string& name,
+                                    double bakeSigmaT = 0.25) {
+        const std::filesystem::path scenePath = dir() / (name + ".gltf");
+        test::writeGltf(scenePath.string(), s, camera);
+        const scene::Scene loaded = scene::loadScene(scenePath.string());
+        const std::filesystem::path fields = dir() / (name + "_fields");
+        std::filesystem::create_directories(fields);
+        for (const NamedField& f : fieldsFor(loaded, bakeSigmaT)) writeField(f.field, (fields / f.path).string());
+        return scenePath.string();
+    }
+    test::CommandResult run(const std::string& args) {
+        if (mViaExe) return test::runCommand(std::string(HAZE_VIEW_EXE) + " render " + args, dir());
+        // Split like /bin/sh for the single-quoted words shellQuote() makes.
+        std::vector<std::string> words{"render"};
+        std::string word;
+        bool quoted = false, any = false;
+        for (char c : args) {
+            if (c == '\'') {
+                quoted = !quoted;
+                any = true;
+            } else if (c == ' ' && !quoted) {
+                if (any) words.push_back(word);
+                word.clear();
+                any = false;
+            } else {
+                word += c;
+                any = true;
+            }
+        }
+        if (any) words.push_back(word);
+        std::vector<char*> argv;
+        for (std::string& w : words) argv.push_back(w.data());
+        test::CommandResult r;
+        ::testing::internal::CaptureStderr();
+        r.exitCode = runRender(int(argv.size()), argv.data());
+        r.err = ::testing::internal::GetCapturedStderr();
+        return r;
+    }
+};
+
+TEST_F(RenderCommand, RendersBothMethods) {
+    const std::string scenePath = writeSceneAndFields(twoSpheres(), true, "ok");
+    const std::string out = (dir() / "ok.exr").string();
+    test::CommandResult r =
+        run(test::shellQuote(scenePath) + " --fields " + test::shellQuote((dir() / "ok_fields").string()) + " -o " +
+            test::shellQuote(out) + " --width 32 --height 24 --planes 16 -q");
+    ASSERT_EQ(r.exitCode, 0) << r.err;
+    EXPECT_EQ(r.err, "");
+    const Image image = readExr(out);
+    for (const char* layer : {"airlight", "surface", "combined", "depth"}) EXPECT_NE(image.find(layer), nullptr) << layer;
+    r = run(test::shellQuote(scenePath) + " --method reference --spp 4 -o " + test::shellQuote(out) +
+            " --width 16 --height 12 --half -q");
+    ASSERT_EQ(r.exitCode, 0) << r.err;
+}
+
+TEST_F(RenderCommand, BadInputExitsOneWithTheReason) {
+    const std::string scenePath = writeSceneAndFields(twoSpheres(), true, "bad");
+    const std::string fields = (dir() / "bad_fields").string();
+    const std::string out = " -o " + test::shellQuote((dir() / "bad.exr").string()) + " --width 8 --height 6";
+
+    // Missing asset.
+    std::filesystem::rename(dir() / "bad_fields" / "Ball.oof.vdb", dir() / "Ball.oof.vdb.away");
+    test::CommandResult r = run(test::shellQuote(scenePath) + " --fields " + test::shellQuote(fields) + out);
+    EXPECT_EQ(r.exitCode, 1);
+    EXPECT_NE(r.err.find("Ball.oof.vdb: missing asset for object \"Ball\""), std::string::npos) << r.err;
+
+    // Wrong kind: an OOF named as the lamp's SRF.
+    std::filesystem::rename(dir() / "Ball.oof.vdb.away", dir() / "bad_fields" / "Ball.oof.vdb");
+    std::filesystem::copy_file(dir() / "bad_fields" / "Lamp.oof.vdb", dir() / "bad_fields" / "Lamp.srf.vdb",
+                               std::filesystem::copy_options::overwrite_existing);
+    r = run(test::shellQuote(scenePath) + " --fields " + test::shellQuote(fields) + out);
+    EXPECT_EQ(r.exitCode, 1);
+    EXPECT_NE(r.err.find("Lamp.srf.vdb: wrong kind: expected an SRF"), std::string::npos) << r.err;
+
+    // Stale asset: the ball's mesh changed after the bake.
+    const std::string stalePath = writeSceneAndFields(twoSpheres(), true, "stale");
+    scene::Scene edited = twoSpheres();
+    edited.objects[1].positions[5].x += 0.01;
+    test::writeGltf(stalePath, edited, true);
+    r = run(test::shellQuote(stalePath) + " --fields " + test::shellQuote((dir() / "stale_fields").string()) + out);
+    EXPECT_EQ(r.exitCode, 1);
+    EXPECT_NE(r.err.find("Ball.oof.vdb: stale asset for object \"Ball\": mesh changed since the bake (hash "),
+              std::string::npos)
+        << r.err;
+
+    // An asset baked for another object.
+    const std::string otherPath = writeSceneAndFields(twoSpheres(), true, "other");
+    std::filesystem::copy_file(dir() / "other_fields" / "Lamp.oof.vdb", dir() / "other_fields" / "Ball.oof.vdb",
+                               std::filesystem::copy_options::overwrite_existing);
+    r = run(test::shellQuote(otherPath) + " --fields " + test::shellQuote((dir() / "other_fields").string()) + out);
+    EXPECT_EQ(r.exitCode, 1);
+    EXPECT_NE(r.err.find("Ball.oof.vdb: the asset was baked for object \"Lamp\", not \"Ball\""), std::string::npos)
+        << r.err;
+
+    // σt mismatch, then allowed with a warning.
+    const std::string sigmaPath = writeSceneAndFields(twoSpheres(), true, "sigma", 0.5);
+    const std::string sigmaFields = test::shellQuote((dir() / "sigma_fields").string());
+    r = run(test::shellQuote(sigmaPath) + " --fields " + sigmaFields + out);
+    EXPECT_EQ(r.exitCode, 1);
+    EXPECT_NE(r.err.find("was baked with sigma_t = 0.5 1/m but the render uses sigma_t = 0.25 1/m"), std::string::npos)
+        << r.err;
+    r = run(test::shellQuote(sigmaPath) + " --fields " + sigmaFields + out + " --allow-sigma-mismatch");
+    EXPECT_EQ(r.exitCode, 0) << r.err;
+    EXPECT_NE(r.err.find("warning:"), std::string::npos) << r.err;
+    r = run(test::shellQuote(sigmaPath) + " --fields " + sigmaFields + out + " --sigma-t 0.5 --sigma-s 0.4");
+    EXPECT_EQ(r.exitCode, 0) << r.err; // flags override the scene's medium
+
+    // No camera.
+    const std::string noCamera = writeSceneAndFields(twoSpheres(), false, "nocam");
+    r = run(test::shellQuote(noCamera) + " --fields " + test::shellQuote((dir() / "nocam_fields").string()) + out);
+    EXPECT_EQ(r.exitCode, 1);
+    EXPECT_NE(r.err.find("nocam.gltf: no camera (the scene has no perspective camera; pass one in the glTF)"),
+              std::string::npos)
+        << r.err;
+
+    // Usage errors exit 2.
+    r = run(test::shellQuote(scenePath) + " --bogus");
+    EXPECT_EQ(r.exitCode, 2);
+    EXPECT_NE(r.err.find("unknown option \"--bogus\""), std::string::npos) << r.err;
+}
+
+} // namespace
+} // namespace haze::view

@@ -1,0 +1,278 @@
+// The fields method (DESIGN.md §5) against the reference (DESIGN.md §6) on
+// scenes whose assets are exact SH projections of spheres (analytic_fields.h):
+// what remains is the method's own error (band limit, interpolation between
+// shells, sample planes), to be compared with the floors of DESIGN.md §7.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <vector>
+
+#include "analytic_fields.h"
+#include "haze/view/render.h"
+
+namespace haze::view {
+namespace {
+
+constexpr double kLampRadius = 0.4, kOccluderRadius = 0.4;
+const Vec3 kLampCentre(0, 2.5, 0);
+constexpr double kSigmaT = 0.25, kSigmaS = 0.2;
+
+// A spherical lamp, optionally a spherical occluder under it and a floor.
+scene::Scene lampScene(double g, bool occluder, bool floor, const Affine& occluderPose = test::translation({0, 1.4, 0})) {
+    scene::Scene s = test::baseScene({5, 4, 3});
+    s.objects.push_back(test::uvSphere("Lamp", kLampRadius, 48, 96, 1, test::translation(kLampCentre)));
+    if (occluder) s.objects.push_back(test::uvSphere("Ball", kOccluderRadius, 48, 96, 0, occluderPose));
+    if (floor) s.objects.push_back(test::floorQuad("Floor", 0, 6, 0));
+    s.cameras.push_back(test::lookAt("cam", {0, 1.3, 5.5}, {0, 1.3, 0}, 0.9));
+    s.medium.sigmaT = kSigmaT;
+    s.medium.sigmaS = kSigmaS;
+    s.medium.g = g;
+    return s;
+}
+
+std::vector<NamedField> analyticFields(const scene::Scene& s, int order) {
+    std::vector<NamedField> out;
+    for (std::size_t o = 0; o < s.objects.size(); ++o) {
+        const std::string& name = s.objects[o].name;
+        if (name == "Lamp") {
+            test::LayoutSpec spec;
+            spec.rMax = 16;
+            out.push_back({name + ".srf.vdb",
+                           test::makeSphereField(FieldKind::SourceRadiance, s, o, kLampRadius, kSigmaT, order, spec)});
+        }
+        if (name == "Floor") {
+            out.push_back({name + ".oof.vdb", test::makeUnoccludedField(s, o, order)});
+        } else {
+            test::LayoutSpec spec;
+            spec.rMax = 8;
+            const double radius = name == "Lamp" ? kLampRadius : kOccluderRadius;
+            out.push_back({name + ".oof.vdb",
+                           test::makeSphereField(FieldKind::ObjectOcclusion, s, o, radius, 0, order, spec)});
+        }
+    }
+    return out;
+}
+
+FieldSet fieldSet(const scene::Scene& s, std::vector<NamedField> fields) {
+    FieldSet::Options options;
+    options.sigmaT = kSigmaT;
+    return FieldSet::fromFields(s, std::move(fields), options);
+}
+
+RenderSettings smallSettings() {
+    RenderSettings r;
+    r.width = 48;
+    r.height = 36;
+    r.planes = 256;
+    r.latticeWidth = 48;
+    r.latticeHeight = 36;
+    r.spp = 512;
+    r.seed = 1;
+    r.threads = 2;
+    return r;
+}
+
+double relativeRmse(const Image& a, const Image& b, const char* layer) {
+    const std::vector<float>& x = a.find(layer)->pixels;
+    const std::vector<float>& y = b.find(layer)->pixels;
+    double num = 0, den = 0;
+    for (std::size_t i = 0; i < x.size(); ++i) {
+        num += (double(x[i]) - y[i]) * (double(x[i]) - y[i]);
+        den += double(y[i]) * y[i];
+    }
+    return std::sqrt(num / den);
+}
+
+// Mean of the red airlight over a 3×3 block around the pixel that sees p.
+double blockMean(const Image& image, const PinholeCamera& camera, const scene::Camera& cam, const Vec3& p) {
+    const Vec3 d = p - camera.origin();
+    const Mat3 cameraFromWorld = cam.worldFromCamera.linear.transposed();
+    const Vec3 c = cameraFromWorld * d;
+    const double tanHalf = std::tan(0.5 * cam.yfov), aspect = double(image.width) / image.height;
+    const double sx = (c.x / -c.z) / (tanHalf * aspect), sy = (c.y / -c.z) / tanHalf;
+    const int px = int((sx + 1) * 0.5 * image.width), py = int((1 - sy) * 0.5 * image.height);
+    double sum = 0;
+    for (int y = py - 1; y <= py + 1; ++y)
+        for (int x = px - 1; x <= px + 1; ++x)
+            sum += image.find("airlight")->pixels[(std::size_t(y) * image.width + std::size_t(x)) * 3];
+    return sum / 9;
+}
+
+// L_in at single points against direct quadrature of DESIGN.md §2's inner
+// integral; pins the phase convention (μ = ω·v, g > 0 forward) and the
+// SH chain. At L = 8 the HG band limit at g = 0.5 is 0.5^8 ≈ 0.4%; linear
+// interpolation of the high bands of a 10° cap between 5.6° cells adds ~2%.
+// Flipping the sign of μ would change the first case by a factor of 30.
+TEST(RenderFields, InScatteringMatchesQuadratureAtPoints) {
+    const double g = 0.5;
+    const scene::Scene s = lampScene(g, false, false);
+    const FieldSet fields = fieldSet(s, analyticFields(s, 8));
+    Medium medium{kSigmaT, kSigmaS, g};
+    struct Case {
+        Vec3 x, v;
+    };
+    const std::vector<Case> cases = {
+        {{0, 1.0, 2.0}, normalize(kLampCentre - Vec3(0, 1.0, 2.0))}, // looking at the lamp: forward peak
+        {{0, 1.0, 2.0}, normalize(Vec3(0, 1.0, 2.0) - kLampCentre)}, // looking away
+        {{1.5, 2.0, 0.5}, normalize(Vec3(1, 0, -1))},
+        {{0.3, 3.6, -0.9}, normalize(Vec3(0, -1, 0.2))},
+    };
+    const double peak = 5 * kSigmaS * test::capIntegral(cases[0].x, kLampCentre, kLampRadius, cases[0].v, kSigmaT, g);
+    for (const Case& c : cases) {
+        const Vec3 got = fields.inScattering(c.x, c.v, medium);
+        const double expected = 5 * kSigmaS * test::capIntegral(c.x, kLampCentre, kLampRadius, c.v, kSigmaT, g);
+        std::printf("x (%.1f,%.1f,%.1f): fields %.6g, quadrature %.6g (%.2f%%)\n", c.x.x, c.x.y, c.x.z, got.x, expected,
+                    100 * (got.x / expected - 1));
+        EXPECT_NEAR(got.x, expected, std::max(0.04 * expected, 0.01 * peak));
+        EXPECT_NEAR(got.z / got.x, 3.0 / 5.0, 1e-5);
+    }
+}
+
+// The order sweep, with the paper's layout (32 shells × 32 × 32) and, to show
+// what is left once interpolation between samples is small, a 64³ layout.
+std::vector<double> orderSweep(double g, const std::vector<int>& orders, int resolution) {
+    const scene::Scene s = lampScene(g, false, false);
+    RenderSettings settings = smallSettings();
+    settings.method = RenderMethod::Reference;
+    const Image reference = renderReference(s, settings);
+    settings.method = RenderMethod::Fields;
+    std::vector<double> errors;
+    for (int order : orders) {
+        std::vector<NamedField> fields = analyticFields(s, order);
+        if (resolution != 32) {
+            test::LayoutSpec spec;
+            spec.nShells = spec.nTheta = spec.nPhi = resolution;
+            spec.rMax = 16;
+            fields[0].field = test::makeSphereField(FieldKind::SourceRadiance, s, 0, kLampRadius, kSigmaT, order, spec);
+        }
+        const Image image = renderFields(s, fieldSet(s, std::move(fields)), settings);
+        errors.push_back(relativeRmse(image, reference, "airlight"));
+        std::printf("sphere light, g = %.1f, L = %d, %d³ layout: airlight relative RMSE %.2f%% (256 planes)\n", g,
+                    order, resolution, 100 * errors.back());
+    }
+    return errors;
+}
+
+TEST(RenderFields, ErrorAgainstReferenceFallsWithOrder) {
+    // g = 0.3: DESIGN.md §7 (area light, exact projections): 3.5% at L = 2, 1.6% at L = 4.
+    const std::vector<double> e = orderSweep(0.3, {2, 4, 6}, 32);
+    EXPECT_LT(e[1], 0.03);
+    EXPECT_GT(e[0], e[1]);
+    // From L = 4 on, the band limit at g = 0.3 (≈ 0.3^4) is below the
+    // interpolation floor of the 32³ layout: L = 6 is no worse.
+    EXPECT_LT(e[2], e[1] + 0.003);
+    // g = 0.6: the band limit dominates, the error falls strictly with L.
+    const std::vector<double> f = orderSweep(0.6, {2, 4, 6}, 32);
+    EXPECT_GT(f[0], f[1]);
+    EXPECT_GT(f[1], f[2]);
+    // A finer layout lowers the floor (diagnostic, printed).
+    orderSweep(0.3, {4, 6}, 64);
+    // The default plane count costs little on top.
+    const scene::Scene s = lampScene(0.3, false, false);
+    RenderSettings settings = smallSettings();
+    settings.method = RenderMethod::Reference;
+    const Image reference = renderReference(s, settings);
+    RenderSettings defaults = smallSettings();
+    defaults.planes = RenderSettings{}.planes;
+    const Image coarse = renderFields(s, fieldSet(s, analyticFields(s, 4)), defaults);
+    const double err = relativeRmse(coarse, reference, "airlight");
+    std::printf("sphere light, g = 0.3, L = 4, %d planes: airlight relative RMSE %.2f%%\n", defaults.planes, 100 * err);
+    EXPECT_LT(err, 0.04);
+}
+
+TEST(RenderFields, ErrorAgainstReferenceVersusG) {
+    std::vector<double> errors;
+    for (double g : {0.0, 0.3, 0.6, 0.9}) {
+        const scene::Scene s = lampScene(g, false, false);
+        RenderSettings settings = smallSettings();
+        settings.method = RenderMethod::Reference;
+        const Image reference = renderReference(s, settings);
+        const Image image = renderFields(s, fieldSet(s, analyticFields(s, 4)), settings);
+        errors.push_back(relativeRmse(image, reference, "airlight"));
+        std::printf("sphere light, L = 4, g = %.1f: airlight relative RMSE %.2f%%\n", g, 100 * errors.back());
+    }
+    // The band limit of light × phase grows with g (DESIGN.md §7: 41% at g = 0.9 for an area light).
+    EXPECT_LT(errors[0], 0.03);
+    EXPECT_GT(errors[3], errors[1]);
+}
+
+// The airlight through the shadow shaft under the ball, relative to the same
+// pixel without the ball, against the same ratio beside the shaft: the
+// fields must give the reference's darkening factor.
+TEST(RenderFields, ShadowShaftFactorMatchesReference) {
+    const scene::Scene s = lampScene(0.3, true, true);
+    scene::Scene open = s;
+    open.objects.erase(open.objects.begin() + 1); // no ball
+    RenderSettings settings = smallSettings();
+    settings.method = RenderMethod::Reference;
+    const Image reference = renderReference(s, settings), referenceOpen = renderReference(open, settings);
+    const Image image = renderFields(s, fieldSet(s, analyticFields(s, 4)), settings);
+    const Image imageOpen = renderFields(open, fieldSet(open, analyticFields(open, 4)), settings);
+    const PinholeCamera camera(s.cameras[0], settings.width, settings.height);
+    const scene::Camera& cam = s.cameras[0];
+    const Vec3 inShaft(0, 0.6, 0), beside(1.3, 0.6, 0);
+    auto factor = [&](const Image& with, const Image& without, const Vec3& p) {
+        return blockMean(with, camera, cam, p) / blockMean(without, camera, cam, p);
+    };
+    const double refShaft = factor(reference, referenceOpen, inShaft), refBeside = factor(reference, referenceOpen, beside);
+    const double fShaft = factor(image, imageOpen, inShaft), fBeside = factor(image, imageOpen, beside);
+    std::printf("shadow shaft: airlight with/without the ball, in the shaft %.3f (fields) vs %.3f (reference); "
+                "beside %.3f vs %.3f\n",
+                fShaft, refShaft, fBeside, refBeside);
+    std::printf("shadow scene, L = 4: airlight relative RMSE %.2f%%, surface %.2f%%, combined %.2f%%\n",
+                100 * relativeRmse(image, reference, "airlight"), 100 * relativeRmse(image, reference, "surface"),
+                100 * relativeRmse(image, reference, "combined"));
+    EXPECT_LT(refShaft, refBeside - 0.05); // the test has teeth: the shaft is darker than beside it
+    EXPECT_LT(fShaft, fBeside - 0.05);
+    // The shaft's darkening relative to beside it. At L = 4 the ball's
+    // shadow is band-limited: the fields spread part of it beside the shaft
+    // (fBeside < 1), so the absolute factors differ more than their ratio.
+    const double refRatio = refShaft / refBeside, fRatio = fShaft / fBeside;
+    std::printf("shadow shaft: in/beside darkening %.3f (fields) vs %.3f (reference)\n", fRatio, refRatio);
+    EXPECT_NEAR(fRatio, refRatio, 0.06 * refRatio);
+    EXPECT_NEAR(fShaft, refShaft, 0.08 * refShaft);
+    EXPECT_LT(relativeRmse(image, reference, "airlight"), 0.08);
+}
+
+// Rigid motion without rebaking: the ball baked in pose A, rendered in pose
+// B through M = T_B·T_A⁻¹ and SH rotation, against the ball baked in pose B.
+TEST(RenderFields, RigidlyMovedOccluderMatchesRebake) {
+    Affine poseA = test::translation({-0.5, 1.2, 0.4});
+    poseA.linear = test::rotationAbout({0, 0, 1}, -0.4);
+    Affine poseB = test::translation({0.2, 1.4, 0.1});
+    poseB.linear = test::rotationAbout({1, 1, 0}, 0.7);
+    const scene::Scene sceneA = lampScene(0.3, true, true, poseA);
+    const scene::Scene sceneB = lampScene(0.3, true, true, poseB);
+    RenderSettings settings = smallSettings();
+    const Image moved = renderFields(sceneB, fieldSet(sceneB, analyticFields(sceneA, 4)), settings);
+    const Image rebaked = renderFields(sceneB, fieldSet(sceneB, analyticFields(sceneB, 4)), settings);
+    const Image stayed = renderFields(sceneA, fieldSet(sceneA, analyticFields(sceneA, 4)), settings);
+    const double e = relativeRmse(moved, rebaked, "combined");
+    const double eAir = relativeRmse(moved, rebaked, "airlight");
+    const double apart = relativeRmse(stayed, rebaked, "airlight");
+    std::printf("moved vs rebaked: combined relative RMSE %.3f%%, airlight %.3f%% (airlight pose A vs B: %.1f%%)\n", 100 * e,
+                100 * eAir, 100 * apart);
+    EXPECT_LT(e, 0.002);
+    EXPECT_LT(eAir, 0.002);
+    EXPECT_GT(apart, 10 * eAir); // the move matters
+}
+
+TEST(RenderFields, DeterministicForAnyThreadCount) {
+    const scene::Scene s = lampScene(0.3, true, true);
+    const FieldSet fields = fieldSet(s, analyticFields(s, 4));
+    RenderSettings settings = smallSettings();
+    settings.planes = 32;
+    settings.latticeWidth = 20;
+    settings.latticeHeight = 16;
+    settings.threads = 1;
+    const Image a = renderFields(s, fields, settings);
+    settings.threads = 3;
+    const Image b = renderFields(s, fields, settings);
+    EXPECT_EQ(a.find("combined")->pixels, b.find("combined")->pixels);
+    EXPECT_EQ(a.find("depth")->pixels, b.find("depth")->pixels);
+}
+
+} // namespace
+} // namespace haze::view
