@@ -25,6 +25,13 @@ std::string_view toString(FieldKind kind);
 /// Parses "srf" / "oof"; throws haze::Error naming `context` otherwise.
 FieldKind parseFieldKind(std::string_view text, const std::string& context);
 
+/// Layout limits of format/SPEC.md §9 (checked by ShellLayout::check and
+/// validate()); they bound memory and keep every index in 32 bits.
+constexpr int kMinShells = 2, kMaxShells = 1024;
+constexpr int kMaxTheta = 1024, kMaxPhi = 2048;
+/// Largest number of floats (samples × channels × coefficients) in one field.
+constexpr std::uint64_t kMaxFieldFloats = std::uint64_t(1) << 31;
+
 /// The sampling layout, in the field frame: the world frame of the bake pose
 /// (format/SPEC.md §4). Lengths in metres, angles in radians.
 ///

@@ -1,0 +1,734 @@
+// Field assets as OpenVDB files (format/SPEC.md). The only translation unit
+// that includes OpenVDB: it is slow to compile, so everything VDB lives here.
+#include "haze/format/field_io.h"
+
+#include <openvdb/io/File.h>
+#include <openvdb/openvdb.h>
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <mutex>
+#include <set>
+#include <sstream>
+
+#include "haze/format/atomic_file.h"
+#include "haze/format/error.h"
+#include "haze/format/hash.h"
+#include "haze/format/sh.h"
+#include "haze/format/version.h"
+
+namespace haze {
+namespace {
+
+// ---- Metadata keys and fixed values (SPEC §6) ------------------------------
+
+constexpr const char* kKeyFormat = "haze:format";
+constexpr const char* kKeyVersionMajor = "haze:format_version_major";
+constexpr const char* kKeyVersionMinor = "haze:format_version_minor";
+constexpr const char* kKeyKind = "haze:kind";
+constexpr const char* kKeyShOrder = "haze:sh_order";
+constexpr const char* kKeyShBasis = "haze:sh_basis";
+constexpr const char* kKeyCentre = "haze:centre";
+constexpr const char* kKeyBoundingRadius = "haze:bounding_radius";
+constexpr const char* kKeyNShells = "haze:n_shells";
+constexpr const char* kKeyRMin = "haze:r_min";
+constexpr const char* kKeyRMax = "haze:r_max";
+constexpr const char* kKeyRadialSpacing = "haze:radial_spacing";
+constexpr const char* kKeyNTheta = "haze:n_theta";
+constexpr const char* kKeyNPhi = "haze:n_phi";
+constexpr const char* kKeyPolarAxis = "haze:polar_axis";
+constexpr const char* kKeyAzimuthZero = "haze:azimuth_zero";
+constexpr const char* kKeySigmaT = "haze:sigma_t";
+constexpr const char* kKeyWorldFromObject = "haze:world_from_object";
+constexpr const char* kKeySourceFile = "haze:source_file";
+constexpr const char* kKeyNodeName = "haze:node_name";
+constexpr const char* kKeySourceMeshHash = "haze:source_mesh_hash";
+constexpr const char* kKeyBakeParametersHash = "haze:bake_parameters_hash";
+constexpr const char* kKeyBakeParameters = "haze:bake_parameters";
+constexpr const char* kKeyGenerator = "haze:generator";
+constexpr const char* kKeyRaysPerSample = "haze:rays_per_sample";
+constexpr const char* kKeyProjectionNoise = "haze:projection_noise";
+constexpr const char* kKeyFarField = "haze:far_field";
+constexpr const char* kKeyFarFieldRadius = "haze:far_field_radius";
+constexpr const char* kKeyStorage = "haze:storage";
+constexpr const char* kKeyCompression = "haze:compression";
+constexpr const char* kKeyCoefficientSha256 = "haze:coefficient_sha256";
+
+constexpr const char* kShBasisName = "real-orthonormal-condon-shortley-zpolar";
+constexpr const char* kRadialSpacingGeometric = "geometric";
+constexpr const char* kPolarAxis = "+Y";
+constexpr const char* kAzimuthZero = "+Z";
+
+/// Every key this build interprets; all others go to FieldMetadata::extra.
+const std::set<std::string>& reservedKeys() {
+    static const std::set<std::string> keys = {
+        kKeyFormat, kKeyVersionMajor, kKeyVersionMinor, kKeyKind, kKeyShOrder, kKeyShBasis, kKeyCentre,
+        kKeyBoundingRadius, kKeyNShells, kKeyRMin, kKeyRMax, kKeyRadialSpacing, kKeyNTheta, kKeyNPhi,
+        kKeyPolarAxis, kKeyAzimuthZero, kKeySigmaT, kKeyWorldFromObject, kKeySourceFile, kKeyNodeName,
+        kKeySourceMeshHash, kKeyBakeParametersHash, kKeyBakeParameters, kKeyGenerator, kKeyRaysPerSample,
+        kKeyProjectionNoise, kKeyFarField, kKeyFarFieldRadius, kKeyStorage, kKeyCompression,
+        kKeyCoefficientSha256};
+    return keys;
+}
+
+void initializeOpenVdb() {
+    static std::once_flag once;
+    std::call_once(once, [] { openvdb::initialize(); });
+}
+
+std::string gridName(int n) {
+    char name[16];
+    std::snprintf(name, sizeof name, "sh_%02d", n);
+    return name;
+}
+
+// ---- Typed metadata access -------------------------------------------------
+
+template <class T> struct MetaTypeName;
+template <> struct MetaTypeName<bool> { static constexpr const char* value = "bool"; };
+template <> struct MetaTypeName<std::int32_t> { static constexpr const char* value = "int32"; };
+template <> struct MetaTypeName<std::int64_t> { static constexpr const char* value = "int64"; };
+template <> struct MetaTypeName<float> { static constexpr const char* value = "float"; };
+template <> struct MetaTypeName<double> { static constexpr const char* value = "double"; };
+template <> struct MetaTypeName<std::string> { static constexpr const char* value = "string"; };
+template <> struct MetaTypeName<openvdb::Vec3d> { static constexpr const char* value = "vec3d"; };
+
+/// The value of `key` if present; throws when present with another type.
+template <class T>
+const T* findMeta(const openvdb::MetaMap& meta, const std::string& key, const std::string& path) {
+    const openvdb::Metadata::ConstPtr base = meta[key];
+    if (!base) return nullptr;
+    const auto* typed = dynamic_cast<const openvdb::TypedMetadata<T>*>(base.get());
+    if (!typed)
+        throw Error(path + ": metadata " + key + " has type " + base->typeName() + ", expected " +
+                    MetaTypeName<T>::value);
+    return &typed->value();
+}
+
+template <class T> T requiredMeta(const openvdb::MetaMap& meta, const std::string& key, const std::string& path) {
+    const T* value = findMeta<T>(meta, key, path);
+    if (!value) throw Error(path + ": required metadata " + key + " is missing");
+    return *value;
+}
+
+template <class T>
+T optionalMeta(const openvdb::MetaMap& meta, const std::string& key, const std::string& path, T fallback) {
+    const T* value = findMeta<T>(meta, key, path);
+    return value ? *value : fallback;
+}
+
+std::string requireValue(const openvdb::MetaMap& meta, const std::string& key, const std::string& path,
+                         const char* expected) {
+    const std::string value = requiredMeta<std::string>(meta, key, path);
+    if (value != expected)
+        throw Error(path + ": metadata " + key + " = \"" + value + "\" is not supported (this reader knows \"" +
+                    expected + "\")");
+    return value;
+}
+
+/// SPEC §6.2: 16 numbers, row-major, separated by single spaces, printed in the
+/// shortest form that reads back to the same double (std::to_chars) so the
+/// transform round-trips exactly and independently of the C locale.
+std::string formatMatrix(const Affine& transform) {
+    std::string text;
+    const auto values = transform.toMatrix4();
+    for (std::size_t i = 0; i < values.size(); ++i) {
+        char buffer[64];
+        const auto result = std::to_chars(buffer, buffer + sizeof buffer, values[i]);
+        if (i) text += ' ';
+        text.append(buffer, result.ptr);
+    }
+    return text;
+}
+
+Affine parseMatrix(const std::string& text, const std::string& path) {
+    std::array<double, 16> values{};
+    const char* p = text.data();
+    const char* end = text.data() + text.size();
+    for (std::size_t i = 0; i < values.size(); ++i) {
+        while (p < end && *p == ' ') ++p;
+        const auto result = std::from_chars(p, end, values[i]);
+        if (result.ec != std::errc())
+            throw Error(path + ": metadata " + kKeyWorldFromObject + ": number " + std::to_string(i + 1) +
+                        " of 16 is missing or malformed in \"" + text + "\"");
+        p = result.ptr;
+    }
+    while (p < end && *p == ' ') ++p;
+    if (p != end)
+        throw Error(path + ": metadata " + kKeyWorldFromObject + ": trailing text after 16 numbers in \"" + text +
+                    "\"");
+    if (values[12] != 0 || values[13] != 0 || values[14] != 0 || values[15] != 1)
+        throw Error(path + ": metadata " + kKeyWorldFromObject + ": last row must be 0 0 0 1 (an affine transform)");
+    return Affine::fromMatrix4(values);
+}
+
+const char* compressionName(Compression c) {
+    switch (c) {
+    case Compression::Blosc: return "blosc";
+    case Compression::Zip: return "zip";
+    case Compression::None: return "none";
+    }
+    return "none";
+}
+
+/// Hash of the coefficients as a reader will see them (SPEC §6.3): SHA-256 of
+/// Field::coefficients as little-endian IEEE float32 in its sample-major order.
+/// With float16 storage the writer hashes the values after half rounding.
+std::string coefficientHash(const std::vector<float>& values, bool roundToHalf) {
+    Sha256 hash;
+    constexpr std::size_t kChunk = 4096;
+    std::uint32_t words[kChunk];
+    std::uint8_t bytes[kChunk * 4];
+    for (std::size_t start = 0; start < values.size(); start += kChunk) {
+        const std::size_t count = std::min(kChunk, values.size() - start);
+        for (std::size_t n = 0; n < count; ++n) {
+            float v = values[start + n];
+            if (roundToHalf) v = float(openvdb::math::half(v)); // the conversion OpenVDB's writer applies
+            std::memcpy(&words[n], &v, 4);
+            for (int b = 0; b < 4; ++b) bytes[4 * n + b] = std::uint8_t(words[n] >> (8 * b));
+        }
+        hash.update(bytes, count * 4);
+    }
+    return hash.hexDigest();
+}
+
+// ---- Extra (unknown) metadata ----------------------------------------------
+
+openvdb::Metadata::Ptr toOpenVdb(const MetadataValue& value) {
+    return std::visit(
+        [](const auto& v) -> openvdb::Metadata::Ptr {
+            using T = std::decay_t<decltype(v)>;
+            if constexpr (std::is_same_v<T, Vec3>)
+                return openvdb::Metadata::Ptr(new openvdb::Vec3DMetadata(openvdb::Vec3d(v.x, v.y, v.z)));
+            else
+                return openvdb::Metadata::Ptr(new openvdb::TypedMetadata<T>(v));
+        },
+        value);
+}
+
+/// Converts a metadata value of a type MetadataValue can hold; false otherwise.
+bool fromOpenVdb(const openvdb::Metadata& meta, MetadataValue& out) {
+    if (auto* b = dynamic_cast<const openvdb::BoolMetadata*>(&meta)) out = b->value();
+    else if (auto* i = dynamic_cast<const openvdb::Int32Metadata*>(&meta)) out = i->value();
+    else if (auto* l = dynamic_cast<const openvdb::Int64Metadata*>(&meta)) out = l->value();
+    else if (auto* f = dynamic_cast<const openvdb::FloatMetadata*>(&meta)) out = f->value();
+    else if (auto* d = dynamic_cast<const openvdb::DoubleMetadata*>(&meta)) out = d->value();
+    else if (auto* s = dynamic_cast<const openvdb::StringMetadata*>(&meta)) out = s->value();
+    else if (auto* v = dynamic_cast<const openvdb::Vec3DMetadata*>(&meta))
+        out = Vec3(v->value().x(), v->value().y(), v->value().z());
+    else return false;
+    return true;
+}
+
+// ---- Versioning ------------------------------------------------------------
+
+/// The one place where files of older minor versions are brought up to the
+/// current in-memory model (SPEC §8). v1.0 is the first release, so there is
+/// nothing to convert yet; a v1.1 feature adds a `minor < kFieldFormatMinor…`
+/// branch here that fills in its keys. Libraries do not log: callers that
+/// care see the version in FieldFileInfo.
+void upgradeMetadata(openvdb::MetaMap& /*meta*/, int major, int minor, const std::string& path) {
+    if (major != kFieldFormatMajor || minor < kFieldFormatMinorInitial)
+        throw Error(path + ": cannot upgrade format version " + std::to_string(major) + "." + std::to_string(minor));
+}
+
+struct VersionedHeader {
+    int major = 0, minor = 0;
+    Field header;
+    bool savedAsHalf = false;
+    std::string compression;
+    std::string coefficientSha256;
+};
+
+VersionedHeader parseHeader(openvdb::MetaMap meta, const std::string& path) {
+    VersionedHeader out;
+    const std::string* format = findMeta<std::string>(meta, kKeyFormat, path);
+    if (!format)
+        throw Error(path + ": not a haze field asset (OpenVDB file without " + std::string(kKeyFormat) +
+                    " metadata)");
+    if (*format != kFieldFormatName)
+        throw Error(path + ": not a haze field asset (" + kKeyFormat + " = \"" + *format + "\", expected \"" +
+                    kFieldFormatName + "\")");
+    out.major = requiredMeta<std::int32_t>(meta, kKeyVersionMajor, path);
+    out.minor = requiredMeta<std::int32_t>(meta, kKeyVersionMinor, path);
+    const std::string supported = std::to_string(kFieldFormatMajor) + "." + std::to_string(kFieldFormatMinor);
+    const std::string found = std::to_string(out.major) + "." + std::to_string(out.minor);
+    if (out.major > kFieldFormatMajor)
+        throw Error(path + ": format version " + found + " is newer than this reader supports (" + supported + ")");
+    if (out.major < kFieldFormatMajor || out.minor < 0)
+        throw Error(path + ": format version " + found + " is not supported by this reader (" + supported + ")");
+    upgradeMetadata(meta, out.major, out.minor, path);
+
+    Field& f = out.header;
+    f.kind = parseFieldKind(requiredMeta<std::string>(meta, kKeyKind, path), path + ": metadata " + kKeyKind);
+    f.shOrder = requiredMeta<std::int32_t>(meta, kKeyShOrder, path);
+    if (f.shOrder < 1 || f.shOrder > sh::kMaxOrder)
+        throw Error(path + ": metadata " + kKeyShOrder + " = " + std::to_string(f.shOrder) + " outside [1, " +
+                    std::to_string(sh::kMaxOrder) + "]");
+    requireValue(meta, kKeyShBasis, path, kShBasisName);
+    requireValue(meta, kKeyRadialSpacing, path, kRadialSpacingGeometric);
+    requireValue(meta, kKeyPolarAxis, path, kPolarAxis);
+    requireValue(meta, kKeyAzimuthZero, path, kAzimuthZero);
+
+    ShellLayout& g = f.layout;
+    const openvdb::Vec3d c = requiredMeta<openvdb::Vec3d>(meta, kKeyCentre, path);
+    g.centre = Vec3(c.x(), c.y(), c.z());
+    g.boundingRadius = requiredMeta<double>(meta, kKeyBoundingRadius, path);
+    g.nShells = requiredMeta<std::int32_t>(meta, kKeyNShells, path);
+    g.nTheta = requiredMeta<std::int32_t>(meta, kKeyNTheta, path);
+    g.nPhi = requiredMeta<std::int32_t>(meta, kKeyNPhi, path);
+    g.rMin = requiredMeta<double>(meta, kKeyRMin, path);
+    g.rMax = requiredMeta<double>(meta, kKeyRMax, path);
+    g.check(path);
+
+    FieldMetadata& m = f.metadata;
+    m.generator = requiredMeta<std::string>(meta, kKeyGenerator, path);
+    m.nodeName = requiredMeta<std::string>(meta, kKeyNodeName, path);
+    m.sourceMeshHash = requiredMeta<std::string>(meta, kKeySourceMeshHash, path);
+    m.worldFromObject = parseMatrix(requiredMeta<std::string>(meta, kKeyWorldFromObject, path), path);
+    m.sigmaT = f.kind == FieldKind::SourceRadiance ? requiredMeta<double>(meta, kKeySigmaT, path)
+                                                    : optionalMeta<double>(meta, kKeySigmaT, path, 0.0);
+    m.sourceFile = optionalMeta<std::string>(meta, kKeySourceFile, path, "");
+    m.bakeParametersHash = optionalMeta<std::string>(meta, kKeyBakeParametersHash, path, "");
+    m.bakeParametersJson = optionalMeta<std::string>(meta, kKeyBakeParameters, path, "");
+    m.raysPerSample = optionalMeta<std::int64_t>(meta, kKeyRaysPerSample, path, 0);
+    m.projectionNoise = optionalMeta<double>(meta, kKeyProjectionNoise, path, 0.0);
+    const std::string farField = optionalMeta<std::string>(meta, kKeyFarField, path, "none");
+    if (farField == "none") m.farField = FarField::None;
+    else if (farField == "cap") m.farField = FarField::Cap;
+    else
+        throw Error(path + ": metadata " + kKeyFarField + " = \"" + farField +
+                    "\" is not supported (expected \"none\" or \"cap\")");
+    m.farFieldRadius = optionalMeta<double>(meta, kKeyFarFieldRadius, path, 0.0);
+
+    const std::string storage = requiredMeta<std::string>(meta, kKeyStorage, path);
+    if (storage != "float32" && storage != "float16")
+        throw Error(path + ": metadata " + kKeyStorage + " = \"" + storage +
+                    "\" is not supported (expected \"float32\" or \"float16\")");
+    out.savedAsHalf = storage == "float16";
+    out.compression = optionalMeta<std::string>(meta, kKeyCompression, path, "");
+    out.coefficientSha256 = optionalMeta<std::string>(meta, kKeyCoefficientSha256, path, "");
+
+    for (auto it = meta.beginMeta(); it != meta.endMeta(); ++it) {
+        if (reservedKeys().count(it->first) || !it->second) continue;
+        MetadataValue value;
+        // Types outside MetadataValue (SPEC §6.4) cannot be carried; they are dropped.
+        if (fromOpenVdb(*it->second, value)) m.extra.emplace(it->first, std::move(value));
+    }
+    return out;
+}
+
+// ---- File access -------------------------------------------------------------
+
+/// Cheap checks before OpenVDB sees the file, so the common mistakes get a
+/// plain message (OpenVDB's are about streams, not files).
+std::int64_t checkFile(const std::string& path) {
+    std::error_code ec;
+    const auto status = std::filesystem::status(path, ec);
+    if (ec || !std::filesystem::exists(status)) throw Error(path + ": cannot open: no such file");
+    if (!std::filesystem::is_regular_file(status)) throw Error(path + ": cannot open: not a regular file");
+    const auto size = std::filesystem::file_size(path, ec);
+    if (ec) throw Error(path + ": cannot read its size: " + ec.message());
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw Error(path + ": cannot open: " + std::strerror(errno));
+    if (size == 0) throw Error(path + ": empty file (not an OpenVDB file)");
+    unsigned char magic[8] = {};
+    in.read(reinterpret_cast<char*>(magic), 8);
+    std::int64_t value = 0;
+    for (int b = 7; b >= 0; --b) value = (value << 8) | magic[b];
+    if (in.gcount() != 8 || value != std::int64_t(openvdb::OPENVDB_MAGIC))
+        throw Error(path + ": not an OpenVDB file (bad magic)");
+    return std::int64_t(size);
+}
+
+/// Bounds-checked walk over the OpenVDB container before OpenVDB parses it.
+/// OpenVDB trusts the counts and lengths it reads (a truncated file makes
+/// MetaMap::readMeta loop over billions of entries from a failed stream), so
+/// every count, string length, metadata size and grid offset is checked here
+/// against the file size first. Layout (OpenVDB file format 222–224): magic,
+/// file version, library version, has-offsets flag, 36-byte UUID, file
+/// MetaMap, grid count, then per grid a descriptor (name, type, instance
+/// parent, grid/block/end offsets) followed by the grid at its offset, which
+/// starts with its compression flags and its own MetaMap.
+class ContainerScan {
+public:
+    ContainerScan(const std::string& path, std::uint64_t size) : mPath(path), mSize(size), mIn(path, std::ios::binary) {
+        if (!mIn) throw Error(path + ": cannot open: " + std::strerror(errno));
+    }
+
+    void run() {
+        skip(8); // magic, checked by checkFile
+        const std::uint32_t version = u32("file version");
+        if (version < kMinFileVersion || version > openvdb::OPENVDB_FILE_VERSION)
+            throw Error(mPath + ": OpenVDB file version " + std::to_string(version) + " is not supported (" +
+                        std::to_string(kMinFileVersion) + "–" + std::to_string(openvdb::OPENVDB_FILE_VERSION) + ")");
+        skip(8); // library major, minor
+        char hasOffsets = 0;
+        read(&hasOffsets, 1, "header");
+        if (hasOffsets != 1) throw Error(mPath + ": OpenVDB file without grid offsets (not written by haze)");
+        skip(36); // UUID
+        metaMap("file metadata");
+        const std::int32_t grids = i32("grid count");
+        if (grids < 0 || grids > kMaxGrids)
+            throw Error(mPath + ": corrupted: grid count " + std::to_string(grids));
+        for (std::int32_t g = 0; g < grids; ++g) {
+            const std::string where = "grid descriptor " + std::to_string(g);
+            string(where);
+            string(where);
+            string(where);
+            const std::int64_t gridPos = i64(where), blockPos = i64(where), endPos = i64(where);
+            if (!(std::int64_t(mPos) <= gridPos && gridPos <= blockPos && blockPos <= endPos))
+                throw Error(mPath + ": corrupted: " + where + " has inconsistent offsets");
+            if (std::uint64_t(endPos) > mSize)
+                throw Error(mPath + ": truncated: grid " + std::to_string(g) + " ends at byte " +
+                            std::to_string(endPos) + " of a " + std::to_string(mSize) + "-byte file");
+            seek(std::uint64_t(gridPos));
+            skip(4); // compression flags
+            metaMap("grid " + std::to_string(g) + " metadata");
+            if (mPos > std::uint64_t(blockPos))
+                throw Error(mPath + ": corrupted: grid " + std::to_string(g) + " metadata overruns its data");
+            seek(std::uint64_t(endPos));
+        }
+        if (mPos != mSize)
+            throw Error(mPath + ": corrupted: " + std::to_string(mSize - mPos) + " unexpected bytes after the last grid");
+    }
+
+private:
+    static constexpr std::uint32_t kMinFileVersion = 222; // per-grid compression flags
+    static constexpr std::int32_t kMaxGrids = 4096;
+
+    [[noreturn]] void truncated(const std::string& where) {
+        throw Error(mPath + ": truncated: " + where + " runs past the end of the file (" + std::to_string(mSize) +
+                    " bytes)");
+    }
+    void read(void* out, std::uint64_t n, const std::string& where) {
+        if (n > mSize - mPos) truncated(where);
+        mIn.read(static_cast<char*>(out), std::streamsize(n));
+        if (!mIn) throw Error(mPath + ": read error in " + where);
+        mPos += n;
+    }
+    void seek(std::uint64_t at) {
+        if (at > mSize) truncated("an offset");
+        mIn.seekg(std::streamoff(at));
+        mPos = at;
+    }
+    void skip(std::uint64_t n) {
+        if (n > mSize - mPos) truncated("the header");
+        seek(mPos + n);
+    }
+    std::uint32_t u32(const std::string& where) {
+        unsigned char b[4];
+        read(b, 4, where);
+        return std::uint32_t(b[0]) | std::uint32_t(b[1]) << 8 | std::uint32_t(b[2]) << 16 | std::uint32_t(b[3]) << 24;
+    }
+    std::int32_t i32(const std::string& where) { return std::int32_t(u32(where)); }
+    std::int64_t i64(const std::string& where) {
+        const std::uint64_t lo = u32(where), hi = u32(where);
+        return std::int64_t(lo | hi << 32);
+    }
+    void string(const std::string& where) {
+        const std::uint32_t length = u32(where);
+        if (length > mSize - mPos) truncated(where);
+        skip(length);
+    }
+    void metaMap(const std::string& where) {
+        const std::int32_t count = i32(where);
+        // Each entry takes at least 12 bytes (three length fields).
+        if (count < 0 || std::uint64_t(count) > (mSize - mPos) / 12)
+            throw Error(mPath + ": corrupted: " + where + " claims " + std::to_string(count) + " entries");
+        for (std::int32_t n = 0; n < count; ++n) {
+            string(where);
+            string(where);
+            string(where); // the value: a byte count and the bytes
+        }
+    }
+
+    std::string mPath;
+    std::uint64_t mSize;
+    std::ifstream mIn;
+    std::uint64_t mPos = 0;
+};
+
+/// Runs `body`, turning every OpenVDB and standard exception into haze::Error
+/// naming the file: a corrupted file can make OpenVDB throw from deep inside.
+template <class Body> auto guarded(const std::string& path, const char* what, Body&& body) {
+    try {
+        return body();
+    } catch (const Error&) {
+        throw;
+    } catch (const openvdb::Exception& e) {
+        throw Error(path + ": " + what + ": " + e.what());
+    } catch (const std::bad_alloc&) {
+        throw Error(path + ": " + what + ": out of memory (corrupted size field?)");
+    } catch (const std::exception& e) {
+        throw Error(path + ": " + what + ": " + e.what());
+    }
+}
+
+template <class GridT> void checkGridShape(const openvdb::GridBase& grid, const ShellLayout& g, const std::string& path) {
+    const openvdb::CoordBBox bbox = grid.evalActiveVoxelBoundingBox();
+    const openvdb::CoordBBox expected(openvdb::Coord(0, 0, 0),
+                                      openvdb::Coord(g.nShells - 1, g.nTheta - 1, g.nPhi - 1));
+    const auto active = grid.activeVoxelCount();
+    if (active != openvdb::Index64(g.sampleCount()) || bbox != expected) {
+        std::ostringstream s;
+        s << path << ": grid " << grid.getName() << ": " << active << " active voxels in " << bbox.min() << "–"
+          << bbox.max() << ", expected " << g.sampleCount() << " in " << expected.min() << "–" << expected.max();
+        throw Error(s.str());
+    }
+    if (!grid.transform().isIdentity())
+        throw Error(path + ": grid " + grid.getName() + ": transform is not the identity (SPEC §4)");
+}
+
+/// The grids in coefficient order sh_00 … sh_{N−1}. OpenVDB hands grids back
+/// sorted by name, not in file order, so they are matched by name.
+std::vector<openvdb::GridBase::Ptr> gridsInOrder(const openvdb::GridPtrVecPtr& grids, const Field& f,
+                                                 const std::string& path) {
+    const int nCoeff = f.coefficientCount();
+    if (!grids || int(grids->size()) != nCoeff)
+        throw Error(path + ": holds " + std::to_string(grids ? grids->size() : 0) + " grids, SH order " +
+                    std::to_string(f.shOrder) + " needs " + std::to_string(nCoeff));
+    std::vector<openvdb::GridBase::Ptr> ordered(static_cast<std::size_t>(nCoeff));
+    for (const auto& grid : *grids) {
+        const std::string& name = grid->getName();
+        int n = -1;
+        for (int m = 0; m < nCoeff; ++m)
+            if (name == gridName(m)) n = m;
+        if (n < 0)
+            throw Error(path + ": unexpected grid \"" + name + "\" (an order-" + std::to_string(f.shOrder) +
+                        " field has grids sh_00 … " + gridName(nCoeff - 1) + ")");
+        if (ordered[std::size_t(n)]) throw Error(path + ": grid " + name + " appears twice");
+        ordered[std::size_t(n)] = grid;
+    }
+    return ordered;
+}
+
+} // namespace
+
+void writeField(const Field& field, const std::string& path, const FieldWriteOptions& options) {
+    const auto issues = validate(field);
+    if (!issues.empty()) {
+        std::string message = path + ": refusing to write an invalid field: " + issues.front().where + ": " +
+                              issues.front().message;
+        if (issues.size() > 1) message += " (and " + std::to_string(issues.size() - 1) + " more)";
+        throw Error(message);
+    }
+    for (const auto& [key, value] : field.metadata.extra)
+        if (reservedKeys().count(key))
+            throw Error(path + ": metadata extra key " + key + " collides with a key the format defines");
+    initializeOpenVdb();
+    const bool half = options.precision == StoragePrecision::Float16;
+    if (half) {
+        // Beyond ±65504 a half is infinite and the file would fail validation on read.
+        for (std::size_t n = 0; n < field.coefficients.size(); ++n)
+            if (!std::isfinite(float(openvdb::math::half(field.coefficients[n]))))
+                throw Error(path + ": coefficient " + std::to_string(field.coefficients[n]) +
+                            " is outside the float16 range (|x| < 65520); write float32 storage");
+    }
+
+    guarded(path, "write failed", [&] {
+        const ShellLayout& g = field.layout;
+        const int nCoeff = field.coefficientCount();
+        const bool rgb = field.kind == FieldKind::SourceRadiance;
+        const int stride = field.sampleStride();
+        openvdb::GridPtrVec grids;
+        for (int n = 0; n < nCoeff; ++n) {
+            openvdb::GridBase::Ptr base;
+            auto fill = [&](auto grid, auto valueAt) {
+                auto accessor = grid->getAccessor();
+                for (int i = 0; i < g.nShells; ++i)
+                    for (int j = 0; j < g.nTheta; ++j)
+                        for (int k = 0; k < g.nPhi; ++k)
+                            accessor.setValue(openvdb::Coord(i, j, k), valueAt(field.sample(i, j, k)));
+                // Exact-equality pruning folds constant leaves into active tiles:
+                // smaller files, identical values.
+                grid->pruneGrid(0.0f);
+                base = grid;
+            };
+            if (rgb)
+                fill(openvdb::Vec3SGrid::create(openvdb::Vec3s(0.0f)), [&](const float* s) {
+                    return openvdb::Vec3s(s[0 * nCoeff + n], s[1 * nCoeff + n], s[2 * nCoeff + n]);
+                });
+            else
+                fill(openvdb::FloatGrid::create(0.0f), [&](const float* s) { return s[n]; });
+            (void)stride;
+            base->setName(gridName(n));
+            base->setSaveFloatAsHalf(half);
+            grids.push_back(base);
+        }
+
+        const FieldMetadata& m = field.metadata;
+        openvdb::MetaMap meta;
+        meta.insertMeta(kKeyFormat, openvdb::StringMetadata(kFieldFormatName));
+        meta.insertMeta(kKeyVersionMajor, openvdb::Int32Metadata(kFieldFormatMajor));
+        meta.insertMeta(kKeyVersionMinor, openvdb::Int32Metadata(kFieldFormatMinor));
+        meta.insertMeta(kKeyKind, openvdb::StringMetadata(std::string(toString(field.kind))));
+        meta.insertMeta(kKeyShOrder, openvdb::Int32Metadata(field.shOrder));
+        meta.insertMeta(kKeyShBasis, openvdb::StringMetadata(kShBasisName));
+        meta.insertMeta(kKeyCentre, openvdb::Vec3DMetadata(openvdb::Vec3d(g.centre.x, g.centre.y, g.centre.z)));
+        meta.insertMeta(kKeyBoundingRadius, openvdb::DoubleMetadata(g.boundingRadius));
+        meta.insertMeta(kKeyNShells, openvdb::Int32Metadata(g.nShells));
+        meta.insertMeta(kKeyRMin, openvdb::DoubleMetadata(g.rMin));
+        meta.insertMeta(kKeyRMax, openvdb::DoubleMetadata(g.rMax));
+        meta.insertMeta(kKeyRadialSpacing, openvdb::StringMetadata(kRadialSpacingGeometric));
+        meta.insertMeta(kKeyNTheta, openvdb::Int32Metadata(g.nTheta));
+        meta.insertMeta(kKeyNPhi, openvdb::Int32Metadata(g.nPhi));
+        meta.insertMeta(kKeyPolarAxis, openvdb::StringMetadata(kPolarAxis));
+        meta.insertMeta(kKeyAzimuthZero, openvdb::StringMetadata(kAzimuthZero));
+        meta.insertMeta(kKeySigmaT, openvdb::DoubleMetadata(m.sigmaT));
+        meta.insertMeta(kKeyWorldFromObject, openvdb::StringMetadata(formatMatrix(m.worldFromObject)));
+        meta.insertMeta(kKeySourceFile, openvdb::StringMetadata(m.sourceFile));
+        meta.insertMeta(kKeyNodeName, openvdb::StringMetadata(m.nodeName));
+        meta.insertMeta(kKeySourceMeshHash, openvdb::StringMetadata(m.sourceMeshHash));
+        meta.insertMeta(kKeyBakeParametersHash, openvdb::StringMetadata(m.bakeParametersHash));
+        meta.insertMeta(kKeyBakeParameters, openvdb::StringMetadata(m.bakeParametersJson));
+        meta.insertMeta(kKeyGenerator, openvdb::StringMetadata(m.generator));
+        meta.insertMeta(kKeyRaysPerSample, openvdb::Int64Metadata(m.raysPerSample));
+        meta.insertMeta(kKeyProjectionNoise, openvdb::DoubleMetadata(m.projectionNoise));
+        meta.insertMeta(kKeyFarField, openvdb::StringMetadata(m.farField == FarField::Cap ? "cap" : "none"));
+        meta.insertMeta(kKeyFarFieldRadius, openvdb::DoubleMetadata(m.farFieldRadius));
+        meta.insertMeta(kKeyStorage, openvdb::StringMetadata(half ? "float16" : "float32"));
+        meta.insertMeta(kKeyCompression, openvdb::StringMetadata(compressionName(options.compression)));
+        meta.insertMeta(kKeyCoefficientSha256, openvdb::StringMetadata(coefficientHash(field.coefficients, half)));
+        for (const auto& [key, value] : m.extra) meta.insertMeta(key, *toOpenVdb(value));
+
+        std::uint32_t flags = openvdb::io::COMPRESS_ACTIVE_MASK;
+        if (options.compression == Compression::Blosc) flags |= openvdb::io::COMPRESS_BLOSC;
+        if (options.compression == Compression::Zip) flags |= openvdb::io::COMPRESS_ZIP;
+
+        writeFileAtomically(path, [&](const std::string& temporary) {
+            guarded(path, "write failed", [&] {
+                openvdb::io::File file(temporary);
+                file.setCompression(flags);
+                file.write(grids, meta);
+                file.close();
+                std::error_code ec;
+                if (std::filesystem::file_size(temporary, ec) == 0 || ec)
+                    throw Error(path + ": write failed: temporary file " + temporary + " is empty");
+            });
+        });
+    });
+}
+
+FieldFileInfo readFieldInfo(const std::string& path) {
+    FieldFileInfo info;
+    info.path = path;
+    info.fileSizeBytes = checkFile(path);
+    ContainerScan(path, std::uint64_t(info.fileSizeBytes)).run();
+    initializeOpenVdb();
+    guarded(path, "cannot read", [&] {
+        openvdb::io::File file(path);
+        file.open(false);
+        VersionedHeader header = parseHeader(*file.getMetadata(), path);
+        info.versionMajor = header.major;
+        info.versionMinor = header.minor;
+        info.compression = header.compression;
+        info.header = std::move(header.header);
+        const Field& f = info.header;
+        const ShellLayout& g = f.layout;
+        openvdb::GridPtrVecPtr grids = file.readAllGridMetadata();
+        file.close();
+        const int nCoeff = f.coefficientCount();
+        const auto ordered = gridsInOrder(grids, f, path);
+        const char* expectedType = f.kind == FieldKind::SourceRadiance ? "vec3s" : "float";
+        for (int n = 0; n < nCoeff; ++n) {
+            const auto& grid = ordered[std::size_t(n)];
+            GridInfo gi;
+            gi.name = grid->getName();
+            gi.valueType = grid->valueType();
+            if (gi.valueType != expectedType)
+                throw Error(path + ": grid " + gi.name + " has value type " + gi.valueType + ", a " +
+                            std::string(toString(f.kind)) + " needs " + expectedType);
+            gi.savedAsHalf = grid->saveFloatAsHalf();
+            const auto count = grid->getMetadata<openvdb::Int64Metadata>(openvdb::GridBase::META_FILE_VOXEL_COUNT);
+            const auto bmin = grid->getMetadata<openvdb::Vec3IMetadata>(openvdb::GridBase::META_FILE_BBOX_MIN);
+            const auto bmax = grid->getMetadata<openvdb::Vec3IMetadata>(openvdb::GridBase::META_FILE_BBOX_MAX);
+            if (count) gi.activeVoxels = count->value();
+            for (int a = 0; a < 3; ++a) {
+                if (bmin) gi.bboxMin[a] = bmin->value()[a];
+                if (bmax) gi.bboxMax[a] = bmax->value()[a];
+            }
+            const bool shapeOk = count && bmin && bmax && gi.activeVoxels == std::int64_t(g.sampleCount()) &&
+                                 gi.bboxMin[0] == 0 && gi.bboxMin[1] == 0 && gi.bboxMin[2] == 0 &&
+                                 gi.bboxMax[0] == g.nShells - 1 && gi.bboxMax[1] == g.nTheta - 1 &&
+                                 gi.bboxMax[2] == g.nPhi - 1;
+            if (!shapeOk)
+                throw Error(path + ": grid " + gi.name + ": recorded shape (" + std::to_string(gi.activeVoxels) +
+                            " voxels) does not match the layout " + std::to_string(g.nShells) + "×" +
+                            std::to_string(g.nTheta) + "×" + std::to_string(g.nPhi));
+            info.grids.push_back(std::move(gi));
+        }
+    });
+    return info;
+}
+
+Field readField(const std::string& path) {
+    ContainerScan(path, std::uint64_t(checkFile(path))).run();
+    initializeOpenVdb();
+    Field field;
+    guarded(path, "cannot read", [&] {
+        openvdb::io::File file(path);
+        file.open(false);
+        VersionedHeader header = parseHeader(*file.getMetadata(), path);
+        field = std::move(header.header);
+        const ShellLayout& g = field.layout;
+        const int nCoeff = field.coefficientCount();
+        const bool rgb = field.kind == FieldKind::SourceRadiance;
+        const std::uint64_t floats = std::uint64_t(g.sampleCount()) * field.sampleStride();
+        if (floats > kMaxFieldFloats)
+            throw Error(path + ": " + std::to_string(floats) + " coefficients exceed the limit of " +
+                        std::to_string(kMaxFieldFloats));
+        openvdb::GridPtrVecPtr grids = file.getGrids();
+        file.close();
+        const auto ordered = gridsInOrder(grids, field, path);
+        field.allocate();
+        for (int n = 0; n < nCoeff; ++n) {
+            const auto& grid = ordered[std::size_t(n)];
+            if (rgb) {
+                const auto typed = openvdb::GridBase::grid<openvdb::Vec3SGrid>(grid);
+                if (!typed)
+                    throw Error(path + ": grid " + grid->getName() + " has value type " + grid->valueType() +
+                                ", an srf needs vec3s");
+                checkGridShape<openvdb::Vec3SGrid>(*typed, g, path);
+                auto accessor = typed->getConstAccessor();
+                for (int i = 0; i < g.nShells; ++i)
+                    for (int j = 0; j < g.nTheta; ++j)
+                        for (int k = 0; k < g.nPhi; ++k) {
+                            const openvdb::Vec3s v = accessor.getValue(openvdb::Coord(i, j, k));
+                            float* s = field.sample(i, j, k);
+                            for (int c = 0; c < 3; ++c) s[c * nCoeff + n] = v[c];
+                        }
+            } else {
+                const auto typed = openvdb::GridBase::grid<openvdb::FloatGrid>(grid);
+                if (!typed)
+                    throw Error(path + ": grid " + grid->getName() + " has value type " + grid->valueType() +
+                                ", an oof needs float");
+                checkGridShape<openvdb::FloatGrid>(*typed, g, path);
+                auto accessor = typed->getConstAccessor();
+                for (int i = 0; i < g.nShells; ++i)
+                    for (int j = 0; j < g.nTheta; ++j)
+                        for (int k = 0; k < g.nPhi; ++k)
+                            field.sample(i, j, k)[n] = accessor.getValue(openvdb::Coord(i, j, k));
+            }
+        }
+        if (!header.coefficientSha256.empty() &&
+            coefficientHash(field.coefficients, false) != header.coefficientSha256)
+            throw Error(path + ": coefficients do not match " + kKeyCoefficientSha256 +
+                        " (the file is corrupted)");
+    });
+    const auto issues = validate(field);
+    if (!issues.empty()) {
+        std::string message = path + ": " + issues.front().where + ": " + issues.front().message;
+        for (std::size_t n = 1; n < std::min<std::size_t>(issues.size(), 3); ++n)
+            message += "; " + issues[n].where + ": " + issues[n].message;
+        if (issues.size() > 3) message += " (and " + std::to_string(issues.size() - 3) + " more)";
+        throw Error(message);
+    }
+    return field;
+}
+
+} // namespace haze
