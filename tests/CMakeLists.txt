@@ -36,3 +36,9 @@ foreach(t haze_format_tests haze_baker_tests haze_viewer_tests)
     add_dependencies(${t} haze-view)
   endif()
 endforeach()
+
+# libFuzzer targets (clang only; the `fuzz` preset, .ci/fuzz).
+option(HAZE_BUILD_FUZZERS "Build the libFuzzer targets in tests/fuzz (needs clang)" OFF)
+if(HAZE_BUILD_FUZZERS)
+  add_subdirectory(fuzz)
+endif()
