@@ -7,11 +7,13 @@
 #include <clocale>
 #include <csignal>
 #include <cstdio>
+#include <algorithm>
 #include <string>
 
 #include <CLI/CLI.hpp>
 
 #include "haze/bake/bake.h"
+#include "haze/bake/job_manifest.h"
 #include "haze/format/error.h"
 #include "haze/format/version.h"
 
@@ -47,7 +49,7 @@ struct Terminal {
         bar[kWidth] = 0;
         const double eta = p.overallFraction > 1e-3 ? p.elapsedSeconds * (1 / p.overallFraction - 1) : 0;
         std::fprintf(stderr, "\r\033[K[%s] %3.0f%%  asset %d/%d %s.%s %3.0f%%  %.0fs elapsed, ETA %.0fs", bar,
-                     p.overallFraction * 100, p.assetIndex + 1, p.assetCount, p.objectName.c_str(),
+                     p.overallFraction * 100, std::min(p.assetsDone + 1, p.assetCount), p.assetCount, p.objectName.c_str(),
                      std::string(haze::toString(p.kind)).c_str(), p.assetFraction * 100, p.elapsedSeconds, eta);
         std::fflush(stderr);
         barShown = true;
@@ -56,24 +58,38 @@ struct Terminal {
 
 } // namespace
 
+bool parseShard(const std::string& text, haze::bake::RunOptions& options) {
+    int index = -1, count = -1;
+    char tail = 0;
+    if (std::sscanf(text.c_str(), "%d/%d%c", &index, &count, &tail) != 2) return false;
+    if (count < 1 || index < 0 || index >= count) return false;
+    options.shardIndex = index;
+    options.shardCount = count;
+    return true;
+}
+
 int main(int argc, char** argv) {
     std::setlocale(LC_ALL, "C");
     namespace bake = haze::bake;
     bake::BakeParameters parameters;
-    std::string scenePath, outputDirectory;
+    bake::RunOptions run;
+    std::string scenePath, manifestPath, outputDirectory, shard;
     double sigmaT = -1, rMin = -1, rMax = -1;
     bool noRepair = false;
     Terminal terminal;
 
-    CLI::App app{"haze-bake: bakes a scene into field assets, one Source Radiance Field (SRF) per light and one "
-                 "Object Occlusion Field (OOF) per object, written as <DIR>/<name>.srf.vdb, <name>.oof.vdb and "
-                 "<DIR>/manifest.json.",
+    CLI::App app{"haze-bake: bakes scenes into field assets, one Source Radiance Field (SRF) per light and one "
+                 "Object Occlusion Field (OOF) per object: <DIR>/<name>.srf.vdb, <name>.oof.vdb, then "
+                 "<DIR>/manifest.json. Unchanged assets (same cache key) are skipped.",
                  "haze-bake"};
     app.set_version_flag("--version",
                          std::string("haze-bake ") + haze::kHazeVersion + "\nwrites haze-field " +
                              std::to_string(haze::kFieldFormatMajor) + "." +
                              std::to_string(haze::kFieldFormatMinor));
-    app.add_option("scene", scenePath, "Scene: .gltf, .glb, .obj, .ply, .off or .stl")->required();
+    auto* sceneOption = app.add_option("scene", scenePath, "Scene: .gltf, .glb, .obj, .ply, .off or .stl");
+    auto* manifestOption = app.add_option("--manifest", manifestPath,
+                                          "Job manifest (schemas/bake-jobs.schema.json); job J's assets go to DIR/J/");
+    sceneOption->excludes(manifestOption);
     app.add_option("-o,--output", outputDirectory, "Output folder (created if missing)")->required();
     app.add_option("--sigma-t", sigmaT,
                    "Extinction σt in 1/m (default: the scene's extras.haze.medium.sigma_t; required with lights)");
@@ -92,20 +108,32 @@ int main(int argc, char** argv) {
     app.add_option("--srf-cutoff", parameters.srfCutoff, "SRF r_max: fraction of the peak left beyond it")
         ->default_val(1e-3)
         ->check(CLI::Range(1e-9, 0.5));
-    app.add_option("--threads", parameters.threads, "Worker threads (0: all cores)")->default_val(0)->check(CLI::Range(0, 1024));
     app.add_flag("--half", parameters.halfStorage, "Store coefficients as half floats");
     app.add_option("--only", parameters.only, "Bake only these objects (names as in the manifest)");
     app.add_flag("--no-repair", noRepair, "Bake the meshes as they are (no CGAL repair)");
+    app.add_option("--threads", run.threads, "Worker threads in all (0: all cores)")->default_val(0)->check(CLI::Range(0, 1024));
+    app.add_option("--jobs", run.jobs, "Assets baked concurrently (threads are shared among them)")
+        ->default_val(1)
+        ->check(CLI::Range(1, 256));
+    app.add_option("--shard", shard, "Bake only shard I of N (0 <= I < N), balanced by estimated cost");
+    app.add_flag("--force", run.force, "Rebake assets whose cache key is unchanged");
     app.add_flag("-v,--verbose", terminal.verbose, "More detail");
     app.add_flag("-q,--quiet", terminal.quiet, "Errors and warnings only");
-    app.add_flag("--json", terminal.json, "Print one JSON object per written asset on stdout");
-    app.footer("Exit codes: 0 success, 1 bad input or failed bake, 2 usage error.\n\n"
+    app.add_flag("--json", terminal.json, "Print one JSON event per line on stdout (job started/failed, asset written/skipped/failed)");
+    app.footer("With --manifest, the bake parameter flags are ignored: the manifest's defaults and per-job\n"
+               "overrides apply. Shard manifests are named manifest.shard-I-of-N.json.\n\n"
+               "Exit codes: 0 success, 1 bad input or some job failed, 2 usage error.\n\n"
                "Examples:\n"
                "  haze-bake examples/table/scene.gltf -o out/table\n"
                "  haze-bake lamp.glb -o out --sigma-t 0.1 --shells 16 --theta 16 --phi 32 --half\n"
-               "  haze-bake scene.gltf -o out --only AreaLight Table --json");
+               "  haze-bake scene.gltf -o out --only AreaLight Table --json\n"
+               "  haze-bake --manifest examples/batch/jobs.json -o out/batch --jobs 2\n"
+               "  haze-bake --manifest jobs.json -o out --shard 3/8      # one task of an array of 8");
     try {
         app.parse(argc, argv);
+        if (scenePath.empty() && manifestPath.empty()) throw CLI::RequiredError("scene or --manifest");
+        if (!shard.empty() && !parseShard(shard, run))
+            throw CLI::ValidationError("--shard", "must be I/N with 0 <= I < N (got " + shard + ")");
     } catch (const CLI::ParseError& e) {
         const int code = app.exit(e);
         return code == 0 ? kExitOk : kExitUsage;
@@ -121,25 +149,44 @@ int main(int argc, char** argv) {
     callbacks.cancel = &gCancel;
     callbacks.log = [&](bake::LogLevel level, const std::string& message) { terminal.log(level, message); };
     callbacks.progress = [&](const bake::Progress& p) { terminal.progress(p); };
-    callbacks.assetWritten = [&](const bake::AssetRecord& record) {
+    callbacks.event = [&](const bake::BakeEvent& event) {
         if (terminal.json) {
-            std::printf("%s\n", bake::assetRecordJson(record).c_str());
+            terminal.clearBar();
+            std::printf("%s\n", bake::eventJson(event).c_str());
             std::fflush(stdout);
         }
+        if (event.type == bake::BakeEvent::Type::JobFailed)
+            terminal.log(bake::LogLevel::Warning, "job " + event.jobName + " failed: " + event.error);
+        if (event.type == bake::BakeEvent::Type::AssetFailed && event.asset)
+            terminal.log(bake::LogLevel::Warning, event.asset->path + ": not written: " + event.asset->error);
     };
     try {
-        haze::scene::LoadOptions load;
-        load.warnUser = &terminal;
-        load.warn = [](void* user, const std::string& message) {
-            static_cast<Terminal*>(user)->log(bake::LogLevel::Warning, message);
-        };
-        const haze::scene::Scene scene = haze::scene::loadScene(scenePath, load);
-        const bake::BakeReport report = bake::bake(scene, parameters, outputDirectory, callbacks);
+        bake::BakeReport report;
+        if (!manifestPath.empty()) {
+            const std::vector<bake::BakeJob> jobs = bake::loadJobManifest(manifestPath, outputDirectory);
+            const std::string name = run.shardCount > 1 ? "manifest.shard-" + std::to_string(run.shardIndex) + "-of-" +
+                                                              std::to_string(run.shardCount) + ".json"
+                                                        : "manifest.json";
+            report = bake::bakeBatch(jobs, outputDirectory + "/" + name, run, callbacks);
+        } else {
+            haze::scene::LoadOptions load;
+            load.warnUser = &terminal;
+            load.warn = [](void* user, const std::string& message) {
+                static_cast<Terminal*>(user)->log(bake::LogLevel::Warning, message);
+            };
+            const haze::scene::Scene scene = haze::scene::loadScene(scenePath, load);
+            report = bake::bake(scene, parameters, outputDirectory, run, callbacks);
+        }
         terminal.clearBar();
         if (!terminal.quiet)
-            std::fprintf(stderr, "haze-bake: %zu assets written to %s in %.1f s (manifest %s)\n",
-                         report.assets.size(), outputDirectory.c_str(), report.totalSeconds,
+            std::fprintf(stderr, "haze-bake: %d written, %d skipped (unchanged), %d failed in %.1f s; manifest %s\n",
+                         report.written, report.skipped, report.failed, report.totalSeconds,
                          report.manifestPath.c_str());
+        if (!report.allSucceeded()) {
+            for (const bake::JobResult& job : report.jobs)
+                if (!job.error.empty()) std::fprintf(stderr, "haze-bake: job %s: %s\n", job.name.c_str(), job.error.c_str());
+            return kExitBadInput;
+        }
         return kExitOk;
     } catch (const haze::Error& e) {
         terminal.clearBar();

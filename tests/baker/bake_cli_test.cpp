@@ -125,17 +125,19 @@ TEST(BakeCli, GoodTinygltfFilesBake) {
         ASSERT_EQ(r.exitCode, 0) << name << ": " << r.err;
         ASSERT_TRUE(fs::exists(out + "/manifest.json"));
         const auto manifest = nlohmann::json::parse(readText(out + "/manifest.json"));
-        ASSERT_GE(manifest["assets"].size(), 1u);
+        const auto& assets = manifest["jobs"][0]["assets"];
+        ASSERT_GE(assets.size(), 1u);
         std::istringstream lines(r.out);
         std::string line;
         std::size_t records = 0;
         while (std::getline(lines, line)) {
-            const auto record = nlohmann::json::parse(line);
-            EXPECT_TRUE(fs::exists(out + "/" + record["path"].get<std::string>())) << line;
+            const auto event = nlohmann::json::parse(line);
+            if (event["event"] != "asset_written") continue;
+            EXPECT_TRUE(fs::exists(out + "/" + event["asset"]["path"].get<std::string>())) << line;
             ++records;
         }
-        EXPECT_EQ(records, manifest["assets"].size());
-        for (const auto& asset : manifest["assets"]) EXPECT_EQ(asset["kind"], "oof"); // no emitters in these files
+        EXPECT_EQ(records, assets.size());
+        for (const auto& asset : assets) EXPECT_EQ(asset["kind"], "oof"); // no emitters in these files
 
         // The manifest validates against its schema.
         const std::string command = "/usr/bin/python3 -c \"import json,sys,jsonschema; "

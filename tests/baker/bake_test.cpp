@@ -28,14 +28,13 @@ bake::BakeParameters smallLayout(int rays) {
     p.rMin = 1.5;
     p.rMax = 6;
     p.repair = false;
-    p.threads = 2;
     return p;
 }
 
 Field bakeOne(const scene::Scene& scene, const bake::BakeParameters& p, const std::string& name, FieldKind kind) {
     const std::string dir = test::freshDirectory(name);
     const bake::BakeReport report = bake::bake(scene, p, dir);
-    for (const bake::AssetRecord& a : report.assets)
+    for (const bake::AssetRecord& a : report.jobs.at(0).assets)
         if (a.kind == kind) return readField(a.path);
     ADD_FAILURE() << "no asset of that kind";
     return {};
@@ -269,14 +268,15 @@ TEST(BakeRepair, SoupBakesLikeTheCleanMeshAndCountsTheFixes) {
     const std::string dirClean = test::freshDirectory("repair-clean"), dirSoup = test::freshDirectory("repair-soup");
     const bake::BakeReport cleanReport = bake::bake(clean, p, dirClean);
     const bake::BakeReport soupReport = bake::bake(soup, p, dirSoup);
-    const scene::RepairReport& r = soupReport.assets.at(0).repair;
+    const scene::RepairReport& r = soupReport.jobs.at(0).assets.at(0).repair;
     EXPECT_EQ(r.mergedVertices, std::int64_t(3 * faces - ball.positions.size()));
     EXPECT_EQ(r.removedDegenerateFaces, 1);
     EXPECT_EQ(r.flippedFaces, flipped);
     EXPECT_TRUE(r.closed);
-    EXPECT_FALSE(cleanReport.assets.at(0).repair.anyChange());
+    EXPECT_FALSE(cleanReport.jobs.at(0).assets.at(0).repair.anyChange());
 
-    const Field a = readField(cleanReport.assets.at(0).path), b = readField(soupReport.assets.at(0).path);
+    const Field a = readField(cleanReport.jobs.at(0).assets.at(0).path),
+                b = readField(soupReport.jobs.at(0).assets.at(0).path);
     ASSERT_EQ(a.coefficients.size(), b.coefficients.size());
     // Same triangles in the same places: only the float rounding of the
     // BVH may differ, so agreement is far inside the projection noise.
@@ -305,19 +305,20 @@ TEST(BakeDeterminism, OneAndTwoThreadsGiveByteIdenticalAssets) {
     p.rMin.reset();
     p.rMax.reset();
     p.sigmaT = 0.2;
-    p.threads = 1;
-    const bake::BakeReport one = bake::bake(scene, p, test::freshDirectory("det-1"));
-    p.threads = 2;
-    const bake::BakeReport two = bake::bake(scene, p, test::freshDirectory("det-2"));
-    ASSERT_EQ(one.assets.size(), 3u); // Bulb SRF + OOF, Floor OOF
-    ASSERT_EQ(one.assets.size(), two.assets.size());
-    for (std::size_t a = 0; a < one.assets.size(); ++a) {
-        EXPECT_EQ(one.assets[a].fileSha256, two.assets[a].fileSha256) << one.assets[a].path;
-        const std::string x = fileBytes(one.assets[a].path), y = fileBytes(two.assets[a].path);
+    bake::RunOptions options;
+    options.threads = 1;
+    const auto one = bake::bake(scene, p, test::freshDirectory("det-1"), options).jobs.at(0).assets;
+    options.threads = 2;
+    const auto two = bake::bake(scene, p, test::freshDirectory("det-2"), options).jobs.at(0).assets;
+    ASSERT_EQ(one.size(), 3u); // Bulb SRF + OOF, Floor OOF
+    ASSERT_EQ(one.size(), two.size());
+    for (std::size_t a = 0; a < one.size(); ++a) {
+        EXPECT_EQ(one[a].fileSha256, two[a].fileSha256) << one[a].path;
+        const std::string x = fileBytes(one[a].path), y = fileBytes(two[a].path);
         std::size_t firstDifference = 0;
         while (firstDifference < std::min(x.size(), y.size()) && x[firstDifference] == y[firstDifference])
             ++firstDifference;
-        EXPECT_TRUE(x == y) << one.assets[a].path << ": sizes " << x.size() << " and " << y.size()
+        EXPECT_TRUE(x == y) << one[a].path << ": sizes " << x.size() << " and " << y.size()
                             << ", first difference at byte " << firstDifference;
     }
 }
@@ -342,7 +343,7 @@ TEST(BakeErrors, RefusesBadParametersAndScenesBeforeWriting) {
     p.sigmaT = 0.1;
     bake::BakeParameters bad = p;
     bad.shOrder = 9;
-    expectError(bad, scene, "sh_order: must be 2..8 (got 9)");
+    expectError(bad, scene, "bake parameters.sh_order: must be 2..8 (got 9)");
     bad = p;
     bad.nShells = 1;
     expectError(bad, scene, "n_shells: must be 2..1024 (got 1)");

@@ -1,9 +1,16 @@
 #pragma once
 /// \file bake.h
-/// haze::bake — turns a scene into field assets: one SRF per light and one
-/// OOF per object (a light gets both: it shadows other lights). The haze-bake
-/// tool is a thin main over bake(); a DCC plug-in or pipeline service can call
-/// it in-process.
+/// haze::bake — turns scenes into field assets: one SRF per light and one
+/// OOF per object (a light gets both: it shadows other lights). haze-bake is
+/// a thin main over bake() and bakeBatch(); a DCC plug-in or pipeline
+/// service can call them in-process.
+///
+/// Guarantees: the same inputs and parameters give byte-identical assets,
+/// whatever the thread or job count; every file is written to a unique
+/// temporary beside it and renamed, and manifest.json is written last, so a
+/// killed or cancelled bake never leaves a partial asset; an asset whose cache
+/// key (mesh, transform, parameters, format version) is unchanged is not
+/// baked again unless `force` is set.
 
 #include <atomic>
 #include <cstdint>
@@ -18,41 +25,63 @@
 
 namespace haze::bake {
 
-/// Every parameter of a bake. Absent optionals take the documented defaults.
+/// Every parameter that shapes an asset. Absent optionals take the
+/// documented defaults. Ranges are checked by bake() (and by the job
+/// manifest parser, naming the JSON path).
 struct BakeParameters {
-    std::optional<double> sigmaT;   ///< extinction (1/m); else scene.medium.sigmaT; required with lights
-    int nShells = 32;               ///< 2..1024
-    int nTheta = 32;                ///< 1..1024
-    int nPhi = 32;                  ///< 1..2048
-    int shOrder = 4;                ///< L, 2..8
-    int raysPerSample = 0;          ///< 0: chosen from the layout (see bake.cpp)
-    std::optional<double> rMin;     ///< metres; default 0.2·R
-    std::optional<double> rMax;     ///< metres; default 8·R (OOF), from the cutoff (SRF)
-    double srfCutoff = 1e-3;        ///< SRF r_max: where the light's peak falls below this fraction
-    bool repair = true;
-    bool halfStorage = false;
-    int threads = 0;                ///< 0: all cores
-    std::vector<std::string> only;  ///< object names to bake; empty: all
+    std::optional<double> sigmaT;   ///< sigma_t: extinction (1/m), ≥ 0; else scene.medium.sigmaT; required with lights
+    int nShells = 32;               ///< n_shells: 2..1024
+    int nTheta = 32;                ///< n_theta: 1..1024
+    int nPhi = 32;                  ///< n_phi: 1..2048
+    int shOrder = 4;                ///< sh_order: L, 2..8
+    int raysPerSample = 0;          ///< rays_per_sample: 0 (kDefaultRaysPerSample) or 16..2^22
+    std::optional<double> rMin;     ///< r_min: metres; default 0.2·R
+    std::optional<double> rMax;     ///< r_max: metres; default 8·R (OOF), from srf_cutoff (SRF)
+    double srfCutoff = 1e-3;        ///< srf_cutoff: SRF r_max is where the light's DC bound falls below this fraction of its peak
+    bool repair = true;             ///< repair: CGAL repair before baking
+    bool halfStorage = false;       ///< half: store coefficients as float16
+    std::vector<std::string> only;  ///< only: object names to bake; empty: all
+};
+
+/// Rays per sample when BakeParameters::raysPerSample is 0. Chosen so that
+/// the projection noise of the default layout stays below 1e-3 of the DC
+/// term on the example scene (README, "Bake accuracy"); every asset records
+/// its own estimate (`haze:projection_noise`).
+constexpr int kDefaultRaysPerSample = 2048;
+
+/// How a bake runs; none of it changes the assets' bytes.
+struct RunOptions {
+    int threads = 0;       ///< worker threads in all (0: all cores)
+    int jobs = 1;          ///< assets baked concurrently; threads are shared among them
+    int shardIndex = 0;    ///< this shard, 0 ≤ shardIndex < shardCount
+    int shardCount = 1;    ///< bake only the assets of shard shardIndex of shardCount (balanced by estimated cost)
+    bool force = false;    ///< rebake even when the asset's cache key is unchanged
 };
 
 enum class LogLevel { Detail, Info, Warning };
 
-/// Reported while baking; the callback runs on the calling thread.
+/// Reported while baking. Callbacks are never called concurrently, but with
+/// jobs > 1 they may run on worker threads.
 struct Progress {
+    std::string jobName;
     std::string objectName;
     FieldKind kind = FieldKind::ObjectOcclusion;
-    int assetIndex = 0, assetCount = 0; ///< which asset of how many
+    int assetsDone = 0, assetCount = 0; ///< finished (written, skipped or failed) of all assets of this run
     double assetFraction = 0;           ///< 0..1 within this asset
-    double overallFraction = 0;         ///< 0..1 over the whole bake (by estimated cost)
+    double overallFraction = 0;         ///< 0..1 over the whole run (by estimated cost)
     double elapsedSeconds = 0;
 };
 
-/// One written asset.
+/// One asset of a run: written, skipped (cache hit) or failed.
 struct AssetRecord {
+    std::string jobName;
     std::string objectName;
     std::string nodeName;
     FieldKind kind = FieldKind::ObjectOcclusion;
     std::string path;            ///< as written
+    std::string status;          ///< "written", "skipped" or "failed"
+    std::string error;           ///< when failed
+    std::string cacheKey;
     std::string fileSha256;
     std::string meshHash;
     std::string parametersHash;
@@ -67,41 +96,78 @@ struct AssetRecord {
     std::int64_t fileSizeBytes = 0;
 };
 
+/// One line of `haze-bake --json`.
+struct BakeEvent {
+    enum class Type { JobStarted, JobFailed, AssetWritten, AssetSkipped, AssetFailed };
+    Type type = Type::JobStarted;
+    std::string jobName;
+    std::string scenePath;
+    std::string error;           ///< JobFailed
+    const AssetRecord* asset = nullptr; ///< Asset* events
+};
+
 struct BakeCallbacks {
     std::function<void(const Progress&)> progress;
     std::function<void(LogLevel, const std::string&)> log;
-    std::function<void(const AssetRecord&)> assetWritten;
-    /// Polled often; when it becomes true the bake stops, removes any
-    /// temporary file and throws haze::Error("... cancelled"). Already
-    /// written assets stay (each is complete).
+    std::function<void(const BakeEvent&)> event;
+    /// Polled often; when it becomes true the bake stops, removes its
+    /// temporary files and throws haze::Error("... cancelled"). Assets
+    /// already written stay (each is complete); the manifest is not written.
     const std::atomic<bool>* cancel = nullptr;
 };
 
-struct BakeReport {
-    std::vector<AssetRecord> assets;
-    std::string manifestPath;
-    double totalSeconds = 0;
+/// One job of a run: a scene, its parameters, where its assets go.
+struct BakeJob {
+    std::string name;            ///< unique in the run; names the output subfolder in batch runs
+    std::string scenePath;
+    std::string outputDirectory; ///< this job's assets go here
+    BakeParameters parameters;
+    std::string where;           ///< for messages, e.g. "jobs.json: jobs[3]"
 };
 
-/// Rays per sample when BakeParameters::raysPerSample is 0. Chosen so that
-/// the projection noise of the default layout stays below 1e-3 of the DC
-/// term on the example scene (README, "Bake accuracy"); every asset records
-/// its own estimate (`haze:projection_noise`).
-constexpr int kDefaultRaysPerSample = 2048;
+struct JobResult {
+    std::string name;
+    std::string scenePath;
+    std::string error;           ///< non-empty when the job failed (its scene could not be loaded or prepared, or an asset failed)
+    double sigmaT = 0;
+    std::vector<AssetRecord> assets;
+};
+
+struct BakeReport {
+    std::vector<JobResult> jobs;
+    std::string manifestPath;
+    double totalSeconds = 0;
+    int written = 0, skipped = 0, failed = 0;
+    bool allSucceeded() const { return failed == 0; }
+};
+
+/// Bakes one scene into `outputDirectory` (created if missing):
+/// `<name>.srf.vdb`, `<name>.oof.vdb`, then `manifest.json`. Throws
+/// haze::Error naming the file, object and problem for bad input (no objects,
+/// zero-area emitter, missing σt with lights, bad parameters) before any
+/// asset is written, and for any failure while baking.
+BakeReport bake(const scene::Scene& scene, const BakeParameters& parameters, const std::string& outputDirectory,
+                const RunOptions& options = {}, const BakeCallbacks& callbacks = {});
+
+/// Bakes many jobs (loading each scene itself): assets of job J go to
+/// job.outputDirectory; the run's manifest goes to `manifestPath` (written
+/// last, atomically). A job that fails does not stop the others: the report
+/// says which failed. Throws haze::Error only for a bad run (no jobs,
+/// duplicate job names, bad options) or when cancelled.
+BakeReport bakeBatch(const std::vector<BakeJob>& jobs, const std::string& manifestPath, const RunOptions& options = {},
+                     const BakeCallbacks& callbacks = {});
 
 /// `<objectName>.srf.vdb` / `<objectName>.oof.vdb`.
 std::string assetFileName(const std::string& objectName, FieldKind kind);
 
-/// One asset as the JSON object of manifest.json's "assets" array (and of
-/// haze-bake --json), on one line.
-std::string assetRecordJson(const AssetRecord& record);
+/// The shard (0..shardCount−1) of every item, given estimated costs:
+/// longest-processing-time-first onto the least loaded shard, ties broken by
+/// index, so every process that sees the same costs computes the same split.
+std::vector<int> assignShards(const std::vector<double>& costs, int shardCount);
 
-/// Bakes `scene` into `outputDirectory` (created if missing):
-/// `<name>.srf.vdb`, `<name>.oof.vdb`, then `manifest.json`, each written
-/// atomically. Throws haze::Error naming the file, object and problem for
-/// bad input (no objects, zero-area emitter, missing σt with lights, bad
-/// parameters) before anything is written.
-BakeReport bake(const scene::Scene& scene, const BakeParameters& parameters,
-                const std::string& outputDirectory, const BakeCallbacks& callbacks = {});
+/// One asset as the JSON object of manifest.json (and of haze-bake --json events).
+std::string assetRecordJson(const AssetRecord& record);
+/// One event as a single-line JSON object: {"event": "...", ...}.
+std::string eventJson(const BakeEvent& event);
 
 } // namespace haze::bake
