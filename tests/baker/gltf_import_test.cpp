@@ -3,7 +3,9 @@
 
 #include <cmath>
 #include <limits>
+#include <fstream>
 #include <numbers>
+#include <random>
 
 #include "haze/scene/scene.h"
 #include "scene_test_util.h"
@@ -423,4 +425,44 @@ TEST(GltfImport, MissingFileAndBrokenJson) {
     const std::string path = writeFile("broken.gltf", "{\"asset\": {\"version\": \"2.0\"}, \"nodes\": [");
     msg = errorOf([&] { loadScene(path); });
     EXPECT_NE(msg.find("broken.gltf"), std::string::npos) << msg;
+}
+
+TEST(GltfImport, DamagedFilesGiveErrorsNotCrashes) {
+    // Truncations and byte flips of a real GLB: each either loads or throws
+    // haze::Error naming the file (never anything else, never a crash).
+    std::ifstream in(kShared + "/tinygltf/good/box01.glb", std::ios::binary);
+    const std::string good((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    ASSERT_GT(good.size(), 1000u);
+    std::vector<std::string> variants;
+    for (std::size_t n = 0; n < good.size(); n += 13) variants.push_back(good.substr(0, n)); // truncated
+    std::mt19937 rng(2024);
+    for (int k = 0; k < 300; ++k) { // one to three random bytes changed
+        std::string s = good;
+        for (int j = 0; j <= k % 3; ++j) s[rng() % s.size()] = char(rng() & 0xff);
+        variants.push_back(s);
+    }
+    int loaded = 0, failed = 0;
+    for (std::size_t i = 0; i < variants.size(); ++i) {
+        const std::string path = writeFile("damaged.glb", variants[i]);
+        try {
+            loadScene(path);
+            ++loaded;
+        } catch (const haze::Error& e) {
+            ++failed;
+            EXPECT_NE(std::string(e.what()).find("damaged.glb"), std::string::npos) << e.what();
+        } catch (const std::exception& e) {
+            ADD_FAILURE() << "variant " << i << ": not a haze::Error: " << e.what();
+        }
+    }
+    std::cout << "  damaged variants: " << loaded << " loaded, " << failed << " rejected\n";
+    EXPECT_GT(failed, 0);
+}
+
+TEST(GltfImport, CompressedGeometryIsRefused) {
+    GltfBuilder b = quadScene();
+    b.j["extensionsUsed"] = {"KHR_draco_mesh_compression"};
+    b.j["extensionsRequired"] = {"KHR_draco_mesh_compression"}; // geometry we cannot decode
+    const std::string msg = errorOf([&] { loadScene(b.writeGltf("draco.gltf")); });
+    EXPECT_NE(msg.find("draco.gltf: required extension KHR_draco_mesh_compression is not supported"), std::string::npos)
+        << msg;
 }

@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <limits>
 #include <map>
@@ -544,8 +545,21 @@ MediumSpec readMedium(const Context& ctx, const tinygltf::Value& extras) {
 
 // ---------------------------------------------------------------------------
 
+/// Required extensions that change what the buffers mean: importing without
+/// them would give wrong geometry, so they are refused rather than ignored.
+void checkRequiredExtensions(const Context& ctx) {
+    for (const std::string& ext : ctx.model.extensionsRequired) {
+        if (ext == "KHR_mesh_quantization" || ext == "KHR_materials_emissive_strength") continue; // supported
+        if (ext == "KHR_draco_mesh_compression" || ext == "EXT_meshopt_compression" || ext == "KHR_meshopt_compression")
+            throw Error(ctx.path + ": required extension " + ext +
+                        " is not supported (decompress the file first, e.g. with gltfpack or gltf-transform)");
+        ctx.warning("required extension " + ext + " is not supported; ignored");
+    }
+}
+
 Scene convert(const Context& ctx) {
     const tinygltf::Model& model = ctx.model;
+    checkRequiredExtensions(ctx);
     const std::size_t nNodes = model.nodes.size();
     Scene scene;
     scene.sourcePath = ctx.path;
@@ -672,6 +686,43 @@ Scene convert(const Context& ctx) {
     return scene;
 }
 
+// File access for tinygltf (external buffers and images). Ours instead of
+// its defaults: a URI that resolves to a directory or a special file made
+// tinygltf 2.7 allocate SIZE_MAX bytes (tinygltf's bad/issue-416.gltf).
+constexpr std::uintmax_t kMaxExternalFileBytes = std::uintmax_t(4) << 30;
+
+bool fsFileExists(const std::string& path, void*) {
+    std::error_code ec;
+    return std::filesystem::is_regular_file(path, ec);
+}
+
+std::string fsExpandFilePath(const std::string& path, void*) { return path; } // no shell-style expansion
+
+bool fsReadWholeFile(std::vector<unsigned char>* out, std::string* err, const std::string& path, void*) {
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec)) {
+        if (err) *err += "not a regular file: \"" + path + "\"\n";
+        return false;
+    }
+    const std::uintmax_t size = std::filesystem::file_size(path, ec);
+    if (ec || size > kMaxExternalFileBytes) {
+        if (err) *err += "cannot read (or too large): \"" + path + "\"\n";
+        return false;
+    }
+    std::ifstream in(path, std::ios::binary);
+    out->resize(std::size_t(size));
+    if (size && !in.read(reinterpret_cast<char*>(out->data()), std::streamsize(size))) {
+        if (err) *err += "read error: \"" + path + "\"\n";
+        return false;
+    }
+    return true;
+}
+
+bool fsWriteWholeFile(std::string* err, const std::string&, const std::vector<unsigned char>&, void*) {
+    if (err) *err += "writing is not supported by the importer\n";
+    return false;
+}
+
 bool isBinaryGltf(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
     char magic[4] = {};
@@ -693,6 +744,7 @@ Scene loadGltf(const std::string& path, const LoadOptions& options) {
     bool ok = false;
     try {
         tinygltf::TinyGLTF loader;
+        loader.SetFsCallbacks({&fsFileExists, &fsExpandFilePath, &fsReadWholeFile, &fsWriteWholeFile, nullptr});
         // Sniff the container instead of trusting the extension: a .gltf
         // that is really a GLB (or the reverse) still loads.
         ok = isBinaryGltf(path) ? loader.LoadBinaryFromFile(&model, &err, &warnText, path)
