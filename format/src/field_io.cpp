@@ -6,6 +6,8 @@
 #include <openvdb/openvdb.h>
 
 #include <algorithm>
+#include <cctype>
+#include <cstdio>
 #include <charconv>
 #include <cmath>
 #include <cstring>
@@ -509,6 +511,44 @@ std::vector<openvdb::GridBase::Ptr> gridsInOrder(const openvdb::GridPtrVecPtr& g
 
 } // namespace
 
+/// OpenVDB stamps every file with a random UUID (io::Archive::writeHeader),
+/// which would make two bakes of the same inputs differ. The UUID sits at a
+/// fixed place in the header (after the 8-byte magic, the file version, the
+/// library major/minor and the grid-offsets flag); it is replaced by a
+/// name-based UUID derived from the SHA-256 of everything after it, so the
+/// same content always gets the same bytes (format/SPEC.md §"Determinism").
+static void makeFileUuidDeterministic(const std::string& temporary, const std::string& path) {
+    constexpr std::size_t kUuidOffset = 8 + 4 + 4 + 4 + 1, kUuidLength = 36;
+    std::FILE* f = std::fopen(temporary.c_str(), "r+b");
+    if (!f) throw Error(path + ": cannot reopen temporary file " + temporary);
+    std::vector<unsigned char> bytes;
+    unsigned char buffer[1 << 16];
+    for (std::size_t n; (n = std::fread(buffer, 1, sizeof buffer, f)) > 0;) bytes.insert(bytes.end(), buffer, buffer + n);
+    auto isUuid = [&] {
+        if (bytes.size() < kUuidOffset + kUuidLength) return false;
+        for (std::size_t i = 0; i < kUuidLength; ++i) {
+            const char c = char(bytes[kUuidOffset + i]);
+            const bool dash = i == 8 || i == 13 || i == 18 || i == 23;
+            if (dash ? c != '-' : !std::isxdigit(static_cast<unsigned char>(c))) return false;
+        }
+        return true;
+    };
+    if (!isUuid()) {
+        std::fclose(f);
+        throw Error(path + ": write failed: unexpected OpenVDB header layout (no file UUID at byte 21)");
+    }
+    Sha256 hash;
+    hash.update(bytes.data() + kUuidOffset + kUuidLength, bytes.size() - kUuidOffset - kUuidLength);
+    const std::string hex = hash.hexDigest();
+    // RFC 4122 layout, version 5 (name-based, SHA) and variant bits set.
+    std::string uuid = hex.substr(0, 8) + "-" + hex.substr(8, 4) + "-5" + hex.substr(13, 3) + "-" +
+                       "89ab"[std::stoi(hex.substr(16, 1), nullptr, 16) & 3] + hex.substr(17, 3) + "-" +
+                       hex.substr(20, 12);
+    const bool ok = std::fseek(f, long(kUuidOffset), SEEK_SET) == 0 &&
+                    std::fwrite(uuid.data(), 1, kUuidLength, f) == kUuidLength;
+    if (std::fclose(f) != 0 || !ok) throw Error(path + ": write failed while finalising " + temporary);
+}
+
 void writeField(const Field& field, const std::string& path, const FieldWriteOptions& options) {
     const auto issues = validate(field);
     if (!issues.empty()) {
@@ -609,6 +649,7 @@ void writeField(const Field& field, const std::string& path, const FieldWriteOpt
                 std::error_code ec;
                 if (std::filesystem::file_size(temporary, ec) == 0 || ec)
                     throw Error(path + ": write failed: temporary file " + temporary + " is empty");
+                makeFileUuidDeterministic(temporary, path);
             });
         });
     });
