@@ -3,14 +3,31 @@
 // DESIGN.md §5 (interpolate, rotate, multiply, dot with a zonal kernel).
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <filesystem>
 #include <map>
 #include <sstream>
 
 #include "haze/format/error.h"
 #include "haze/format/field_io.h"
+#include "haze/format/sh_plan.h"
 #include "haze/view/render.h"
+
+// The lane loops need sqrt without errno to vectorize; nothing here reads errno.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC optimize("no-math-errno")
+#endif
+
+// The per-point loops run in clones for AVX-512, AVX2+FMA and the baseline,
+// picked once at load time (GCC ifunc); a machine always runs the same clone,
+// so images stay identical for any thread count.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_ADDRESS__)
+#define HAZE_SIMD_CLONES __attribute__((target_clones("arch=skylake-avx512", "arch=haswell", "default")))
+#else
+#define HAZE_SIMD_CLONES
+#endif
 
 namespace haze::view {
 
@@ -27,6 +44,11 @@ struct Asset {
     double rMax2 = 0;
     bool alwaysEvaluate = false;     // an OOF with a far-field model
     Vec3 centreRender;               // layout centre, render frame
+
+    // Interpolation constants in single precision (the batched path).
+    float rMin2 = 0, rMaxF2 = 0;     // squared radii
+    float shellScale = 0, logRMin = 0; // s = shellScale·(½ ln r² − ln rMin)
+    float thetaScale = 0, phiScale = 0;
 
     Vec3 toField(const Vec3& x) const { return moved ? bakeFromRender.applyPoint(x) : x; }
 };
@@ -100,6 +122,15 @@ void computeMotion(Asset& asset, const scene::Object& object) {
     asset.centre = asset.field.layout.centre;
     asset.centreRender = asset.moved ? m.applyPoint(asset.centre) : asset.centre;
     asset.rMax2 = asset.field.layout.rMax * asset.field.layout.rMax;
+    {
+        const ShellLayout& g = asset.field.layout;
+        asset.rMin2 = float(g.rMin * g.rMin);
+        asset.rMaxF2 = float(g.rMax * g.rMax * (1 + 4e-12));
+        asset.shellScale = float((g.nShells - 1) / std::log(g.rMax / g.rMin));
+        asset.logRMin = float(std::log(g.rMin));
+        asset.thetaScale = float(g.nTheta / M_PI);
+        asset.phiScale = float(g.nPhi / (2 * M_PI));
+    }
     asset.alwaysEvaluate = asset.field.kind == FieldKind::ObjectOcclusion && asset.field.metadata.farField != FarField::None;
     if (asset.moved) {
         // Exact inverse of a rigid motion: Rᵀ, −Rᵀ·t.
@@ -107,6 +138,131 @@ void computeMotion(Asset& asset, const scene::Object& object) {
         asset.bakeFromRender.translation = -(asset.bakeFromRender.linear * m.translation);
         asset.rotation = std::make_unique<sh::Rotation>(asset.field.shOrder, r);
     }
+}
+
+
+// ---- The batched per-point path (integrateMany) ---------------------------
+
+constexpr int kLanes = 16;
+constexpr float kSqrt4PiF = 3.5449077018110320546f;
+
+// atan2 in single precision, branch-free so that the lane loops vectorize:
+// octant reduction, then Cephes' atanf reduction about tan(π/8) and its
+// degree-9 odd polynomial (≈ 2 ulp). atan2(0, 0) = 0, like std::atan2.
+inline float fastAtan2(float y, float x) {
+    const float ax = std::fabs(x), ay = std::fabs(y);
+    const float mx = std::max(ax, ay), mn = std::min(ax, ay);
+    const float a = mn / std::max(mx, 1e-30f);
+    const bool big = a > 0.41421356237f;
+    const float t = big ? (a - 1) / (a + 1) : a;
+    const float z = t * t;
+    float r = (((8.05374449538e-2f * z - 1.38776856032e-1f) * z + 1.99777106478e-1f) * z - 3.33329491539e-1f) * z * t + t;
+    r = big ? r + 0.78539816340f : r;
+    r = ay > ax ? 1.57079632679f - r : r;
+    r = x < 0 ? 3.14159265359f - r : r;
+    return y < 0 ? -r : r;
+}
+
+// ln x for x ≥ 0 in single precision: exponent and mantissa in [√½, √2),
+// then the atanh series to t⁹ (error < 1e-9 relative to ln 2). ln 0 is a
+// large negative number (callers clamp).
+inline float fastLog(float x) {
+    const std::uint32_t bits = std::bit_cast<std::uint32_t>(x);
+    int e = int(bits >> 23) - 127;
+    float m = std::bit_cast<float>((bits & 0x007fffffu) | 0x3f800000u);
+    const bool high = m > 1.41421356237f;
+    m = high ? 0.5f * m : m;
+    e = high ? e + 1 : e;
+    const float t = (m - 1) / (m + 1), t2 = t * t;
+    const float lnm = 2 * t * (1 + t2 * (1.f / 3 + t2 * (1.f / 5 + t2 * (1.f / 7 + t2 * (1.f / 9)))));
+    return float(e) * 0.69314718056f + lnm;
+}
+
+// The 8 trilinear corners of every lane: sample offsets (floats from the
+// start of the coefficients) and weights, as Field::evaluate() picks them.
+struct LaneCoordinates {
+    std::int32_t offset[8][kLanes];
+    float weight[8][kLanes];
+    std::uint8_t inside[kLanes]; // within rMax
+};
+
+struct LayoutConstants {
+    float rMin2, rMax2, shellScale, logRMin, thetaScale, phiScale;
+    int nShells, nTheta, nPhi, stride;
+};
+
+HAZE_SIMD_CLONES void laneCoordinates(const LayoutConstants& g, const float* dxs, const float* dys, const float* dzs,
+                                      LaneCoordinates& c) {
+    const float lastShell = float(g.nShells - 1), lastTheta = float(g.nTheta - 1);
+    for (int p = 0; p < kLanes; ++p) {
+        const float dx = dxs[p], dy = dys[p], dz = dzs[p];
+        const float rho2 = dx * dx + dz * dz, r2 = rho2 + dy * dy;
+        c.inside[p] = r2 <= g.rMax2;
+        float sh = g.shellScale * (0.5f * fastLog(r2) - g.logRMin);
+        sh = r2 <= g.rMin2 ? 0.f : sh;
+        sh = std::min(std::max(sh, 0.f), lastShell);
+        const float theta = fastAtan2(std::sqrt(rho2), dy);
+        float phi = fastAtan2(dx, dz);
+        phi = phi < 0 ? phi + 6.28318530718f : phi;
+        const float u = std::min(std::max(theta * g.thetaScale - 0.5f, 0.f), lastTheta);
+        const float v = phi * g.phiScale - 0.5f; // in [−½, nPhi − ½]
+        const int i0 = int(sh), j0 = int(u);
+        int k0 = int(v + 1.f) - 1;               // floor for v > −1
+        const float fs = sh - float(i0), fu = u - float(j0), fv = v - float(k0);
+        const int i1 = std::min(i0 + 1, g.nShells - 1), j1 = std::min(j0 + 1, g.nTheta - 1);
+        k0 = k0 < 0 ? k0 + g.nPhi : k0;
+        k0 = k0 >= g.nPhi ? k0 - g.nPhi : k0;
+        const int k1 = k0 + 1 >= g.nPhi ? 0 : k0 + 1;
+        const int r00 = (i0 * g.nTheta + j0) * g.nPhi, r01 = (i0 * g.nTheta + j1) * g.nPhi;
+        const int r10 = (i1 * g.nTheta + j0) * g.nPhi, r11 = (i1 * g.nTheta + j1) * g.nPhi;
+        c.offset[0][p] = (r00 + k0) * g.stride, c.offset[1][p] = (r00 + k1) * g.stride;
+        c.offset[2][p] = (r01 + k0) * g.stride, c.offset[3][p] = (r01 + k1) * g.stride;
+        c.offset[4][p] = (r10 + k0) * g.stride, c.offset[5][p] = (r10 + k1) * g.stride;
+        c.offset[6][p] = (r11 + k0) * g.stride, c.offset[7][p] = (r11 + k1) * g.stride;
+        const float ws0 = 1 - fs, wu0 = 1 - fu, wv0 = 1 - fv;
+        c.weight[0][p] = ws0 * wu0 * wv0, c.weight[1][p] = ws0 * wu0 * fv;
+        c.weight[2][p] = ws0 * fu * wv0, c.weight[3][p] = ws0 * fu * fv;
+        c.weight[4][p] = fs * wu0 * wv0, c.weight[5][p] = fs * wu0 * fv;
+        c.weight[6][p] = fs * fu * wv0, c.weight[7][p] = fs * fu * fv;
+    }
+}
+
+// One lane's 8-corner blend into out[0..stride); the stride as a constant
+// where it is a common one (16: an L = 4 OOF, 48: an L = 4 SRF).
+template <int S>
+inline void blendCorners(const float* data, const LaneCoordinates& c, int p, int stride, float* out) {
+    if constexpr (S != 0) stride = S;
+    const float* q[8];
+    float w[8];
+    for (int k = 0; k < 8; ++k) q[k] = data + c.offset[k][p], w[k] = c.weight[k][p];
+    for (int n = 0; n < stride; ++n)
+        out[n] = ((w[0] * q[0][n] + w[1] * q[1][n]) + (w[2] * q[2][n] + w[3] * q[3][n])) +
+                 ((w[4] * q[4][n] + w[5] * q[5][n]) + (w[6] * q[6][n] + w[7] * q[7][n]));
+}
+
+HAZE_SIMD_CLONES void blendLane(const float* data, const LaneCoordinates& c, int p, int stride, float* out) {
+    switch (stride) {
+    case 16: blendCorners<16>(data, c, p, stride, out); break;
+    case 48: blendCorners<48>(data, c, p, stride, out); break;
+    case 9: blendCorners<9>(data, c, p, stride, out); break;
+    case 27: blendCorners<27>(data, c, p, stride, out); break;
+    default: blendCorners<0>(data, c, p, stride, out); break;
+    }
+}
+
+// dst = lanes where `relevant`: (valid ? cur ⊗ occ : occ), elsewhere cur;
+// then valid |= relevant. dst may alias cur; tmp is scratch.
+void multiplyLanes(const sh::ProductPlan& plan, int n, const float* cur, const float* occ, const std::uint8_t* relevant,
+                   std::uint8_t* valid, float* tmp, float* dst) {
+    bool anyProduct = false;
+    for (int p = 0; p < kLanes; ++p) anyProduct |= relevant[p] && valid[p];
+    if (anyProduct) plan.productLanes(cur, occ, tmp, kLanes);
+    for (int k = 0; k < n; ++k)
+        for (int p = 0; p < kLanes; ++p) {
+            const std::size_t at = std::size_t(k) * kLanes + std::size_t(p);
+            dst[at] = relevant[p] ? (valid[p] ? tmp[at] : occ[at]) : cur[at];
+        }
+    for (int p = 0; p < kLanes; ++p) valid[p] = valid[p] | relevant[p];
 }
 
 } // namespace
@@ -119,13 +275,19 @@ struct FieldSet::Impl {
     int maxStride = 0;
 };
 
+// Points go through integrateMany() 16 at a time ("lanes"); every per-lane
+// array is structure-of-arrays, element n of lane p at [n·16 + p].
+
 struct FieldSet::Scratch::Data {
-    std::vector<float> occlusion;  // objects × N, interpolated OOFs (render frame)
-    std::vector<char> relevant;    // per object: occlusion[] valid at this point
-    std::vector<float> srf;        // 3N
-    std::vector<float> tmp;        // maxStride
-    std::vector<float> prodA, prodB, base; // N each
-    std::vector<float> weight;     // N
+    std::vector<float> occlusion;  // objects × N × lanes: interpolated OOFs (render frame)
+    std::vector<std::uint8_t> relevant;      // objects × lanes: the OOF is not ≡ 1 there
+    std::vector<std::uint8_t> anyRelevant;   // objects
+    std::vector<std::uint8_t> lightActive;   // objects: the SRF reaches some lane
+    std::vector<float> srf;        // 3 × N × lanes
+    std::vector<float> kernel;     // N × lanes
+    std::vector<float> prodA, prodB, prodC, weight; // N × lanes each
+    std::vector<float> tmp, tmp2;  // maxStride: scalar evaluate() and rotation
+    std::vector<float> aos;        // lanes × maxStride: interpolated samples before the transpose
 };
 
 FieldSet::FieldSet(std::unique_ptr<Impl> impl) : mImpl(std::move(impl)) {}
@@ -254,127 +416,194 @@ FieldSet FieldSet::fromFields(const scene::Scene& scene, std::vector<NamedField>
 }
 
 FieldSet::Scratch::Scratch(const FieldSet& set) : mData(std::make_unique<Data>()) {
-    const std::size_t n = std::size_t(set.coefficientCount());
-    mData->occlusion.assign(set.mImpl->objects.size() * n, 0.f);
-    mData->relevant.assign(set.mImpl->objects.size(), 0);
-    mData->srf.assign(3 * n, 0.f);
-    mData->tmp.assign(std::max<std::size_t>(std::size_t(set.mImpl->maxStride), 3 * n), 0.f);
-    mData->prodA.assign(n, 0.f);
-    mData->prodB.assign(n, 0.f);
-    mData->base.assign(n, 0.f);
-    mData->weight.assign(n, 0.f);
+    const std::size_t n = std::size_t(set.coefficientCount()), objects = set.mImpl->objects.size();
+    const std::size_t stride = std::max<std::size_t>(std::size_t(set.mImpl->maxStride), 3 * n);
+    mData->occlusion.assign(objects * n * kLanes, 0.f);
+    mData->relevant.assign(objects * kLanes, 0);
+    mData->anyRelevant.assign(objects, 0);
+    mData->lightActive.assign(objects, 0);
+    mData->srf.assign(3 * n * kLanes, 0.f);
+    mData->kernel.assign(n * kLanes, 0.f);
+    mData->prodA.assign(n * kLanes, 0.f);
+    mData->prodB.assign(n * kLanes, 0.f);
+    mData->prodC.assign(n * kLanes, 0.f);
+    mData->weight.assign(n * kLanes, 0.f);
+    mData->tmp.assign(stride, 0.f);
+    mData->tmp2.assign(stride, 0.f);
+    mData->aos.assign(stride * kLanes, 0.f);
 }
 FieldSet::Scratch::~Scratch() = default;
 FieldSet::Scratch::Scratch(Scratch&&) noexcept = default;
 FieldSet::Scratch& FieldSet::Scratch::operator=(Scratch&&) noexcept = default;
 
 Vec3 FieldSet::integrate(const Vec3& x, const float* kernel, int excludeObject, Scratch& scratch) const {
+    Vec3 out;
+    integrateMany(&x, 1, kernel, 0, excludeObject, scratch, &out);
+    return out;
+}
+
+namespace {
+
+LayoutConstants layoutConstants(const Asset& a) {
+    const ShellLayout& g = a.field.layout;
+    return {a.rMin2, a.rMaxF2, a.shellScale, a.logRMin, a.thetaScale, a.phiScale,
+            g.nShells, g.nTheta, g.nPhi, a.field.sampleStride()};
+}
+
+// Interpolates asset `a` at the lanes (render-frame points X, Y, Z) into
+// soa (stride × lanes, channel-major like the field: [(c·N + n)·16 + p]),
+// rotated into the render frame. Lanes beyond rMax: an SRF is 0 there
+// (inside = 0); an OOF follows its far-field model (Field::evaluate) when it
+// has one, else it is ≡ 1 there and `inside` says so.
+void interpolateLanes(const Asset& a, const double* X, const double* Y, const double* Z, int lanes, float* aos,
+                      float* tmp, float* tmp2, std::uint8_t* inside, float* soa) {
+    const int stride = a.field.sampleStride(), n = a.field.coefficientCount();
+    float dx[kLanes], dy[kLanes], dz[kLanes];
+    for (int p = 0; p < kLanes; ++p) {
+        const int q = p < lanes ? p : 0;
+        Vec3 v(X[q], Y[q], Z[q]);
+        if (a.moved) v = a.bakeFromRender.applyPoint(v);
+        dx[p] = float(v.x - a.centre.x), dy[p] = float(v.y - a.centre.y), dz[p] = float(v.z - a.centre.z);
+    }
+    LaneCoordinates c;
+    laneCoordinates(layoutConstants(a), dx, dy, dz, c);
+    const float* data = a.field.coefficients.data();
+    const bool oof = a.field.kind == FieldKind::ObjectOcclusion;
+    for (int p = 0; p < lanes; ++p) {
+        float* row = aos + std::size_t(p) * std::size_t(stride);
+        inside[p] = c.inside[p];
+        if (c.inside[p]) {
+            blendLane(data, c, p, stride, row);
+        } else if (oof && a.alwaysEvaluate) {
+            a.field.evaluate(a.toField(Vec3(X[p], Y[p], Z[p])), row);
+            inside[p] = 1;
+        } else {
+            std::fill(row, row + stride, 0.f);
+            if (oof) row[0] = kSqrt4PiF;
+            continue;
+        }
+        if (a.moved)
+            for (int ch = 0; ch < stride / n; ++ch) {
+                std::copy(row + ch * n, row + (ch + 1) * n, tmp);
+                a.rotation->apply(tmp, tmp2);
+                std::copy(tmp2, tmp2 + n, row + ch * n);
+            }
+    }
+    for (int e = 0; e < stride; ++e) {
+        float* dst = soa + std::size_t(e) * kLanes;
+        for (int p = 0; p < lanes; ++p) dst[p] = aos[std::size_t(p) * std::size_t(stride) + std::size_t(e)];
+        for (int p = lanes; p < kLanes; ++p) dst[p] = 0.f;
+    }
+    for (int p = lanes; p < kLanes; ++p) inside[p] = 0;
+}
+
+} // namespace
+
+void FieldSet::integrateMany(const Vec3* points, int count, const float* kernels, int kernelStride, int excludeObject,
+                             Scratch& scratch, Vec3* out) const {
     const Impl& impl = *mImpl;
     Scratch::Data& s = *scratch.mData;
-    const int order = impl.order;
-    const int n = order * order;
+    const int n = impl.order * impl.order;
+    const std::size_t block = std::size_t(n) * kLanes;
+    const sh::ProductPlan& plan = sh::productPlan(impl.order);
+    const std::size_t objectCount = impl.objects.size();
 
-    // Lights whose SRF reaches x; nothing else matters where none does.
-    bool anyLight = false;
-    for (int l : impl.lights) {
-        if (l == excludeObject) continue;
-        const Asset& a = *impl.objects[std::size_t(l)].srf;
-        const Vec3 p = a.toField(x);
-        const Vec3 d = p - a.centre;
-        if (dot(d, d) <= a.rMax2) {
-            anyLight = true;
-            break;
+    for (int first = 0; first < count; first += kLanes) {
+        const int lanes = std::min(kLanes, count - first);
+        double X[kLanes], Y[kLanes], Z[kLanes];
+        for (int p = 0; p < lanes; ++p) X[p] = points[first + p].x, Y[p] = points[first + p].y, Z[p] = points[first + p].z;
+
+        // Lights whose SRF reaches some lane; nothing else matters where none does.
+        int activeLights = 0;
+        std::uint8_t* lightActive = s.lightActive.data();
+        for (int l : impl.lights) {
+            lightActive[l] = 0;
+            if (l == excludeObject) continue;
+            const Asset& a = *impl.objects[std::size_t(l)].srf;
+            for (int p = 0; p < lanes; ++p) {
+                const Vec3 d = a.toField(Vec3(X[p], Y[p], Z[p])) - a.centre;
+                if (dot(d, d) <= a.rMax2) {
+                    lightActive[l] = 1;
+                    break;
+                }
+            }
+            activeLights += lightActive[l];
         }
-    }
-    if (!anyLight) return {};
-
-    // Interpolated OOFs, rotated into the render frame.
-    for (std::size_t o = 0; o < impl.objects.size(); ++o) {
-        s.relevant[o] = 0;
-        if (int(o) == excludeObject) continue;
-        const Asset& a = *impl.objects[o].oof;
-        const Vec3 p = a.toField(x);
-        const Vec3 d = p - a.centre;
-        if (!a.alwaysEvaluate && dot(d, d) > a.rMax2) continue; // O ≡ 1 there
-        float* dst = s.occlusion.data() + o * std::size_t(n);
-        if (a.moved) {
-            a.field.evaluate(p, s.tmp.data());
-            a.rotation->apply(s.tmp.data(), dst);
-        } else {
-            a.field.evaluate(p, dst);
+        if (activeLights == 0) {
+            for (int p = 0; p < lanes; ++p) out[first + p] = Vec3();
+            continue;
         }
-        s.relevant[o] = 1;
-    }
 
-    // Product of the relevant non-light OOFs (truncated after each factor).
-    const float* base = nullptr;
-    {
-        float* cur = s.base.data();
-        float* spare = s.prodA.data();
+        // Interpolated OOFs that some active light sees.
+        for (std::size_t o = 0; o < objectCount; ++o) {
+            s.anyRelevant[o] = 0;
+            if (int(o) == excludeObject) continue;
+            const bool isLight = impl.objects[o].srf != nullptr;
+            if (isLight && activeLights - lightActive[o] == 0) continue; // only its own light would see it
+            std::uint8_t* relevant = s.relevant.data() + o * kLanes;
+            interpolateLanes(*impl.objects[o].oof, X, Y, Z, lanes, s.aos.data(), s.tmp.data(), s.tmp2.data(), relevant,
+                             s.occlusion.data() + o * block);
+            for (int p = 0; p < lanes; ++p) s.anyRelevant[o] |= relevant[p];
+        }
+
+        // The kernel, structure-of-arrays.
+        const float* kernelBase = kernels + (kernelStride ? std::size_t(first) * std::size_t(kernelStride) : 0);
+        for (int k = 0; k < n; ++k)
+            for (int p = 0; p < kLanes; ++p)
+                s.kernel[std::size_t(k) * kLanes + std::size_t(p)] =
+                    p < lanes ? kernelBase[std::size_t(p) * std::size_t(kernelStride) + std::size_t(k)] : 0.f;
+
+        // Product of the relevant non-light OOFs (truncated after each factor).
+        std::uint8_t baseValid[kLanes] = {};
+        float* base = s.prodA.data();
+        std::fill(base, base + block, 0.f);
         for (int o : impl.nonLights) {
-            if (!s.relevant[std::size_t(o)]) continue;
-            const float* occ = s.occlusion.data() + std::size_t(o) * n;
-            if (!base) {
-                std::copy(occ, occ + n, cur);
-            } else {
-                sh::product(order, cur, occ, spare);
-                std::swap(cur, spare);
-            }
-            base = cur;
+            if (!s.anyRelevant[std::size_t(o)]) continue;
+            multiplyLanes(plan, n, base, s.occlusion.data() + std::size_t(o) * block,
+                          s.relevant.data() + std::size_t(o) * kLanes, baseValid, s.prodC.data(), base);
         }
-        if (base && base != s.base.data()) std::copy(base, base + n, s.base.data());
-        if (base) base = s.base.data();
-    }
 
-    Vec3 result;
-    for (int l : impl.lights) {
-        if (l == excludeObject) continue;
-        const Asset& a = *impl.objects[std::size_t(l)].srf;
-        const Vec3 p = a.toField(x);
-        const Vec3 d = p - a.centre;
-        if (dot(d, d) > a.rMax2) continue; // the SRF is 0 beyond rMax
-        const float* srf;
-        if (a.moved) {
-            a.field.evaluate(p, s.tmp.data());
-            for (int c = 0; c < 3; ++c) a.rotation->apply(s.tmp.data() + c * n, s.srf.data() + c * n);
-            srf = s.srf.data();
-        } else {
-            a.field.evaluate(p, s.srf.data());
-            srf = s.srf.data();
-        }
-        // Occlusion seen by this light: the base product times the other
-        // lights' OOFs (never its own: its self-occlusion is in its SRF).
-        const float* occlusion = base;
-        float* cur = s.prodA.data();
-        float* spare = s.prodB.data();
-        for (int o : impl.lights) {
-            if (o == l || !s.relevant[std::size_t(o)]) continue;
-            const float* occ = s.occlusion.data() + std::size_t(o) * n;
-            if (!occlusion) {
-                std::copy(occ, occ + n, cur);
-            } else {
-                sh::product(order, occlusion, occ, cur);
+        double result[3][kLanes] = {};
+        for (int l : impl.lights) {
+            if (!lightActive[l]) continue;
+            const Asset& a = *impl.objects[std::size_t(l)].srf;
+            std::uint8_t srfInside[kLanes];
+            interpolateLanes(a, X, Y, Z, lanes, s.aos.data(), s.tmp.data(), s.tmp2.data(), srfInside, s.srf.data());
+            // Occlusion seen by this light: the base product times the other
+            // lights' OOFs (never its own: its self-occlusion is in its SRF).
+            std::uint8_t valid[kLanes];
+            std::copy(baseValid, baseValid + kLanes, valid);
+            const float* occlusion = base;
+            for (int o : impl.lights) {
+                if (o == l || !s.anyRelevant[std::size_t(o)]) continue;
+                float* chain = s.prodB.data();
+                multiplyLanes(plan, n, occlusion, s.occlusion.data() + std::size_t(o) * block,
+                              s.relevant.data() + std::size_t(o) * kLanes, valid, s.prodC.data(), chain);
+                occlusion = chain;
             }
-            occlusion = cur;
-            std::swap(cur, spare);
+            // Triple product Σ Γ_ijk S_i O_j k_k = S · (O·k)_N, exact because S
+            // is band-limited to N (Zhou et al. 2005); k alone where no OOF applies.
+            float* w = s.weight.data();
+            bool anyValid = false;
+            for (int p = 0; p < kLanes; ++p) anyValid |= valid[p] != 0;
+            if (anyValid) plan.productLanes(occlusion, s.kernel.data(), s.prodC.data(), kLanes);
+            for (int k = 0; k < n; ++k)
+                for (int p = 0; p < kLanes; ++p) {
+                    const std::size_t at = std::size_t(k) * kLanes + std::size_t(p);
+                    w[at] = valid[p] ? s.prodC[at] : s.kernel[at];
+                }
+            for (int ch = 0; ch < 3; ++ch) {
+                float sum[kLanes] = {};
+                const float* sc = s.srf.data() + std::size_t(ch) * block;
+                for (int k = 0; k < n; ++k)
+                    for (int p = 0; p < kLanes; ++p)
+                        sum[p] += sc[std::size_t(k) * kLanes + std::size_t(p)] * w[std::size_t(k) * kLanes + std::size_t(p)];
+                for (int p = 0; p < lanes; ++p)
+                    if (srfInside[p]) result[ch][p] += sum[p];
+            }
         }
-        // Triple product Σ Γ_ijk S_i O_j k_k = S · (O·k)_N, exact because S
-        // is band-limited to N (Zhou et al. 2005).
-        const float* w = kernel;
-        if (occlusion) {
-            sh::product(order, occlusion, kernel, s.weight.data());
-            w = s.weight.data();
-        }
-        double acc[3] = {0, 0, 0};
-        for (int c = 0; c < 3; ++c) {
-            const float* sc = srf + c * n;
-            float sum = 0;
-            for (int i = 0; i < n; ++i) sum += sc[i] * w[i];
-            acc[c] = sum;
-        }
-        result += Vec3(acc[0], acc[1], acc[2]);
+        for (int p = 0; p < lanes; ++p) out[first + p] = Vec3(result[0][p], result[1][p], result[2][p]);
     }
-    return result;
 }
 
 void FieldSet::phaseCoefficients(const Vec3& v, double g, float* out) const {

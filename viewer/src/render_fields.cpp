@@ -63,10 +63,16 @@ Image renderFields(const scene::Scene& scene, const FieldSet& fields, const Rend
     detail::parallelFor(
         std::size_t(height), 1, settings.threads,
         [&](std::size_t begin, std::size_t end, int) {
-            for (std::size_t py = begin; py < end; ++py)
+            // One row per batch: the tracer's 16-wide packets of coherent rays.
+            std::vector<scene::Ray> rays(static_cast<std::size_t>(width));
+            std::vector<scene::Hit> rowHits(static_cast<std::size_t>(width));
+            for (std::size_t py = begin; py < end; ++py) {
+                for (int px = 0; px < width; ++px)
+                    rays[std::size_t(px)] =
+                        detail::makeRay(origin, camera.pixelDirection(px, int(py)), 0.f, detail::kInfinity);
+                geometry.tracer().intersect(rays, rowHits);
                 for (int px = 0; px < width; ++px) {
-                    const Vec3 d = camera.pixelDirection(px, int(py));
-                    const scene::Hit h = geometry.tracer().intersect(detail::makeRay(origin, d, 0.f, detail::kInfinity));
+                    const scene::Hit& h = rowHits[std::size_t(px)];
                     PrimaryHit& out = hits[py * std::size_t(width) + std::size_t(px)];
                     if (h.hit() && std::isfinite(h.t)) {
                         out.t = h.t;
@@ -75,6 +81,7 @@ Image renderFields(const scene::Scene& scene, const FieldSet& fields, const Rend
                         out.frontFacing = h.frontFacing;
                     }
                 }
+            }
         },
         callbacks, "primary rays");
 
@@ -141,18 +148,24 @@ Image renderFields(const scene::Scene& scene, const FieldSet& fields, const Rend
             std::size_t(lh), 1, settings.threads,
             [&](std::size_t begin, std::size_t end, int worker) {
                 float rho[sh::kMaxOrder * sh::kMaxOrder];
+                std::vector<Vec3> points(static_cast<std::size_t>(planes)), values(static_cast<std::size_t>(planes));
                 for (std::size_t b = begin; b < end; ++b)
                     for (int a = 0; a < lw; ++a) {
                         const Vec3 d = camera.direction((a + 0.5) * width / lw, (b + 0.5) * height / lh);
                         const double cosAxis = dot(d, forward);
                         fields.phaseCoefficients(d, medium.g, rho);
                         const double zMaxHere = latticeDepth[b * std::size_t(lw) + std::size_t(a)];
+                        // Every plane of one lattice ray in one call: they share the phase.
+                        int count = 0;
                         for (int p = 0; p < planes; ++p) {
                             const double zLo = zNear + p * dz;
                             if (zLo >= zMaxHere) break;
-                            const Vec3 x = origin + d * ((zLo + 0.5 * dz) / cosAxis);
-                            const Vec3 l = clampPositive(fields.integrate(x, rho, -1, scratch[std::size_t(worker)])) *
-                                           medium.sigmaS;
+                            points[std::size_t(count++)] = origin + d * ((zLo + 0.5 * dz) / cosAxis);
+                        }
+                        fields.integrateMany(points.data(), count, rho, 0, -1, scratch[std::size_t(worker)],
+                                             values.data());
+                        for (int p = 0; p < count; ++p) {
+                            const Vec3 l = clampPositive(values[std::size_t(p)]) * medium.sigmaS;
                             float* out = lattice.data() + ((std::size_t(p) * lh + b) * lw + std::size_t(a)) * 3;
                             out[0] = float(l.x), out[1] = float(l.y), out[2] = float(l.z);
                         }
@@ -171,8 +184,42 @@ Image renderFields(const scene::Scene& scene, const FieldSet& fields, const Rend
     detail::parallelFor(
         std::size_t(height), 1, settings.threads,
         [&](std::size_t begin, std::size_t end, int worker) {
-            float kernel[sh::kMaxOrder * sh::kMaxOrder];
+            const int n = fields.coefficientCount();
+            // Per row: the surface points grouped by the object they lie on
+            // (that object is excluded from their irradiance), so each group
+            // is one integrateMany() call.
+            std::vector<int> order(static_cast<std::size_t>(width));
+            std::vector<Vec3> points(static_cast<std::size_t>(width)), groupIrradiance(static_cast<std::size_t>(width)),
+                irradiance(static_cast<std::size_t>(width));
+            std::vector<float> kernels(std::size_t(width) * std::size_t(n));
             for (std::size_t py = begin; py < end; ++py) {
+                int surfaceCount = 0;
+                for (int px = 0; px < width; ++px)
+                    if (hits[py * std::size_t(width) + std::size_t(px)].object != scene::Hit::kInvalidId)
+                        order[std::size_t(surfaceCount++)] = px;
+                std::stable_sort(order.begin(), order.begin() + surfaceCount, [&](int l, int r) {
+                    return hits[py * std::size_t(width) + std::size_t(l)].object <
+                           hits[py * std::size_t(width) + std::size_t(r)].object;
+                });
+                for (int g = 0; g < surfaceCount;) {
+                    const std::uint32_t object = hits[py * std::size_t(width) + std::size_t(order[std::size_t(g)])].object;
+                    int count = 0;
+                    for (; g + count < surfaceCount; ++count) {
+                        const int px = order[std::size_t(g + count)];
+                        const PrimaryHit& hit = hits[py * std::size_t(width) + std::size_t(px)];
+                        if (hit.object != object) break;
+                        const Vec3 d = camera.pixelDirection(px, int(py));
+                        points[std::size_t(count)] = origin + d * double(hit.t);
+                        fields.cosineCoefficients(detail::shadingNormal(geometry, hit, d),
+                                                  kernels.data() + std::size_t(count) * std::size_t(n));
+                    }
+                    fields.integrateMany(points.data(), count, kernels.data(), n, int(object),
+                                         scratch[std::size_t(worker)], groupIrradiance.data());
+                    for (int q = 0; q < count; ++q)
+                        irradiance[std::size_t(order[std::size_t(g + q)])] = groupIrradiance[std::size_t(q)];
+                    g += count;
+                }
+
                 int b0, b1;
                 float fb;
                 latticeCoordinate(int(py), height, lh, b0, b1, fb);
@@ -191,13 +238,16 @@ Image renderFields(const scene::Scene& scene, const FieldSet& fields, const Rend
                         const std::size_t o00 = (std::size_t(b0) * lw + a0) * 3, o10 = (std::size_t(b0) * lw + a1) * 3;
                         const std::size_t o01 = (std::size_t(b1) * lw + a0) * 3, o11 = (std::size_t(b1) * lw + a1) * 3;
                         const double tNear = zNear / cosAxis, dt = dz / cosAxis;
+                        // Every slab but the one cut by the surface has the full length dt.
+                        const double attFull = std::exp(-medium.sigmaT * dt), wFull = slabWeight(medium.sigmaT, dt);
                         double cr = 0, cg = 0, cb = 0;
                         for (int p = planes - 1; p >= 0; --p) {
                             const double tLo = tNear + p * dt;
                             if (tLo >= tHit) continue;
                             const double len = std::min(dt, tHit - tLo);
-                            const double att = std::exp(-medium.sigmaT * len);
-                            const double w = slabWeight(medium.sigmaT, len);
+                            const bool full = len == dt;
+                            const double att = full ? attFull : std::exp(-medium.sigmaT * len);
+                            const double w = full ? wFull : slabWeight(medium.sigmaT, len);
                             const float* plane = lattice.data() + std::size_t(p) * latticeCount * 3;
                             const double lr = w00 * plane[o00] + w10 * plane[o10] + w01 * plane[o01] + w11 * plane[o11];
                             const double lg = w00 * plane[o00 + 1] + w10 * plane[o10 + 1] + w01 * plane[o01 + 1] +
@@ -213,12 +263,8 @@ Image renderFields(const scene::Scene& scene, const FieldSet& fields, const Rend
                     }
                     Vec3 s;
                     if (hit.object != scene::Hit::kInvalidId) {
-                        const Vec3 x = origin + d * tHit;
                         const scene::Material& material = geometry.material(hit.object, hit.triangle);
-                        const Vec3 normal = detail::shadingNormal(geometry, hit, d);
-                        fields.cosineCoefficients(normal, kernel);
-                        const Vec3 e = clampPositive(
-                            fields.integrate(x, kernel, int(hit.object), scratch[std::size_t(worker)]));
+                        const Vec3 e = clampPositive(irradiance[std::size_t(px)]);
                         s = Vec3(e.x * material.baseColor.x, e.y * material.baseColor.y, e.z * material.baseColor.z) *
                             (1.0 / pi);
                         if (detail::seesEmittingSide(material, hit.frontFacing)) s += material.emission;

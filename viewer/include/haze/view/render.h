@@ -197,6 +197,16 @@ public:
     /// The result may be slightly negative from SH ringing; callers clamp.
     Vec3 integrate(const Vec3& x, const float* kernel, int excludeObject, Scratch& scratch) const;
 
+    /// integrate() at many points, the renderer's hot loop: out[p] =
+    /// integrate(points[p], kernels + p·kernelStride, excludeObject, scratch)
+    /// for p < count (kernelStride 0: one kernel for every point). Runs in
+    /// single precision, 16 points per SIMD pass (sparse Gaunt plan,
+    /// sh_plan.h), without allocating; integrate() is this with count 1, so
+    /// the two agree exactly and a point's result never depends on the
+    /// other points of the call.
+    void integrateMany(const Vec3* points, int count, const float* kernels, int kernelStride, int excludeObject,
+                       Scratch& scratch, Vec3* out) const;
+
     /// Henyey–Greenstein phase coefficients for view direction v (unit,
     /// camera → x): ρ_lm = g^l · y_lm(v) (DESIGN.md §3), N floats.
     void phaseCoefficients(const Vec3& viewDirection, double g, float* out) const;

@@ -1,0 +1,241 @@
+// Google Benchmark micro-benchmarks of the per-point and per-sample kernels
+// (bench/README.md): SH evaluation, the Gaunt product and triple product,
+// field interpolation, the renderer's per-point evaluation, one shell's bake.
+// Run: build/release/bench/haze_bench [--benchmark_filter=REGEX]
+
+#include <benchmark/benchmark.h>
+
+#include <cmath>
+#include <filesystem>
+#include <optional>
+#include <random>
+#include <vector>
+
+#include "haze/format/field.h"
+#include "haze/format/sh.h"
+#include "haze/format/sh_plan.h"
+#include "haze/view/render.h"
+#include "projection.h"
+#include "bench_scenes.h"
+
+namespace {
+
+using namespace haze;
+
+constexpr int kOrder = 4;
+constexpr int kN = kOrder * kOrder;
+
+std::vector<Vec3> randomDirections(int count, unsigned seed) {
+    std::mt19937 rng(seed);
+    std::normal_distribution<double> normal;
+    std::vector<Vec3> out;
+    for (int i = 0; i < count; ++i) out.push_back(normalize(Vec3(normal(rng), normal(rng), normal(rng))));
+    return out;
+}
+
+std::vector<float> randomCoefficients(std::size_t count, unsigned seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> u(-1, 1);
+    std::vector<float> out(count);
+    for (float& f : out) f = u(rng);
+    return out;
+}
+
+void EvaluateBasisDouble(benchmark::State& state) {
+    const std::vector<Vec3> dirs = randomDirections(1024, 1);
+    double y[kN];
+    std::size_t i = 0;
+    for (auto _ : state) {
+        sh::evaluateBasis(kOrder, dirs[i++ & 1023], y);
+        benchmark::DoNotOptimize(y);
+    }
+    state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(EvaluateBasisDouble);
+
+void EvaluateBasisFloat(benchmark::State& state) {
+    const std::vector<Vec3> dirs = randomDirections(1024, 1);
+    float y[kN];
+    std::size_t i = 0;
+    for (auto _ : state) {
+        const Vec3& d = dirs[i++ & 1023];
+        sh::evaluateBasis(kOrder, float(d.x), float(d.y), float(d.z), y);
+        benchmark::DoNotOptimize(y);
+    }
+    state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(EvaluateBasisFloat);
+
+// The in-scattering triple product of one light (RGB), one occluder and the
+// phase, per point, three ways.
+void TripleProductReference(benchmark::State& state) { // sh::tripleProduct, double, per channel
+    std::vector<float> f = randomCoefficients(5 * kN, 2);
+    std::vector<double> d(f.begin(), f.end());
+    for (auto _ : state) {
+        double sum = 0;
+        for (int c = 0; c < 3; ++c) sum += sh::tripleProduct(kOrder, d.data() + c * kN, d.data() + 3 * kN, d.data() + 4 * kN);
+        benchmark::DoNotOptimize(sum);
+    }
+    state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(TripleProductReference);
+
+void TripleProductShProduct(benchmark::State& state) { // (O·ρ)_N with sh::product, then 3 dots
+    std::vector<float> f = randomCoefficients(5 * kN, 2);
+    float w[kN];
+    for (auto _ : state) {
+        sh::product(kOrder, f.data() + 3 * kN, f.data() + 4 * kN, w);
+        float sum = 0;
+        for (int i = 0; i < 3 * kN; ++i) sum += f[std::size_t(i)] * w[i % kN];
+        benchmark::DoNotOptimize(sum);
+    }
+    state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(TripleProductShProduct);
+
+void TripleProductPlanLanes(benchmark::State& state) { // the sparse plan, 16 points per pass (per point)
+    const sh::ProductPlan& plan = sh::productPlan(kOrder);
+    std::vector<float> o = randomCoefficients(16 * kN, 3), rho = randomCoefficients(16 * kN, 4),
+                       s = randomCoefficients(3 * 16 * kN, 5);
+    std::vector<float> w(16 * kN);
+    for (auto _ : state) {
+        plan.productLanes(o.data(), rho.data(), w.data(), 16);
+        float acc[3][16] = {};
+        for (int c = 0; c < 3; ++c)
+            for (int k = 0; k < kN; ++k)
+                for (int p = 0; p < 16; ++p) acc[c][p] += s[std::size_t((c * kN + k) * 16 + p)] * w[std::size_t(k * 16 + p)];
+        benchmark::DoNotOptimize(acc);
+    }
+    state.SetItemsProcessed(state.iterations() * 16);
+}
+BENCHMARK(TripleProductPlanLanes);
+
+Field syntheticField(FieldKind kind) {
+    Field f;
+    f.kind = kind;
+    f.shOrder = kOrder;
+    f.layout.centre = {0, 0, 0};
+    f.layout.boundingRadius = 1;
+    f.layout.nShells = f.layout.nTheta = f.layout.nPhi = 32;
+    f.layout.rMin = 0.2;
+    f.layout.rMax = 8;
+    f.coefficients = randomCoefficients(f.layout.sampleCount() * std::size_t(f.sampleStride()), 6);
+    return f;
+}
+
+void FieldInterpolation(benchmark::State& state) {
+    const Field field = syntheticField(state.range(0) ? FieldKind::SourceRadiance : FieldKind::ObjectOcclusion);
+    std::vector<Vec3> points = randomDirections(4096, 7);
+    for (std::size_t i = 0; i < points.size(); ++i) points[i] *= 0.3 + 7.0 * double(i) / points.size();
+    std::vector<float> out(std::size_t(field.sampleStride()));
+    std::size_t i = 0;
+    for (auto _ : state) {
+        benchmark::DoNotOptimize(field.evaluate(points[i++ & 4095], out.data()));
+        benchmark::ClobberMemory();
+    }
+    state.SetItemsProcessed(state.iterations());
+    state.SetLabel(state.range(0) ? "SRF (RGB)" : "OOF");
+}
+BENCHMARK(FieldInterpolation)->Arg(0)->Arg(1);
+
+// The renderer's per-point evaluation on a baked scene (one light, `occluders`
+// boxes; rays per sample 16: the content does not change the cost).
+struct BakedGrid {
+    scene::Scene scene;
+    std::optional<view::FieldSet> fields;
+    BakedGrid(int lights, int occluders) : scene(bench::gridScene(lights, occluders)) {
+        const std::string dir = (std::filesystem::temp_directory_path() /
+                                 ("haze_bench_grid_" + std::to_string(lights) + "_" + std::to_string(occluders)))
+                                    .string();
+        bake::BakeParameters p;
+        p.raysPerSample = 16;
+        p.repair = false;
+        bench::bakeQuietly(scene, p, dir, 0);
+        view::FieldSet::Options options;
+        options.sigmaT = *scene.medium.sigmaT;
+        fields = view::FieldSet::load(scene, dir, options);
+        std::filesystem::remove_all(dir);
+    }
+};
+
+std::vector<Vec3> latticeLikePoints(int count) {
+    std::vector<Vec3> points;
+    std::mt19937 rng(8);
+    std::uniform_real_distribution<double> u(-1, 1);
+    for (int i = 0; i < count; ++i) points.push_back({u(rng), 1.0 + 0.9 * u(rng), u(rng)});
+    return points;
+}
+
+void FieldSetIntegrate(benchmark::State& state) {
+    static BakedGrid grid(1, 1);
+    const view::FieldSet& fields = *grid.fields;
+    view::FieldSet::Scratch scratch(fields);
+    const std::vector<Vec3> points = latticeLikePoints(4096);
+    float rho[kN];
+    fields.phaseCoefficients(normalize(Vec3(0.1, -0.3, -1)), 0.3, rho);
+    std::size_t i = 0;
+    for (auto _ : state) benchmark::DoNotOptimize(fields.integrate(points[i++ & 4095], rho, -1, scratch));
+    state.SetItemsProcessed(state.iterations());
+    state.SetLabel("1 light, 1 occluder, one point per call");
+}
+BENCHMARK(FieldSetIntegrate);
+
+void FieldSetIntegrateMany(benchmark::State& state) {
+    static BakedGrid grid(1, 1);
+    const view::FieldSet& fields = *grid.fields;
+    view::FieldSet::Scratch scratch(fields);
+    const std::vector<Vec3> points = latticeLikePoints(4096);
+    std::vector<Vec3> out(32);
+    float rho[kN];
+    fields.phaseCoefficients(normalize(Vec3(0.1, -0.3, -1)), 0.3, rho);
+    std::size_t i = 0;
+    for (auto _ : state) {
+        fields.integrateMany(points.data() + (i & 4064), 32, rho, 0, -1, scratch, out.data());
+        i += 32;
+        benchmark::DoNotOptimize(out.data());
+    }
+    state.SetItemsProcessed(state.iterations() * 32);
+    state.SetLabel("1 light, 1 occluder, 32 points per call");
+}
+BENCHMARK(FieldSetIntegrateMany);
+
+// One shell (32 × 32 samples, L = 4) of an OOF bake of a 0.25 m box seen from
+// 1 m, at `rays` rays per sample, on one thread.
+void BakeOneShell(benchmark::State& state) {
+    const int rays = int(state.range(0));
+    const scene::Scene s = bench::gridScene(0, 1);
+    const scene::Object& box = s.objects[0];
+    scene::RayTracer tracer;
+    tracer.addMesh(0, box.positions, box.triangles);
+    tracer.commit();
+    bake::ProjectionTarget target;
+    target.tracer = &tracer;
+    target.centre = {0, 1, 0};
+    target.radius = 0.125 * std::sqrt(3.0);
+    target.triangleEmission.assign(box.triangles.size(), Vec3{});
+    target.triangleDoubleSided.assign(box.triangles.size(), 0);
+    Field field;
+    field.kind = FieldKind::ObjectOcclusion;
+    field.shOrder = kOrder;
+    field.layout.centre = target.centre;
+    field.layout.boundingRadius = target.radius;
+    field.layout.nShells = 2; // the minimum; both shells at 1 m
+    field.layout.nTheta = field.layout.nPhi = 32;
+    field.layout.rMin = 1;
+    field.layout.rMax = 1 + 1e-9;
+    field.allocate();
+    for (auto _ : state) {
+        bake::ProjectionStatistics stats;
+        bake::projectField(field, target, rays, 0, 1, {}, nullptr, stats);
+        benchmark::DoNotOptimize(field.coefficients.data());
+    }
+    const double raysPerShell = 32.0 * 32.0 * rays;
+    state.SetItemsProcessed(std::int64_t(state.iterations() * 2 * raysPerShell));
+    state.counters["shells"] = benchmark::Counter(double(state.iterations()) * 2, benchmark::Counter::kIsRate);
+    state.SetLabel("items = rays");
+}
+BENCHMARK(BakeOneShell)->Arg(256)->Arg(2048)->Unit(benchmark::kMillisecond);
+
+} // namespace
+
+BENCHMARK_MAIN();
