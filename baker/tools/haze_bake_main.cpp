@@ -100,9 +100,13 @@ int main(int argc, char** argv) {
         ->default_val(4)
         ->check(CLI::Range(2, 8));
     app.add_option("--rays", parameters.raysPerSample,
-                   "Rays per sample (0: " + std::to_string(bake::kDefaultRaysPerSample) + ")")
+                   "Rays per sample (0: automatic, enough for --noise-target; else 16..4194304)")
         ->default_val(0)
         ->check(CLI::Range(0, 1 << 22));
+    app.add_option("--noise-target", parameters.noiseTarget,
+                   "Automatic rays: RMS projection noise / RMS DC to reach")
+        ->default_val(1e-3)
+        ->check(CLI::Range(1e-6, 0.1));
     app.add_option("--r-min", rMin, "Innermost shell radius in m (default: 0.2 × bounding radius)");
     app.add_option("--r-max", rMax, "Outermost shell radius in m (default: 8 × R for OOFs, from --srf-cutoff for SRFs)");
     app.add_option("--srf-cutoff", parameters.srfCutoff, "SRF r_max: fraction of the peak left beyond it")

@@ -52,17 +52,70 @@ std::vector<double> capCoefficients(int order, double a, double r, const Vec3& a
 // Largest |y_i| over the sphere for L = 4 is y_30's 0.7463 at the poles; 0.75 bounds it.
 constexpr double kMaxBasisL4 = 0.75;
 
+/// The bake's projection is randomised QMC with two independent replicates;
+/// the asset records noise = √(Σ‖Δ‖² / Σ DC²) over samples and channels
+/// (Δ: half the replicate difference, an unbiased estimate of the error).
+/// The RMS error of one coefficient is then noise · √(mean DC² / N).
+double coefficientSigma(const Field& f) {
+    double dc2 = 0;
+    const std::size_t samples = f.layout.sampleCount();
+    for (std::size_t s = 0; s < samples; ++s)
+        for (int ch = 0; ch < f.channelCount(); ++ch) {
+            const double dc = f.coefficients[(s * f.channelCount() + ch) * f.coefficientCount()];
+            dc2 += dc * dc;
+        }
+    return f.metadata.projectionNoise * std::sqrt(dc2 / (samples * f.channelCount()) / f.coefficientCount());
+}
+
+/// Errors against a closed form: every value within the geometric bracket
+/// plus kSigmas·σ, scaled by how much of the view the object fills at that
+/// shell (errors grow with the bounding cone's solid angle; σ is an average
+/// over shells), and the RMS error within 2σ plus the bracket: the recorded
+/// noise estimate is honest.
+struct ErrorBudget {
+    static constexpr double kSigmas = 6;
+    double sigma, meanCone;
+    double sumSquared = 0, bracketSquared = 0, worst = 0;
+    long count = 0;
+    ErrorBudget(const Field& f, double coneAtShell0) : sigma(coefficientSigma(f)), meanCone(coneAtShell0) {}
+    /// `scale`: this channel's radiance over the RMS radiance of the channels (σ is their average).
+    double tolerance(double bracket, double cone, double scale = 1) const {
+        return bracket + kSigmas * sigma * scale * std::sqrt(std::max(1.0, cone / meanCone)) + 1e-7;
+    }
+    void add(double error, double bracket, double cone, double scale = 1) {
+        sumSquared += error * error;
+        bracketSquared += bracket * bracket;
+        worst = std::max(worst, std::abs(error) / tolerance(bracket, cone, scale));
+        ++count;
+    }
+    void checkRms(const char* what) const {
+        const double rms = std::sqrt(sumSquared / count), allowed = 2 * sigma + std::sqrt(bracketSquared / count);
+        std::printf("%s: RMS error %.3g, recorded-noise sigma %.3g, worst error / tolerance %.3f\n", what, rms, sigma,
+                    worst);
+        EXPECT_LE(rms, allowed) << what << ": RMS error " << rms << " vs recorded noise sigma " << sigma;
+    }
+};
+
+/// Mean over shells of the bounding cone's solid angle (sphere of radius R).
+double meanConeSolidAngle(const ShellLayout& layout, double R) {
+    double sum = 0;
+    for (int i = 0; i < layout.nShells; ++i) {
+        const double r = layout.shellRadius(i);
+        sum += r > R ? 2 * M_PI * (1 - std::sqrt(1 - R * R / (r * r))) : 4 * M_PI;
+    }
+    return sum / layout.nShells;
+}
+
 TEST(BakeOof, SphereOccluderMatchesAnalyticCap) {
     double inradius = 0;
     scene::Scene scene;
     scene.sourcePath = "<sphere occluder>";
     scene.materials = {test::grey()};
     scene.objects = {test::icosphere("Ball", {0.5, -0.25, 1}, 1.0, 4, &inradius)};
-    const int rays = 1024;
-    const Field field = bakeOne(scene, smallLayout(rays), "oof-sphere", FieldKind::ObjectOcclusion);
+    const Field field = bakeOne(scene, smallLayout(4096), "oof-sphere", FieldKind::ObjectOcclusion);
     ASSERT_EQ(field.kind, FieldKind::ObjectOcclusion);
     const int n = field.coefficientCount();
-    double worst = 0;
+    ErrorBudget budget(field, meanConeSolidAngle(field.layout, 1.0));
     for (int i = 0; i < field.layout.nShells; ++i)
         for (int j = 0; j < field.layout.nTheta; ++j)
             for (int k = 0; k < field.layout.nPhi; ++k) {
@@ -72,21 +125,19 @@ TEST(BakeOof, SphereOccluderMatchesAnalyticCap) {
                 // the exact answer lies between their caps.
                 const auto outer = capCoefficients(4, 1.0, r, axis);
                 const auto inner = capCoefficients(4, inradius, r, axis);
-                // Equal-area strata: at most a couple of strata straddle the rim.
-                const double coneSolidAngle = 2 * M_PI * (1 - std::sqrt(1 - 1 / (r * r)));
-                const double noise = 4 * coneSolidAngle / rays * kMaxBasisL4;
+                const double cone = 2 * M_PI * (1 - std::sqrt(1 - 1 / (r * r)));
                 const float* got = field.sample(i, j, k);
                 for (int c = 0; c < n; ++c) {
                     const double unoccluded = c == 0 ? std::sqrt(kFourPi) : 0.0;
                     const double expected = unoccluded - 0.5 * (outer[c] + inner[c]);
-                    const double tolerance = 0.5 * std::abs(outer[c] - inner[c]) + noise + 1e-6;
-                    worst = std::max(worst, std::abs(got[c] - expected) / tolerance);
-                    ASSERT_NEAR(got[c], expected, tolerance)
+                    const double bracket = 0.5 * std::abs(outer[c] - inner[c]);
+                    budget.add(got[c] - expected, bracket, cone);
+                    ASSERT_NEAR(got[c], expected, budget.tolerance(bracket, cone))
                         << "sample (" << i << "," << j << "," << k << ") coefficient " << c << " baked: " << got[c]
                         << ", closed form: " << expected;
                 }
             }
-    std::printf("sphere OOF: worst error / tolerance = %.3f\n", worst);
+    budget.checkRms("sphere OOF");
     EXPECT_GT(field.metadata.projectionNoise, 0);
     EXPECT_EQ(field.metadata.farField, FarField::Cap);
     // Far-field sphere radius reproduces the mean occlusion at r_max: ~ the sphere itself.
@@ -124,17 +175,18 @@ void checkSphereEmitter(double sigmaT) {
     scene.sourcePath = "<sphere emitter>";
     scene.materials = {test::emitter(radiance)};
     scene.objects = {test::icosphere("Bulb", {0, 1, 0}, 1.0, 4, &inradius)};
-    bake::BakeParameters p = smallLayout(1024);
+    bake::BakeParameters p = smallLayout(4096);
     p.sigmaT = sigmaT;
     const Field field = bakeOne(scene, p, "srf-sphere", FieldKind::SourceRadiance);
     ASSERT_EQ(field.kind, FieldKind::SourceRadiance);
     EXPECT_EQ(field.metadata.sigmaT, sigmaT);
     const int n = field.coefficientCount();
+    ErrorBudget budget(field, meanConeSolidAngle(field.layout, 1.0));
     for (int i = 0; i < field.layout.nShells; ++i) {
         const double r = field.layout.shellRadius(i);
         const auto outer = attenuatedCapKernel(4, 1.0, r, sigmaT);
         const auto inner = attenuatedCapKernel(4, inradius, r, sigmaT);
-        const double coneSolidAngle = 2 * M_PI * (1 - std::sqrt(1 - 1 / (r * r)));
+        const double cone = 2 * M_PI * (1 - std::sqrt(1 - 1 / (r * r)));
         for (int j = 0; j < field.layout.nTheta; ++j)
             for (int k = 0; k < field.layout.nPhi; ++k) {
                 const Vec3 axis = -field.layout.direction(j, k);
@@ -143,12 +195,14 @@ void checkSphereEmitter(double sigmaT) {
                 const float* got = field.sample(i, j, k);
                 for (int ch = 0; ch < 3; ++ch) {
                     const double le = radiance[ch];
-                    const double noise = 4 * coneSolidAngle / 1024 * kMaxBasisL4 * le;
                     for (int c = 0; c < n; ++c) {
                         const int l = sh::bandOf(c);
                         const double hi = le * outer[l] * yAxis[c], lo = le * inner[l] * yAxis[c];
                         const double expected = 0.5 * (hi + lo);
-                        const double tolerance = 0.5 * std::abs(hi - lo) + noise + 1e-6;
+                        const double bracket = 0.5 * std::abs(hi - lo);
+                        const double scale = le / std::sqrt(dot(radiance, radiance) / 3);
+                        const double tolerance = budget.tolerance(bracket, cone, scale);
+                        budget.add(got[ch * n + c] - expected, bracket, cone, scale);
                         ASSERT_NEAR(got[ch * n + c], expected, tolerance)
                             << "σt " << sigmaT << " sample (" << i << "," << j << "," << k << ") channel " << ch
                             << " coefficient " << c << " baked: " << got[ch * n + c] << ", quadrature: " << expected;
@@ -156,6 +210,7 @@ void checkSphereEmitter(double sigmaT) {
                 }
             }
     }
+    budget.checkRms(sigmaT > 0 ? "sphere SRF in fog" : "sphere SRF");
 }
 
 TEST(BakeSrf, SphereEmitterInClearMediumMatchesCap) { checkSphereEmitter(0.0); }
@@ -278,10 +333,17 @@ TEST(BakeRepair, SoupBakesLikeTheCleanMeshAndCountsTheFixes) {
     const Field a = readField(cleanReport.jobs.at(0).assets.at(0).path),
                 b = readField(soupReport.jobs.at(0).assets.at(0).path);
     ASSERT_EQ(a.coefficients.size(), b.coefficients.size());
-    // Same triangles in the same places: only the float rounding of the
-    // BVH may differ, so agreement is far inside the projection noise.
-    for (std::size_t c = 0; c < a.coefficients.size(); ++c)
-        ASSERT_NEAR(a.coefficients[c], b.coefficients[c], 1e-3) << "coefficient " << c;
+    // Same surface, but repair may reorder triangles, so the surface strategy
+    // draws other points: two independent estimates, each with the recorded
+    // noise σ, differ by √2·σ (RMS) and 6·√2·σ at most.
+    const double sigma = std::max(coefficientSigma(a), coefficientSigma(b));
+    double sumSquared = 0;
+    for (std::size_t c = 0; c < a.coefficients.size(); ++c) {
+        const double d = a.coefficients[c] - b.coefficients[c];
+        sumSquared += d * d;
+        ASSERT_NEAR(a.coefficients[c], b.coefficients[c], 6 * std::sqrt(2.0) * sigma) << "coefficient " << c;
+    }
+    EXPECT_LE(std::sqrt(sumSquared / a.coefficients.size()), 2 * std::sqrt(2.0) * sigma);
 
     std::ifstream manifest(soupReport.manifestPath);
     std::stringstream text;

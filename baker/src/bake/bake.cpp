@@ -125,14 +125,16 @@ double srfOuterRadius(double radius, double sigmaT, double cutoff) {
     return hi;
 }
 
+/// The rays per sample as given (0, automatic, counts as kDefaultRaysPerSample
+/// for cost estimates).
 int effectiveRays(const BakeParameters& p) {
     const int rays = p.raysPerSample > 0 ? p.raysPerSample : kDefaultRaysPerSample;
-    return rays + (rays & 1); // even and odd rays form the two halves of the noise estimate
+    return (rays + 3) / 4 * 4; // two replicates of two strategies (projection.cpp)
 }
 
 /// The canonical parameters of one asset, as recorded in it. Derived layout
 /// numbers are included so the record is complete.
-Json parametersJson(FieldKind kind, const BakeParameters& p, const ShellLayout& layout, double sigmaT) {
+Json parametersJson(FieldKind kind, const BakeParameters& p, const ShellLayout& layout, double sigmaT, int rays) {
     Json j;
     j["format_version"] = std::to_string(kFieldFormatMajor) + "." + std::to_string(kFieldFormatMinor);
     j["kind"] = std::string(toString(kind));
@@ -142,7 +144,9 @@ Json parametersJson(FieldKind kind, const BakeParameters& p, const ShellLayout& 
     j["n_phi"] = layout.nPhi;
     j["r_min"] = layout.rMin;
     j["r_max"] = layout.rMax;
-    j["rays_per_sample"] = effectiveRays(p);
+    j["rays_per_sample"] = rays;
+    j["rays_auto"] = p.raysPerSample == 0;
+    if (p.raysPerSample == 0) j["noise_target"] = p.noiseTarget;
     j["repair"] = p.repair;
     j["storage"] = p.halfStorage ? "float16" : "float32";
     j["direction_set"] = "spherical-fibonacci-bounding-cone";
@@ -171,7 +175,8 @@ std::string cacheKey(FieldKind kind, const std::string& meshHash, const Affine& 
     j["n_shells"] = p.nShells;
     j["n_theta"] = p.nTheta;
     j["n_phi"] = p.nPhi;
-    j["rays"] = effectiveRays(p);
+    j["rays"] = p.raysPerSample == 0 ? Json("auto") : Json(effectiveRays(p));
+    if (p.raysPerSample == 0) j["noise_target"] = p.noiseTarget;
     j["r_min"] = p.rMin ? Json(*p.rMin) : Json();
     j["r_max"] = p.rMax ? Json(*p.rMax) : Json();
     j["repair"] = p.repair;
@@ -477,6 +482,25 @@ private:
         finish(t);
     }
 
+    /// Rays per sample: as given, or chosen by a pilot bake of every 16th
+    /// sample at kPilotRays so that the full bake's estimated projection
+    /// noise meets the noise target (randomised QMC error falls at least
+    /// like N^−0.75 for these discontinuous integrands: we assume that rate,
+    /// which errs towards more rays).
+    int raysFor(Field& field, const ProjectionTarget& target, const BakeParameters& p, double sigmaT,
+                const std::string& where) {
+        if (p.raysPerSample > 0) return effectiveRays(p);
+        constexpr int kPilotRays = 1024, kPilotStride = 16, kMaxAutoRays = 1 << 16;
+        ProjectionStatistics pilot;
+        if (!projectField(field, target, kPilotRays, sigmaT, mThreadsPerAsset, {}, mCallbacks.cancel, pilot,
+                          kPilotStride))
+            throw Error(where + ": bake cancelled");
+        const double ratio = pilot.relativeNoise / p.noiseTarget;
+        double rays = kPilotRays * (ratio > 1 ? std::pow(ratio, 1 / 0.75) : 1.0);
+        rays = std::clamp(std::ceil(rays / 256) * 256, double(kPilotRays), double(kMaxAutoRays));
+        return int(rays);
+    }
+
     void bakeAsset(AssetTask& t) {
         const auto assetStart = Clock::now();
         const ObjectState& o = *t.object;
@@ -509,6 +533,8 @@ private:
         tracer.commit();
         ProjectionTarget target;
         target.tracer = &tracer;
+        target.positions = object.worldPositions;
+        target.triangles = object.repaired.triangles;
         target.centre = object.centre;
         target.radius = object.radius;
         for (std::uint32_t m : object.repaired.triangleMaterials) {
@@ -517,7 +543,7 @@ private:
             target.triangleDoubleSided.push_back(material.doubleSided ? 1 : 0);
         }
 
-        const int rays = effectiveRays(p);
+        const int rays = raysFor(field, target, p, srf ? job.sigmaT : 0.0, where);
         const double samples = double(layout.sampleCount());
         auto onProgress = [&](std::int64_t done) {
             const double fraction = done / samples;
@@ -549,7 +575,7 @@ private:
         meta.sourceFile = scene.sourcePath;
         meta.nodeName = o.object->name;
         meta.sourceMeshHash = o.meshHash;
-        meta.bakeParametersJson = parametersJson(t.kind, p, layout, job.sigmaT).dump();
+        meta.bakeParametersJson = parametersJson(t.kind, p, layout, job.sigmaT, rays).dump();
         meta.bakeParametersHash = sha256Hex(meta.bakeParametersJson);
         meta.worldFromObject = o.object->worldFromObject;
         meta.sigmaT = srf ? job.sigmaT : 0.0;

@@ -31,9 +31,52 @@ struct LocalDirections {
     }
 };
 
+/// The surface the second strategy samples: every triangle (OOF) or the
+/// emitting ones (SRF), with an area CDF.
+struct SurfaceSampler {
+    std::vector<std::uint32_t> triangle; // primitive ids
+    std::vector<double> cdf;             // cumulative area / total, size + 1
+    std::vector<Vec3> v0, e1, e2, normal; // normal: unit, counter-clockwise
+    double area = 0;
+
+    SurfaceSampler(const ProjectionTarget& target, bool emittingOnly) {
+        for (std::size_t t = 0; t < target.triangles.size(); ++t) {
+            if (emittingOnly && target.triangleEmission[t] == Vec3{}) continue;
+            const auto& tri = target.triangles[t];
+            const Vec3 a = target.positions[tri[0]], b = target.positions[tri[1]], c = target.positions[tri[2]];
+            const Vec3 n = cross(b - a, c - a);
+            const double triArea = 0.5 * length(n);
+            if (!(triArea > 0)) continue;
+            triangle.push_back(std::uint32_t(t));
+            v0.push_back(a);
+            e1.push_back(b - a);
+            e2.push_back(c - a);
+            normal.push_back(n / (2 * triArea));
+            cdf.push_back(area);
+            area += triArea;
+        }
+        for (double& c : cdf) c /= area;
+        cdf.push_back(1.0);
+    }
+    bool empty() const { return triangle.empty(); }
+
+    /// Point of the stratified unit square (u, v) on the surface: u picks the
+    /// triangle by area and, rescaled, places the point in it with v.
+    std::size_t locate(double u, double v, Vec3& point) const {
+        const std::size_t t =
+            std::min<std::size_t>(std::upper_bound(cdf.begin(), cdf.end() - 1, u) - cdf.begin() - 1, triangle.size() - 1);
+        const double span = cdf[t + 1] - cdf[t];
+        const double w = span > 0 ? std::clamp((u - cdf[t]) / span, 0.0, 1.0) : 0.5;
+        const double s = std::sqrt(w);
+        point = v0[t] + e1[t] * (s * (1 - v)) + e2[t] * (s * v);
+        return t;
+    }
+};
+
 struct Worker {
     const Field& field;
     const ProjectionTarget& target;
+    const SurfaceSampler& surface;
     const LocalDirections& local;
     int rays;
     double sigmaT;
@@ -42,10 +85,52 @@ struct Worker {
 
     std::vector<scene::Ray> rayBatch = std::vector<scene::Ray>(kRayBatch);
     std::vector<Vec3> directions = std::vector<Vec3>(kRayBatch);
+    std::vector<double> distances = std::vector<double>(kRayBatch);
+    std::vector<std::uint32_t> sampled = std::vector<std::uint32_t>(kRayBatch);
     std::vector<scene::Hit> hits = std::vector<scene::Hit>(kRayBatch);
     std::vector<std::uint8_t> occluded = std::vector<std::uint8_t>(kRayBatch);
 
-    // Returns Σ‖Δ‖² and writes the coefficients; also the DC² sum.
+    Vec3 triangleNormal(std::uint32_t t) const {
+        const auto& tri = target.triangles[t];
+        const Vec3& a = target.positions[tri[0]];
+        return normalize(cross(target.positions[tri[1]] - a, target.positions[tri[2]] - a));
+    }
+
+    static void setRay(scene::Ray& ray, const Vec3& origin, const Vec3& d, float tFar) {
+        ray.origin[0] = float(origin.x), ray.origin[1] = float(origin.y), ray.origin[2] = float(origin.z);
+        ray.direction[0] = float(d.x), ray.direction[1] = float(d.y), ray.direction[2] = float(d.z);
+        ray.tNear = 0;
+        ray.tFar = tFar;
+    }
+
+    /// The radiance (SRF, per channel) or occlusion (OOF: 1) carried along a
+    /// direction that first meets the surface on primitive `t` at distance
+    /// `d`, from its front side or not. False when it carries nothing.
+    bool value(std::uint32_t t, double d, bool frontFacing, double out[3]) const {
+        if (!srf) {
+            out[0] = 1;
+            return true;
+        }
+        const Vec3& emission = target.triangleEmission[t];
+        if (emission == Vec3{}) return false; // a non-emitting part of the light occludes it
+        if (!frontFacing && !target.triangleDoubleSided[t]) return false;
+        const double attenuation = std::exp(-sigmaT * d);
+        out[0] = emission.x * attenuation;
+        out[1] = emission.y * attenuation;
+        out[2] = emission.z * attenuation;
+        return true;
+    }
+
+    void accumulate(double* half, const Vec3& d, const double v[3], double weight) const {
+        double basis[sh::kMaxOrder * sh::kMaxOrder];
+        sh::evaluateBasis(order, d.x, d.y, d.z, basis);
+        for (int ch = 0; ch < channels; ++ch) {
+            double* acc = half + ch * coefficientCount;
+            const double vw = v[ch] * weight;
+            for (int n = 0; n < coefficientCount; ++n) acc[n] += vw * basis[n];
+        }
+    }
+
     void projectSample(int i, int j, int k, float* out, double& deltaSquared, double& dcSquared) {
         const ShellLayout& layout = field.layout;
         const Vec3 point = layout.samplePosition(i, j, k);
@@ -54,79 +139,112 @@ struct Worker {
         const Cone cone = boundingCone(point, target.centre, target.radius * (1 + 1e-4) + 1e-6);
         const Frame frame(cone.axis);
         const std::uint32_t sampleId = static_cast<std::uint32_t>(layout.sampleIndex(i, j, k));
-        const double offset = 2 * M_PI * (hash32(sampleId * 2654435761u + 0x9e3779b9u) * (1.0 / 4294967296.0));
-        const double cosOffset = std::cos(offset), sinOffset = std::sin(offset);
-        const double weight = cone.solidAngle() / rays;
 
-        // Even- and odd-indexed rays accumulate separately: their difference
-        // estimates the projection noise at no extra cost.
+        // Two independently randomised replicates of each point set (a
+        // random rotation about the cone axis and Cranley–Patterson shifts,
+        // seeded by the sample index): their mean is the estimate, and half
+        // their difference is an honest estimate of its error (randomised
+        // quasi-Monte Carlo, Owen 1997) at no extra cost.
+        const int coneRays = int(local.stratum.size());        // per replicate
+        const int surfaceRays = surface.empty() ? 0 : rays / 4; // per replicate
+        const double conePdf = 1 / cone.solidAngle();
+        auto misWeight = [&](double d, double cosine) {
+            // Balance heuristic over all rays of both replicates;
+            // p_surface(ω) = d² / (|cos θ| · area).
+            const double surfacePdf = surfaceRays > 0 && cosine > 0 ? d * d / (cosine * surface.area) : 0.0;
+            return 1 / (2 * coneRays * conePdf + 2 * surfaceRays * surfacePdf);
+        };
         std::array<double, 2 * 3 * sh::kMaxOrder * sh::kMaxOrder> sums{};
-        double basis[sh::kMaxOrder * sh::kMaxOrder];
+        const int stride = channels * coefficientCount;
 
-        for (int first = 0; first < rays; first += kRayBatch) {
-            const int count = std::min(kRayBatch, rays - first);
-            for (int b = 0; b < count; ++b) {
-                const int n = first + b;
-                const double z = 1 - (1 - cone.cosHalfAngle) * local.stratum[n];
-                const double sinTheta = std::sqrt(std::max(0.0, 1 - z * z));
-                const double c = local.cosPhi[n] * cosOffset - local.sinPhi[n] * sinOffset;
-                const double s = local.sinPhi[n] * cosOffset + local.cosPhi[n] * sinOffset;
-                const Vec3 d = normalize(frame.toWorld(sinTheta * c, sinTheta * s, z));
-                directions[b] = d;
-                scene::Ray& ray = rayBatch[b];
-                ray.origin[0] = float(point.x), ray.origin[1] = float(point.y), ray.origin[2] = float(point.z);
-                ray.direction[0] = float(d.x), ray.direction[1] = float(d.y), ray.direction[2] = float(d.z);
-                ray.tNear = 0;
-                ray.tFar = 1e30f;
-            }
-            const std::span<const scene::Ray> batch(rayBatch.data(), count);
-            if (srf)
-                target.tracer->intersect(batch, std::span<scene::Hit>(hits.data(), count));
-            else
-                target.tracer->occluded(batch, std::span<std::uint8_t>(occluded.data(), count));
+        std::uint32_t seed = hash32(sampleId * 2654435761u + 0x9e3779b9u);
+        auto uniform = [&seed] {
+            seed = hash32(seed + 0x6d2b79f5u);
+            return seed * (1.0 / 4294967296.0);
+        };
+        for (int replicate = 0; replicate < 2; ++replicate) {
+            double* bucket = sums.data() + replicate * stride;
+            const double offset = 2 * M_PI * uniform();
+            const double shiftStratum = uniform(), shiftU = uniform(), shiftV = uniform();
+            const double cosOffset = std::cos(offset), sinOffset = std::sin(offset);
 
-            for (int b = 0; b < count; ++b) {
-                double value[3];
-                if (srf) {
+            for (int first = 0; first < coneRays; first += kRayBatch) {
+                const int count = std::min(kRayBatch, coneRays - first);
+                for (int b = 0; b < count; ++b) {
+                    const int n = first + b;
+                    double stratum = local.stratum[n] + shiftStratum / coneRays;
+                    if (stratum >= 1) stratum -= 1;
+                    const double z = 1 - (1 - cone.cosHalfAngle) * stratum;
+                    const double sinTheta = std::sqrt(std::max(0.0, 1 - z * z));
+                    const double c = local.cosPhi[n] * cosOffset - local.sinPhi[n] * sinOffset;
+                    const double s = local.sinPhi[n] * cosOffset + local.cosPhi[n] * sinOffset;
+                    directions[b] = normalize(frame.toWorld(sinTheta * c, sinTheta * s, z));
+                    setRay(rayBatch[b], point, directions[b], 1e30f);
+                }
+                target.tracer->intersect(std::span<const scene::Ray>(rayBatch.data(), count),
+                                         std::span<scene::Hit>(hits.data(), count));
+                for (int b = 0; b < count; ++b) {
                     const scene::Hit& hit = hits[b];
                     if (!hit.hit()) continue;
-                    const Vec3& emission = target.triangleEmission[hit.primitiveId];
-                    if (emission == Vec3{}) continue; // a non-emitting part of the light occludes it
-                    if (!hit.frontFacing && !target.triangleDoubleSided[hit.primitiveId]) continue;
-                    const double attenuation = std::exp(-sigmaT * double(hit.t));
-                    value[0] = emission.x * attenuation;
-                    value[1] = emission.y * attenuation;
-                    value[2] = emission.z * attenuation;
-                } else {
-                    if (!occluded[b]) continue;
-                    value[0] = 1;
+                    double v[3];
+                    if (!value(hit.primitiveId, hit.t, hit.frontFacing, v)) continue;
+                    const Vec3& d = directions[b];
+                    const double cosine = std::abs(dot(triangleNormal(hit.primitiveId), d));
+                    accumulate(bucket, d, v, misWeight(hit.t, cosine));
                 }
-                const Vec3& d = directions[b];
-                sh::evaluateBasis(order, d.x, d.y, d.z, basis);
-                double* half = sums.data() + ((first + b) & 1) * channels * coefficientCount;
-                for (int ch = 0; ch < channels; ++ch) {
-                    double* acc = half + ch * coefficientCount;
-                    const double v = value[ch];
-                    for (int n = 0; n < coefficientCount; ++n) acc[n] += v * basis[n];
+            }
+
+            for (int first = 0; first < surfaceRays; first += kRayBatch) {
+                const int count = std::min(kRayBatch, surfaceRays - first);
+                int live = 0;
+                for (int b = 0; b < count; ++b) {
+                    // A rank-1 lattice in the unit square (Fibonacci / Korobov).
+                    const int n = first + b;
+                    double u = (n + 0.5) / surfaceRays + shiftU;
+                    double v = n * 0.6180339887498948482 + shiftV;
+                    u -= std::floor(u);
+                    v -= std::floor(v);
+                    Vec3 x;
+                    const std::size_t t = surface.locate(u, v, x);
+                    const Vec3 toPoint = x - point;
+                    const double d = length(toPoint);
+                    if (!(d > 1e-9)) continue;
+                    directions[live] = toPoint / d;
+                    distances[live] = d;
+                    sampled[live] = std::uint32_t(t);
+                    // Visible when nothing lies between the sample and the point.
+                    setRay(rayBatch[live], point, directions[live], float(d * (1 - 1e-4)));
+                    ++live;
+                }
+                target.tracer->occluded(std::span<const scene::Ray>(rayBatch.data(), live),
+                                        std::span<std::uint8_t>(occluded.data(), live));
+                for (int b = 0; b < live; ++b) {
+                    if (occluded[b]) continue;
+                    const std::size_t t = sampled[b];
+                    const Vec3& d = directions[b];
+                    const double cosine = dot(surface.normal[t], d);
+                    double v[3];
+                    if (!value(surface.triangle[t], distances[b], cosine < 0, v)) continue;
+                    accumulate(bucket, d, v, misWeight(distances[b], std::abs(cosine)));
                 }
             }
         }
 
         const double* even = sums.data();
-        const double* odd = sums.data() + channels * coefficientCount;
+        const double* odd = sums.data() + stride;
         deltaSquared = 0;
         dcSquared = 0;
         for (int ch = 0; ch < channels; ++ch) {
             for (int n = 0; n < coefficientCount; ++n) {
                 const int at = ch * coefficientCount + n;
-                const double occludedOrRadiance = weight * (even[at] + odd[at]);
+                const double estimate = even[at] + odd[at];
                 // OOF: visibility = 1 − occlusion; ∫ y_n over S² is √(4π) δ_n0,
                 // so directions outside the cone are accounted exactly.
-                const double value = srf ? occludedOrRadiance : (n == 0 ? kSqrtFourPi : 0.0) - occludedOrRadiance;
-                out[at] = static_cast<float>(value);
-                const double delta = weight * (even[at] - odd[at]);
+                const double result = srf ? estimate : (n == 0 ? kSqrtFourPi : 0.0) - estimate;
+                out[at] = static_cast<float>(result);
+                const double delta = even[at] - odd[at];
                 deltaSquared += delta * delta;
-                if (n == 0) dcSquared += value * value;
+                if (n == 0) dcSquared += result * result;
             }
         }
     }
@@ -136,10 +254,13 @@ struct Worker {
 
 bool projectField(Field& field, const ProjectionTarget& target, int raysPerSample, double sigmaT, int threads,
                   const std::function<void(std::int64_t)>& onProgress, const std::atomic<bool>* cancel,
-                  ProjectionStatistics& statistics) {
+                  ProjectionStatistics& statistics, int sampleStride) {
     std::atomic<std::int64_t> progress{0};
     const ShellLayout& layout = field.layout;
-    const LocalDirections local(raysPerSample);
+    const SurfaceSampler surface(target, field.kind == FieldKind::SourceRadiance);
+    // Per replicate: a quarter of the rays over the cone and a quarter over
+    // the surface (all of a half over the cone when there is no surface).
+    const LocalDirections local(surface.empty() ? raysPerSample / 2 : raysPerSample / 4);
     const std::size_t samples = layout.sampleCount();
     std::vector<double> deltaSquared(samples), dcSquared(samples);
     const int rows = layout.nShells * layout.nTheta;
@@ -147,8 +268,8 @@ bool projectField(Field& field, const ProjectionTarget& target, int raysPerSampl
     const bool srf = field.kind == FieldKind::SourceRadiance;
 
     auto run = [&]() {
-        Worker worker{field, target, local, raysPerSample, sigmaT, srf, field.shOrder, field.coefficientCount(),
-                      field.channelCount()};
+        Worker worker{field, target, surface, local, raysPerSample, sigmaT, srf, field.shOrder,
+                      field.coefficientCount(), field.channelCount()};
         for (;;) {
             if (cancel && cancel->load(std::memory_order_relaxed)) return;
             const int row = nextRow.fetch_add(1);
@@ -156,6 +277,7 @@ bool projectField(Field& field, const ProjectionTarget& target, int raysPerSampl
             const int i = row / layout.nTheta, j = row % layout.nTheta;
             for (int k = 0; k < layout.nPhi; ++k) {
                 const std::size_t s = layout.sampleIndex(i, j, k);
+                if (s % std::size_t(sampleStride) != 0) continue;
                 worker.projectSample(i, j, k, field.sample(i, j, k), deltaSquared[s], dcSquared[s]);
             }
             progress.fetch_add(layout.nPhi, std::memory_order_relaxed);
@@ -183,7 +305,7 @@ bool projectField(Field& field, const ProjectionTarget& target, int raysPerSampl
         deltaSum += deltaSquared[s];
         dcSum += dcSquared[s];
     }
-    statistics.raysTraced = std::int64_t(samples) * raysPerSample;
+    statistics.raysTraced = std::int64_t((samples + sampleStride - 1) / sampleStride) * raysPerSample;
     statistics.relativeNoise = dcSum > 0 ? std::sqrt(deltaSum / dcSum) : 0.0;
     return true;
 }

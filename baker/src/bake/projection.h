@@ -1,7 +1,12 @@
 #pragma once
 // The per-sample SH projection of the bake (DESIGN.md §4, §7): what a sample
-// point sees of one object, projected onto SH with a deterministic
-// stratified direction set restricted to the object's bounding cone.
+// point sees of one object, projected onto SH by deterministic quasi-Monte
+// Carlo with two strategies combined by multiple importance sampling (Veach
+// 1997, balance heuristic): directions stratified over the bounding cone of
+// the object (exact outside it), and points stratified over the object's
+// surface (its emitting surface for an SRF). The cone strategy is best where
+// the object fills the view, the surface strategy where it is small, thin or
+// seen edge-on; together they converge far faster than either.
 
 #include <atomic>
 #include <cstdint>
@@ -18,6 +23,8 @@ namespace haze::bake {
 /// tracer, per-triangle emission and sidedness, and its bounding sphere.
 struct ProjectionTarget {
     const scene::RayTracer* tracer = nullptr;
+    std::vector<Vec3> positions;          ///< world space, as given to the tracer
+    std::vector<scene::Triangle> triangles;
     std::vector<Vec3> triangleEmission;   ///< per triangle, linear RGB; 0 if not emissive
     std::vector<std::uint8_t> triangleDoubleSided;
     Vec3 centre;
@@ -37,10 +44,11 @@ struct ProjectionStatistics {
 /// projection of S (SRF, paper eq. (2)) or O (OOF, paper eq. (3)) at every
 /// sample, using `threads` worker threads. `onProgress(samplesDone)` runs on
 /// the calling thread every ~50 ms; the bake stops early (returns false) when
-/// `cancel` is set.
+/// `cancel` is set. With sampleStride > 1 only every sampleStride-th sample
+/// (by sample index) is projected: a pilot run for choosing the ray count.
 /// Deterministic: the result does not depend on `threads`.
 bool projectField(Field& field, const ProjectionTarget& target, int raysPerSample, double sigmaT, int threads,
                   const std::function<void(std::int64_t)>& onProgress, const std::atomic<bool>* cancel,
-                  ProjectionStatistics& statistics);
+                  ProjectionStatistics& statistics, int sampleStride = 1);
 
 } // namespace haze::bake

@@ -34,7 +34,8 @@ struct BakeParameters {
     int nTheta = 32;                ///< n_theta: 1..1024
     int nPhi = 32;                  ///< n_phi: 1..2048
     int shOrder = 4;                ///< sh_order: L, 2..8
-    int raysPerSample = 0;          ///< rays_per_sample: 0 (kDefaultRaysPerSample) or 16..2^22
+    int raysPerSample = 0;          ///< rays_per_sample: 0 (automatic: enough for noise_target) or 16..2^22
+    double noiseTarget = 1e-3;      ///< noise_target: automatic ray count aims at this RMS projection noise / RMS DC
     std::optional<double> rMin;     ///< r_min: metres; default 0.2·R
     std::optional<double> rMax;     ///< r_max: metres; default 8·R (OOF), from srf_cutoff (SRF)
     double srfCutoff = 1e-3;        ///< srf_cutoff: SRF r_max is where the light's DC bound falls below this fraction of its peak
@@ -43,11 +44,14 @@ struct BakeParameters {
     std::vector<std::string> only;  ///< only: object names to bake; empty: all
 };
 
-/// Rays per sample when BakeParameters::raysPerSample is 0. Chosen so that
-/// the projection noise of the default layout stays below 1e-3 of the DC
-/// term on the example scene (README, "Bake accuracy"); every asset records
-/// its own estimate (`haze:projection_noise`).
-constexpr int kDefaultRaysPerSample = 2048;
+/// With BakeParameters::raysPerSample = 0 (the default) each asset chooses
+/// its own ray count: a pilot bake of every 16th sample at 1024 rays
+/// measures the projection noise, and the count is raised (up to 65536) so
+/// the full bake meets noiseTarget (default 1e-3 of the RMS DC term). The
+/// estimate is honest (two randomised replicates, see projection.h) and
+/// recorded in every asset (`haze:projection_noise`). This constant is only
+/// the cost assumed for automatic assets when balancing shards.
+constexpr int kDefaultRaysPerSample = 4096;
 
 /// How a bake runs; none of it changes the assets' bytes.
 struct RunOptions {
