@@ -46,7 +46,7 @@ namespace {
 // The lane count as a compile-time constant where it is the common one, so
 // the inner loop compiles to whole vector registers without a remainder.
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_ADDRESS__)
-#define HAZE_SIMD_CLONES __attribute__((target_clones("arch=skylake-avx512", "arch=haswell", "default")))
+#define HAZE_SIMD_CLONES __attribute__((target_clones("avx512f", "avx2", "default"), optimize("no-trapping-math")))
 #else
 #define HAZE_SIMD_CLONES
 #endif

@@ -6,6 +6,7 @@
 #include <bit>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <filesystem>
 #include <map>
 #include <sstream>
@@ -15,16 +16,11 @@
 #include "haze/format/sh_plan.h"
 #include "haze/view/render.h"
 
-// The lane loops need sqrt without errno to vectorize; nothing here reads errno.
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC optimize("no-math-errno")
-#endif
-
 // The per-point loops run in clones for AVX-512, AVX2+FMA and the baseline,
 // picked once at load time (GCC ifunc); a machine always runs the same clone,
 // so images stay identical for any thread count.
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_ADDRESS__)
-#define HAZE_SIMD_CLONES __attribute__((target_clones("arch=skylake-avx512", "arch=haswell", "default")))
+#define HAZE_SIMD_CLONES __attribute__((target_clones("avx512f", "avx2", "default"), optimize("no-trapping-math")))
 #else
 #define HAZE_SIMD_CLONES
 #endif
@@ -144,46 +140,23 @@ void computeMotion(Asset& asset, const scene::Object& object) {
 // ---- The batched per-point path (integrateMany) ---------------------------
 
 constexpr int kLanes = 16;
+
+// Helpers of the cloned loops must inline into every clone (GCC does not
+// inline a default-target function into a target clone by itself), so they
+// are forced inline and avoid std::min/max/fabs for the same reason.
+#define HAZE_INLINE [[gnu::always_inline]] inline
 constexpr float kSqrt4PiF = 3.5449077018110320546f;
 
-// atan2 in single precision, branch-free so that the lane loops vectorize:
-// octant reduction, then Cephes' atanf reduction about tan(π/8) and its
-// degree-9 odd polynomial (≈ 2 ulp). atan2(0, 0) = 0, like std::atan2.
-inline float fastAtan2(float y, float x) {
-    const float ax = std::fabs(x), ay = std::fabs(y);
-    const float mx = std::max(ax, ay), mn = std::min(ax, ay);
-    const float a = mn / std::max(mx, 1e-30f);
-    const bool big = a > 0.41421356237f;
-    const float t = big ? (a - 1) / (a + 1) : a;
-    const float z = t * t;
-    float r = (((8.05374449538e-2f * z - 1.38776856032e-1f) * z + 1.99777106478e-1f) * z - 3.33329491539e-1f) * z * t + t;
-    r = big ? r + 0.78539816340f : r;
-    r = ay > ax ? 1.57079632679f - r : r;
-    r = x < 0 ? 3.14159265359f - r : r;
-    return y < 0 ? -r : r;
-}
-
-// ln x for x ≥ 0 in single precision: exponent and mantissa in [√½, √2),
-// then the atanh series to t⁹ (error < 1e-9 relative to ln 2). ln 0 is a
-// large negative number (callers clamp).
-inline float fastLog(float x) {
-    const std::uint32_t bits = std::bit_cast<std::uint32_t>(x);
-    int e = int(bits >> 23) - 127;
-    float m = std::bit_cast<float>((bits & 0x007fffffu) | 0x3f800000u);
-    const bool high = m > 1.41421356237f;
-    m = high ? 0.5f * m : m;
-    e = high ? e + 1 : e;
-    const float t = (m - 1) / (m + 1), t2 = t * t;
-    const float lnm = 2 * t * (1 + t2 * (1.f / 3 + t2 * (1.f / 5 + t2 * (1.f / 7 + t2 * (1.f / 9)))));
-    return float(e) * 0.69314718056f + lnm;
-}
+// atan2 and ln in single precision for the lane loop (vatan2, vlog below):
+// octant reduction and Cephes' atanf polynomial (≈ 2 ulp); exponent plus an
+// atanh series on [√½, √2) (< 1e-9 relative to ln 2).
 
 // The 8 trilinear corners of every lane: sample offsets (floats from the
 // start of the coefficients) and weights, as Field::evaluate() picks them.
 struct LaneCoordinates {
     std::int32_t offset[8][kLanes];
     float weight[8][kLanes];
-    std::uint8_t inside[kLanes]; // within rMax
+    std::int32_t inside[kLanes]; // within rMax (32-bit: one vector width for the whole loop)
 };
 
 struct LayoutConstants {
@@ -191,46 +164,98 @@ struct LayoutConstants {
     int nShells, nTheta, nPhi, stride;
 };
 
+// The lane loop in GCC vector types: one 16-float vector per quantity, so
+// every clone compiles it to straight-line SIMD (vector comparisons make
+// masks, ?: selects), whatever the floating-point trapping rules.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wpsabi" // the vector helpers are always inlined: no ABI crosses
+#endif
+typedef float VecF __attribute__((vector_size(64)));
+typedef std::int32_t VecI __attribute__((vector_size(64)));
+typedef std::uint32_t VecU __attribute__((vector_size(64)));
+
+HAZE_INLINE VecF vminf(VecF a, VecF b) { return b < a ? b : a; }
+HAZE_INLINE VecF vmaxf(VecF a, VecF b) { return a < b ? b : a; }
+HAZE_INLINE VecF splat(float v) { return VecF{} + v; }
+HAZE_INLINE VecI splati(std::int32_t v) { return VecI{} + v; }
+
+HAZE_INLINE VecF vsqrt(VecF x) { // x ≥ 0; seed and two Newton steps (≈ 1 ulp)
+    VecF y = (VecF)(splati(0x5f3759df) - ((VecI)((VecU)x >> 1)));
+    y = y * (1.5f - 0.5f * x * y * y);
+    y = y * (1.5f - 0.5f * x * y * y);
+    return x * y;
+}
+
+HAZE_INLINE VecF vatan2(VecF y, VecF x) { // atan2(0, 0) = 0, like std::atan2
+    const VecF ax = (VecF)((VecI)x & 0x7fffffff), ay = (VecF)((VecI)y & 0x7fffffff);
+    const VecF mx = vmaxf(ax, ay), mn = vminf(ax, ay);
+    const VecF a = mn / vmaxf(mx, splat(1e-30f));
+    const VecF one = a > 0.41421356237f ? splat(1.f) : splat(0.f);
+    const VecF t = (a - one) / (1.f + one * a);
+    const VecF z = t * t;
+    VecF r = (((8.05374449538e-2f * z - 1.38776856032e-1f) * z + 1.99777106478e-1f) * z - 3.33329491539e-1f) * z * t + t;
+    r += one * 0.78539816340f;
+    r = ay > ax ? 1.57079632679f - r : r;
+    r = x < 0.f ? 3.14159265359f - r : r;
+    return y < 0.f ? -r : r;
+}
+
+HAZE_INLINE VecF vlog(VecF x) { // x ≥ 0; ln 0 is a large negative number (callers clamp)
+    const VecI bits = (VecI)x;
+    VecI e = ((bits >> 23) & 0xff) - 127;
+    VecF m = (VecF)((bits & 0x007fffff) | 0x3f800000);
+    const VecI high = m > 1.41421356237f;
+    m = high ? 0.5f * m : m;
+    e = high ? e + 1 : e;
+    const VecF t = (m - 1.f) / (m + 1.f), t2 = t * t;
+    const VecF lnm = 2.f * t * (1.f + t2 * (1.f / 3 + t2 * (1.f / 5 + t2 * (1.f / 7 + t2 * (1.f / 9)))));
+    return __builtin_convertvector(e, VecF) * 0.69314718056f + lnm;
+}
+
 HAZE_SIMD_CLONES void laneCoordinates(const LayoutConstants& g, const float* dxs, const float* dys, const float* dzs,
                                       LaneCoordinates& c) {
-    const float lastShell = float(g.nShells - 1), lastTheta = float(g.nTheta - 1);
-    for (int p = 0; p < kLanes; ++p) {
-        const float dx = dxs[p], dy = dys[p], dz = dzs[p];
-        const float rho2 = dx * dx + dz * dz, r2 = rho2 + dy * dy;
-        c.inside[p] = r2 <= g.rMax2;
-        float sh = g.shellScale * (0.5f * fastLog(r2) - g.logRMin);
-        sh = r2 <= g.rMin2 ? 0.f : sh;
-        sh = std::min(std::max(sh, 0.f), lastShell);
-        const float theta = fastAtan2(std::sqrt(rho2), dy);
-        float phi = fastAtan2(dx, dz);
-        phi = phi < 0 ? phi + 6.28318530718f : phi;
-        const float u = std::min(std::max(theta * g.thetaScale - 0.5f, 0.f), lastTheta);
-        const float v = phi * g.phiScale - 0.5f; // in [−½, nPhi − ½]
-        const int i0 = int(sh), j0 = int(u);
-        int k0 = int(v + 1.f) - 1;               // floor for v > −1
-        const float fs = sh - float(i0), fu = u - float(j0), fv = v - float(k0);
-        const int i1 = std::min(i0 + 1, g.nShells - 1), j1 = std::min(j0 + 1, g.nTheta - 1);
-        k0 = k0 < 0 ? k0 + g.nPhi : k0;
-        k0 = k0 >= g.nPhi ? k0 - g.nPhi : k0;
-        const int k1 = k0 + 1 >= g.nPhi ? 0 : k0 + 1;
-        const int r00 = (i0 * g.nTheta + j0) * g.nPhi, r01 = (i0 * g.nTheta + j1) * g.nPhi;
-        const int r10 = (i1 * g.nTheta + j0) * g.nPhi, r11 = (i1 * g.nTheta + j1) * g.nPhi;
-        c.offset[0][p] = (r00 + k0) * g.stride, c.offset[1][p] = (r00 + k1) * g.stride;
-        c.offset[2][p] = (r01 + k0) * g.stride, c.offset[3][p] = (r01 + k1) * g.stride;
-        c.offset[4][p] = (r10 + k0) * g.stride, c.offset[5][p] = (r10 + k1) * g.stride;
-        c.offset[6][p] = (r11 + k0) * g.stride, c.offset[7][p] = (r11 + k1) * g.stride;
-        const float ws0 = 1 - fs, wu0 = 1 - fu, wv0 = 1 - fv;
-        c.weight[0][p] = ws0 * wu0 * wv0, c.weight[1][p] = ws0 * wu0 * fv;
-        c.weight[2][p] = ws0 * fu * wv0, c.weight[3][p] = ws0 * fu * fv;
-        c.weight[4][p] = fs * wu0 * wv0, c.weight[5][p] = fs * wu0 * fv;
-        c.weight[6][p] = fs * fu * wv0, c.weight[7][p] = fs * fu * fv;
+    VecF dx, dy, dz;
+    std::memcpy(&dx, dxs, sizeof dx);
+    std::memcpy(&dy, dys, sizeof dy);
+    std::memcpy(&dz, dzs, sizeof dz);
+    const VecF rho2 = dx * dx + dz * dz, r2 = rho2 + dy * dy;
+    const VecI inside = r2 <= g.rMax2;
+    VecF sh = g.shellScale * (0.5f * vlog(r2) - g.logRMin);
+    sh = r2 <= g.rMin2 ? splat(0.f) : sh;
+    sh = vminf(vmaxf(sh, splat(0.f)), splat(float(g.nShells - 1)));
+    const VecF theta = vatan2(vsqrt(rho2), dy);
+    VecF phi = vatan2(dx, dz);
+    phi = phi < 0.f ? phi + 6.28318530718f : phi;
+    const VecF u = vminf(vmaxf(theta * g.thetaScale - 0.5f, splat(0.f)), splat(float(g.nTheta - 1)));
+    const VecF v = phi * g.phiScale - 0.5f; // in [−½, nPhi − ½]
+    const VecI i0 = __builtin_convertvector(sh, VecI), j0 = __builtin_convertvector(u, VecI);
+    VecI k0 = __builtin_convertvector(v + 1.f, VecI) - 1; // floor for v > −1
+    const VecF fs = sh - __builtin_convertvector(i0, VecF), fu = u - __builtin_convertvector(j0, VecF);
+    const VecF fv = v - __builtin_convertvector(k0, VecF);
+    const VecI i1 = i0 + 1 < g.nShells ? i0 + 1 : i0, j1 = j0 + 1 < g.nTheta ? j0 + 1 : j0;
+    k0 = k0 < 0 ? k0 + g.nPhi : k0;
+    k0 = k0 >= g.nPhi ? k0 - g.nPhi : k0;
+    const VecI k1 = k0 + 1 >= g.nPhi ? splati(0) : k0 + 1;
+    const VecI r00 = (i0 * g.nTheta + j0) * g.nPhi, r01 = (i0 * g.nTheta + j1) * g.nPhi;
+    const VecI r10 = (i1 * g.nTheta + j0) * g.nPhi, r11 = (i1 * g.nTheta + j1) * g.nPhi;
+    const VecI offsets[8] = {(r00 + k0) * g.stride, (r00 + k1) * g.stride, (r01 + k0) * g.stride,
+                             (r01 + k1) * g.stride, (r10 + k0) * g.stride, (r10 + k1) * g.stride,
+                             (r11 + k0) * g.stride, (r11 + k1) * g.stride};
+    const VecF ws0 = 1.f - fs, wu0 = 1.f - fu, wv0 = 1.f - fv;
+    const VecF weights[8] = {ws0 * wu0 * wv0, ws0 * wu0 * fv, ws0 * fu * wv0, ws0 * fu * fv,
+                             fs * wu0 * wv0,  fs * wu0 * fv,  fs * fu * wv0,  fs * fu * fv};
+    for (int k = 0; k < 8; ++k) {
+        std::memcpy(c.offset[k], &offsets[k], sizeof offsets[k]);
+        std::memcpy(c.weight[k], &weights[k], sizeof weights[k]);
     }
+    const VecI one = inside & 1;
+    std::memcpy(c.inside, &one, sizeof one);
 }
 
 // One lane's 8-corner blend into out[0..stride); the stride as a constant
 // where it is a common one (16: an L = 4 OOF, 48: an L = 4 SRF).
 template <int S>
-inline void blendCorners(const float* data, const LaneCoordinates& c, int p, int stride, float* out) {
+HAZE_INLINE void blendCorners(const float* data, const LaneCoordinates& c, int p, int stride, float* out) {
     if constexpr (S != 0) stride = S;
     const float* q[8];
     float w[8];
