@@ -11,4 +11,10 @@ set(HAZE_SANITIZE "" CACHE STRING "Sanitizers to build with (e.g. address,undefi
 if(HAZE_SANITIZE)
   add_compile_options(-fsanitize=${HAZE_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
   add_link_options(-fsanitize=${HAZE_SANITIZE})
+  # One check stays recoverable so .ci/ubsan-suppressions.txt can silence
+  # oneTBB's misaligned sentinel downcast; UBSAN_OPTIONS=halt_on_error=1
+  # (the asan test preset, .ci/sanitize, .ci/fuzz) still stops on any other.
+  if(HAZE_SANITIZE MATCHES "undefined")
+    add_compile_options(-fsanitize-recover=alignment)
+  endif()
 endif()
