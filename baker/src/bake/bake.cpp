@@ -261,6 +261,7 @@ struct AssetTask {
     std::string path;
     std::string cacheKey;
     double cost = 0;
+    ShellLayout layout;          ///< planned before anything is written
     AssetRecord record;
 };
 
@@ -394,18 +395,41 @@ public:
         for (AssetTask& t : mTasks) {
             if (t.record.status == "skipped") continue;
             ObjectState& o = *t.object;
-            if (!o.job->prepareFailed && !o.prepared && o.error.empty()) {
-                try {
+            if (o.job->prepareFailed || !o.error.empty()) continue;
+            try {
+                if (!o.prepared)
                     o.prepared = std::make_unique<PreparedObject>(
                         prepare(*o.job->scene, *o.object, o.job->job.parameters, mCallbacks, mCallbackMutex));
-                } catch (const Error& e) {
-                    if (throwOnError) throw;
-                    o.error = e.what();
-                    o.job->prepareFailed = true;
-                    if (o.job->error.empty()) o.job->error = e.what();
-                }
+                t.layout = planLayout(t);
+            } catch (const Error& e) {
+                if (throwOnError) throw;
+                o.error = e.what();
+                o.job->prepareFailed = true;
+                if (o.job->error.empty()) o.job->error = e.what();
             }
         }
+    }
+
+    /// The shells of one asset (DESIGN.md §4 defaults); throws for a bad layout.
+    static ShellLayout planLayout(const AssetTask& t) {
+        const PreparedObject& object = *t.object->prepared;
+        const BakeParameters& p = t.object->job->job.parameters;
+        const std::string where = t.object->job->scene->sourcePath + ": object \"" + t.object->object->name + "\"";
+        ShellLayout layout;
+        layout.centre = object.centre;
+        layout.boundingRadius = object.radius;
+        layout.nShells = p.nShells;
+        layout.nTheta = p.nTheta;
+        layout.nPhi = p.nPhi;
+        layout.rMin = p.rMin.value_or(0.2 * object.radius);
+        layout.rMax = p.rMax.value_or(t.kind == FieldKind::SourceRadiance
+                                          ? srfOuterRadius(object.radius, t.object->job->sigmaT, p.srfCutoff)
+                                          : 8 * object.radius);
+        if (!(layout.rMin < layout.rMax))
+            throw Error(where + ": r_min " + formatNumber(layout.rMin) + " m is not below r_max " +
+                        formatNumber(layout.rMax) + " m");
+        layout.check(where);
+        return layout;
     }
 
     void bakeAll() {
@@ -514,18 +538,8 @@ private:
         Field field;
         field.kind = t.kind;
         field.shOrder = p.shOrder;
-        ShellLayout& layout = field.layout;
-        layout.centre = object.centre;
-        layout.boundingRadius = object.radius;
-        layout.nShells = p.nShells;
-        layout.nTheta = p.nTheta;
-        layout.nPhi = p.nPhi;
-        layout.rMin = p.rMin.value_or(0.2 * object.radius);
-        layout.rMax = p.rMax.value_or(srf ? srfOuterRadius(object.radius, job.sigmaT, p.srfCutoff) : 8 * object.radius);
-        if (!(layout.rMin < layout.rMax))
-            throw Error(where + ": r_min " + formatNumber(layout.rMin) + " m is not below r_max " +
-                        formatNumber(layout.rMax) + " m");
-        layout.check(where);
+        field.layout = t.layout;
+        const ShellLayout& layout = field.layout;
         field.allocate();
 
         scene::RayTracer tracer;
