@@ -1,0 +1,37 @@
+#pragma once
+// The measurements of haze-bench (bench/README.md). Each returns its tables,
+// plots and a JSON object; timings are wall-clock seconds on `threads` threads.
+
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "bench_report.h"
+
+namespace haze::bench {
+
+struct Section {
+    std::vector<Table> tables;
+    std::vector<std::pair<std::string, Plot>> plots; ///< file name, plot
+    nlohmann::json json;
+};
+
+struct RunConfig {
+    std::string scenePath;  ///< examples/table/scene.gltf
+    std::string outputDir;  ///< fields, plots, table.md, results.json
+    int threads = 2;
+    bool quick = false;     ///< smaller sweeps (a smoke test, not the table)
+};
+
+/// The paper's configuration on the example scene: bake (with the bare
+/// Embree ceiling), file sizes float/half, the half-storage error per shell.
+Section paperBake(const RunConfig& config);
+/// Render: fields at 512², 32 planes, 128² lattice against the reference at
+/// the spp of equal error; lattice points per second per core.
+Section paperRender(const RunConfig& config);
+/// Scaling sweeps: bake cost and triangle count; render against lights,
+/// occluders, planes and lattice size.
+Section scaling(const RunConfig& config);
+
+} // namespace haze::bench
