@@ -121,6 +121,11 @@ int main(int argc, char** argv) {
         ->check(CLI::Range(1, 256));
     app.add_option("--shard", shard, "Bake only shard I of N (0 <= I < N), balanced by estimated cost");
     app.add_flag("--force", run.force, "Rebake assets whose cache key is unchanged");
+    double maxMemoryGiB = 0;
+    app.add_option("--max-memory", maxMemoryGiB,
+                   "Memory budget in GiB; assets that would need more are refused (0: half the physical memory)")
+        ->default_val(0)
+        ->check(CLI::Range(0.0, 1e6));
     app.add_flag("-v,--verbose", terminal.verbose, "More detail");
     app.add_flag("-q,--quiet", terminal.quiet, "Errors and warnings only");
     app.add_flag("--json", terminal.json, "Print one JSON event per line on stdout (job started/failed, asset written/skipped/failed)");
@@ -142,6 +147,7 @@ int main(int argc, char** argv) {
         const int code = app.exit(e);
         return code == 0 ? kExitOk : kExitUsage;
     }
+    run.maxMemoryBytes = std::uint64_t(maxMemoryGiB * 1073741824.0);
     if (sigmaT >= 0) parameters.sigmaT = sigmaT;
     if (rMin > 0) parameters.rMin = rMin;
     if (rMax > 0) parameters.rMax = rMax;

@@ -210,6 +210,21 @@ TEST(BakeCli, LightWithoutExtinctionIsRefused) {
     expectRefused(writeScene("nosigma", gltf), {"nosigma.gltf", "--sigma-t"}, "nosigma");
 }
 
+TEST(BakeCli, AssetsAboveTheMemoryBudgetAreRefusedBeforeAllocating) {
+    // 1024 shells × 1024 × 2048 directions at L = 8: 2^31 samples, terabytes.
+    const std::string scene = writeScene("huge", gltfWithMesh(kQuad, kQuadIndices, false, "Slab"));
+    const std::string refused = haze::test::freshDirectory("cli-huge");
+    const RunResult r = run(scene + " -o " + refused + " --shells 1024 --theta 1024 --phi 2048 --sh-order 8 --rays 16 --max-memory 1 -q");
+    EXPECT_EQ(r.exitCode, 1) << r.err;
+    for (const std::string part : {"huge.gltf", "\"Slab\": oof needs ",
+                                   " GiB to bake (1 concurrent), above the memory budget of 1.00 GiB (--max-memory)"})
+        EXPECT_NE(r.err.find(part), std::string::npos) << r.err;
+    EXPECT_TRUE(fs::is_empty(refused));
+    // The same bake fits a budget it is given room in.
+    const std::string out = haze::test::freshDirectory("cli-budget");
+    EXPECT_EQ(run(scene + " -o " + out + kSmall + " --max-memory 1").exitCode, 0);
+}
+
 TEST(BakeCli, UsageErrorsExitTwoAndHelpExitsZero) {
     EXPECT_EQ(run("--sh-order 9 x.gltf -o y").exitCode, 2);
     EXPECT_EQ(run("--bogus x.gltf -o y").exitCode, 2);

@@ -1,6 +1,7 @@
 #include "haze/bake/bake.h"
 
 #include <signal.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
@@ -401,12 +402,28 @@ public:
                     o.prepared = std::make_unique<PreparedObject>(
                         prepare(*o.job->scene, *o.object, o.job->job.parameters, mCallbacks, mCallbackMutex));
                 t.layout = planLayout(t);
+                checkMemory(t);
             } catch (const Error& e) {
                 if (throwOnError) throw;
                 o.error = e.what();
                 o.job->prepareFailed = true;
                 if (o.job->error.empty()) o.job->error = e.what();
             }
+        }
+    }
+
+    void checkMemory(const AssetTask& t) const {
+        const std::uint64_t budget = mOptions.maxMemoryBytes ? mOptions.maxMemoryBytes : defaultMemoryBudget();
+        const PreparedObject& object = *t.object->prepared;
+        const std::uint64_t need =
+            estimateBakeMemory(t.layout, t.kind, t.object->job->job.parameters.shOrder,
+                               object.repaired.triangles.size(), object.repaired.positions.size()) *
+            std::uint64_t(mOptions.jobs);
+        if (need > budget) {
+            char text[160];
+            std::snprintf(text, sizeof text, ": %s needs %.2f GiB to bake (%d concurrent), above the memory budget of %.2f GiB (--max-memory)",
+                          std::string(toString(t.kind)).c_str(), need / 1073741824.0, mOptions.jobs, budget / 1073741824.0);
+            throw Error(t.object->job->scene->sourcePath + ": object \"" + t.object->object->name + "\"" + text);
         }
     }
 
@@ -703,6 +720,24 @@ BakeReport report(const std::vector<JobState*>& jobs, const std::vector<AssetTas
 
 std::string assetFileName(const std::string& objectName, FieldKind kind) {
     return objectName + "." + std::string(toString(kind)) + ".vdb";
+}
+
+std::uint64_t estimateBakeMemory(const ShellLayout& layout, FieldKind kind, int shOrder, std::size_t triangles,
+                                 std::size_t vertices) {
+    const std::uint64_t samples = layout.sampleCount();
+    const std::uint64_t channels = kind == FieldKind::SourceRadiance ? 3 : 1;
+    const std::uint64_t coefficients = samples * channels * std::uint64_t(shOrder) * shOrder;
+    // float coefficients, twice (the field and the writer's grids), two
+    // double noise sums per sample, and the mesh copies plus Embree's BVH
+    // (~200 bytes a triangle is generous for Embree 3's high-quality build).
+    return coefficients * 4 * 2 + samples * 16 + std::uint64_t(triangles) * 256 + std::uint64_t(vertices) * 64 +
+           (64u << 20);
+}
+
+std::uint64_t defaultMemoryBudget() {
+    const long pages = ::sysconf(_SC_PHYS_PAGES), pageSize = ::sysconf(_SC_PAGE_SIZE);
+    if (pages <= 0 || pageSize <= 0) return std::uint64_t(4) << 30;
+    return std::uint64_t(pages) * std::uint64_t(pageSize) / 2;
 }
 
 std::vector<int> assignShards(const std::vector<double>& costs, int shardCount) {

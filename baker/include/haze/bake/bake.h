@@ -60,7 +60,18 @@ struct RunOptions {
     int shardIndex = 0;    ///< this shard, 0 ≤ shardIndex < shardCount
     int shardCount = 1;    ///< bake only the assets of shard shardIndex of shardCount (balanced by estimated cost)
     bool force = false;    ///< rebake even when the asset's cache key is unchanged
+    /// Memory budget in bytes (0: half of the machine's physical memory). An
+    /// asset whose bake would need more (coefficients, per-sample noise
+    /// sums, ray tracer; times `jobs` for concurrent assets) is refused
+    /// before anything is allocated, naming both figures.
+    std::uint64_t maxMemoryBytes = 0;
 };
+
+/// The memory a bake of one asset needs, in bytes (an upper estimate).
+std::uint64_t estimateBakeMemory(const ShellLayout& layout, FieldKind kind, int shOrder, std::size_t triangles,
+                                 std::size_t vertices);
+/// Half of the physical memory (the default budget).
+std::uint64_t defaultMemoryBudget();
 
 enum class LogLevel { Detail, Info, Warning };
 
