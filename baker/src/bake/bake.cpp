@@ -649,9 +649,10 @@ private:
                       t.path.c_str(), (long long)record.raysTraced, bakeSeconds,
                       record.raysTraced / std::max(bakeSeconds, 1e-9) * 1e-6, record.projectionNoise);
         log(LogLevel::Info, text);
-        if (record.projectionNoise > 1e-3)
+        if (record.projectionNoise > p.noiseTarget)
             log(LogLevel::Warning, t.path + ": projection noise " + formatNumber(record.projectionNoise) +
-                                       " is above 1e-3 of the DC term; raise --rays");
+                                       " of the DC term is above the target " + formatNumber(p.noiseTarget) +
+                                       (p.raysPerSample > 0 ? "; raise --rays" : " (the automatic ray count is capped at 65536)"));
     }
 
     RunOptions mOptions;
