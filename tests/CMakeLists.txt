@@ -25,6 +25,11 @@ haze_module_tests(format haze_format)
 haze_module_tests(baker haze_scene $<TARGET_NAME_IF_EXISTS:haze_bake>)
 haze_module_tests(viewer haze_view)
 
+# The format tests build damaged and "future" assets with OpenVDB directly.
+if(TARGET haze_format_tests)
+  target_link_libraries(haze_format_tests PRIVATE OpenVDB::openvdb)
+endif()
+
 # Tool paths for end-to-end tests.
 foreach(t haze_format_tests haze_baker_tests haze_viewer_tests)
   if(TARGET ${t})
@@ -41,4 +46,9 @@ endforeach()
 option(HAZE_BUILD_FUZZERS "Build the libFuzzer targets in tests/fuzz (needs clang)" OFF)
 if(HAZE_BUILD_FUZZERS)
   add_subdirectory(fuzz)
+endif()
+
+# tests/viewer/example_scene_test.cpp bakes the example scene in-process.
+if(TARGET haze_viewer_tests AND TARGET haze_bake)
+  target_link_libraries(haze_viewer_tests PRIVATE haze_bake)
 endif()

@@ -59,6 +59,7 @@ constexpr const char* kKeyFarFieldRadius = "haze:far_field_radius";
 constexpr const char* kKeyStorage = "haze:storage";
 constexpr const char* kKeyCompression = "haze:compression";
 constexpr const char* kKeyCoefficientSha256 = "haze:coefficient_sha256";
+constexpr const char* kKeyGridSha256 = "haze:grid_sha256";
 
 constexpr const char* kShBasisName = "real-orthonormal-condon-shortley-zpolar";
 constexpr const char* kRadialSpacingGeometric = "geometric";
@@ -73,7 +74,7 @@ const std::set<std::string>& reservedKeys() {
         kKeyPolarAxis, kKeyAzimuthZero, kKeySigmaT, kKeyWorldFromObject, kKeySourceFile, kKeyNodeName,
         kKeySourceMeshHash, kKeyBakeParametersHash, kKeyBakeParameters, kKeyGenerator, kKeyRaysPerSample,
         kKeyProjectionNoise, kKeyFarField, kKeyFarFieldRadius, kKeyStorage, kKeyCompression,
-        kKeyCoefficientSha256};
+        kKeyCoefficientSha256, kKeyGridSha256};
     return keys;
 }
 
@@ -373,13 +374,13 @@ public:
         read(&hasOffsets, 1, "header");
         if (hasOffsets != 1) throw Error(mPath + ": OpenVDB file without grid offsets (not written by haze)");
         skip(36); // UUID
-        metaMap("file metadata");
+        metaMap("file metadata", true);
         const std::int32_t grids = i32("grid count");
         if (grids < 0 || grids > kMaxGrids)
             throw Error(mPath + ": corrupted: grid count " + std::to_string(grids));
         for (std::int32_t g = 0; g < grids; ++g) {
             const std::string where = "grid descriptor " + std::to_string(g);
-            string(where);
+            const std::string descriptorName = text(where);
             string(where);
             string(where);
             const std::int64_t gridPos = i64(where), blockPos = i64(where), endPos = i64(where);
@@ -388,9 +389,10 @@ public:
             if (std::uint64_t(endPos) > mSize)
                 throw Error(mPath + ": truncated: grid " + std::to_string(g) + " ends at byte " +
                             std::to_string(endPos) + " of a " + std::to_string(mSize) + "-byte file");
+            mSections.push_back({descriptorName, std::uint64_t(gridPos), std::uint64_t(endPos)});
             seek(std::uint64_t(gridPos));
             skip(4); // compression flags
-            metaMap("grid " + std::to_string(g) + " metadata");
+            metaMap("grid " + std::to_string(g) + " metadata", false);
             if (mPos > std::uint64_t(blockPos))
                 throw Error(mPath + ": corrupted: grid " + std::to_string(g) + " metadata overruns its data");
             seek(std::uint64_t(endPos));
@@ -437,15 +439,47 @@ private:
         if (length > mSize - mPos) truncated(where);
         skip(length);
     }
-    void metaMap(const std::string& where) {
+    /// Byte size of OpenVDB's fixed-size metadata types; −1 for variable or unknown.
+    static int fixedMetadataSize(const std::string& type) {
+        static const std::pair<const char*, int> kSizes[] = {
+            {"bool", 1},   {"int32", 4},  {"int64", 8},  {"float", 4},  {"double", 8}, {"vec2i", 8},
+            {"vec2s", 8},  {"vec2d", 16}, {"vec3i", 12}, {"vec3s", 12}, {"vec3d", 24}, {"vec4i", 16},
+            {"vec4s", 16}, {"vec4d", 32}, {"mat4s", 64}, {"mat4d", 128}};
+        for (const auto& [name, size] : kSizes)
+            if (type == name) return size;
+        return -1;
+    }
+    std::string text(const std::string& where) {
+        const std::uint32_t length = u32(where);
+        if (length > mSize - mPos) truncated(where);
+        std::string out(length, '\0');
+        read(out.data(), length, where);
+        return out;
+    }
+    void metaMap(const std::string& where, bool fileLevel) {
         const std::int32_t count = i32(where);
         // Each entry takes at least 12 bytes (three length fields).
         if (count < 0 || std::uint64_t(count) > (mSize - mPos) / 12)
             throw Error(mPath + ": corrupted: " + where + " claims " + std::to_string(count) + " entries");
         for (std::int32_t n = 0; n < count; ++n) {
-            string(where);
-            string(where);
-            string(where); // the value: a byte count and the bytes
+            const std::string key = text(where);
+            const std::string type = text(where);
+            const std::uint64_t valueAt = mPos;
+            const std::uint32_t valueSize = u32(where);
+            seek(valueAt);
+            // OpenVDB reads a value of a known type by its type, not by the
+            // recorded size: a mismatch would misalign every later read.
+            const int fixed = fixedMetadataSize(type);
+            if (fixed >= 0 && std::uint32_t(fixed) != valueSize)
+                throw Error(mPath + ": corrupted: " + where + " entry \"" + key + "\" of type " + type + " has " +
+                            std::to_string(valueSize) + " bytes, expected " + std::to_string(fixed));
+            if (fileLevel && key == kKeyGridSha256) {
+                // A string value is stored as its byte count and its bytes.
+                mGridHashOffset = mPos + 4;
+                mGridHash = text(where);
+            } else {
+                string(where); // the value: a byte count and the bytes
+            }
         }
     }
 
@@ -453,6 +487,58 @@ private:
     std::uint64_t mSize;
     std::ifstream mIn;
     std::uint64_t mPos = 0;
+
+public:
+    struct Section {
+        std::string name;
+        std::uint64_t begin = 0, end = 0;
+    };
+    const std::vector<Section>& sections() const { return mSections; }
+    /// File offset of the `haze:grid_sha256` text, 0 when absent.
+    std::uint64_t gridHashOffset() const { return mGridHashOffset; }
+    const std::string& gridHash() const { return mGridHash; }
+
+    /// SHA-256 of the bytes [begin, end) of one grid section.
+    std::string hashSection(const Section& section) {
+        seek(section.begin);
+        Sha256 hash;
+        char buffer[1 << 16];
+        for (std::uint64_t left = section.end - section.begin; left > 0;) {
+            const std::uint64_t n = std::min<std::uint64_t>(left, sizeof buffer);
+            read(buffer, n, "grid " + section.name);
+            hash.update(buffer, std::size_t(n));
+            left -= n;
+        }
+        return hash.hexDigest();
+    }
+
+    /// The `haze:grid_sha256` value for these sections, in coefficient order.
+    std::string gridHashes(int nCoeff, bool placeholder) {
+        std::string value;
+        for (int n = 0; n < nCoeff; ++n) {
+            const std::string name = gridName(n);
+            const auto it = std::find_if(mSections.begin(), mSections.end(),
+                                         [&](const Section& sec) { return sec.name == name; });
+            if (it == mSections.end()) throw Error(mPath + ": grid " + name + " is missing");
+            if (n) value += ' ';
+            value += name + ":" + (placeholder ? std::string(64, '0') : hashSection(*it));
+        }
+        return value;
+    }
+
+    /// Checks every grid section against `haze:grid_sha256` before OpenVDB
+    /// parses it: OpenVDB does not survive arbitrary damage inside a tree
+    /// (heap corruption was seen for single flipped bits in Blosc streams).
+    void verifyGridHashes(int nCoeff) {
+        if (mGridHashOffset == 0) return;
+        if (gridHashes(nCoeff, false) != mGridHash)
+            throw Error(mPath + ": corrupted: grid data do not match " + kKeyGridSha256);
+    }
+
+private:
+    std::vector<Section> mSections;
+    std::uint64_t mGridHashOffset = 0;
+    std::string mGridHash;
 };
 
 /// Runs `body`, turning every OpenVDB and standard exception into haze::Error
@@ -634,6 +720,11 @@ void writeField(const Field& field, const std::string& path, const FieldWriteOpt
         meta.insertMeta(kKeyStorage, openvdb::StringMetadata(half ? "float16" : "float32"));
         meta.insertMeta(kKeyCompression, openvdb::StringMetadata(compressionName(options.compression)));
         meta.insertMeta(kKeyCoefficientSha256, openvdb::StringMetadata(coefficientHash(field.coefficients, half)));
+        // Patched after writing, once the grid sections' bytes exist (SPEC §6.3);
+        // the placeholder has the final length so no offset moves.
+        std::string gridHashPlaceholder;
+        for (int n = 0; n < nCoeff; ++n) gridHashPlaceholder += (n ? " " : "") + gridName(n) + ":" + std::string(64, '0');
+        meta.insertMeta(kKeyGridSha256, openvdb::StringMetadata(gridHashPlaceholder));
         for (const auto& [key, value] : m.extra) meta.insertMeta(key, *toOpenVdb(value));
 
         std::uint32_t flags = openvdb::io::COMPRESS_ACTIVE_MASK;
@@ -647,8 +738,23 @@ void writeField(const Field& field, const std::string& path, const FieldWriteOpt
                 file.write(grids, meta);
                 file.close();
                 std::error_code ec;
-                if (std::filesystem::file_size(temporary, ec) == 0 || ec)
-                    throw Error(path + ": write failed: temporary file " + temporary + " is empty");
+                const auto size = std::filesystem::file_size(temporary, ec);
+                if (size == 0 || ec) throw Error(path + ": write failed: temporary file " + temporary + " is empty");
+                std::string hashes;
+                std::uint64_t offset = 0;
+                {
+                    ContainerScan scan(temporary, size);
+                    scan.run();
+                    hashes = scan.gridHashes(nCoeff, false);
+                    offset = scan.gridHashOffset();
+                    if (offset == 0 || hashes.size() != scan.gridHash().size())
+                        throw Error(path + ": write failed: cannot locate " + kKeyGridSha256 + " in " + temporary);
+                }
+                std::fstream patch(temporary, std::ios::in | std::ios::out | std::ios::binary);
+                patch.seekp(std::streamoff(offset));
+                patch.write(hashes.data(), std::streamsize(hashes.size()));
+                patch.close();
+                if (!patch) throw Error(path + ": write failed: cannot update " + temporary);
                 makeFileUuidDeterministic(temporary, path);
             });
         });
@@ -708,7 +814,8 @@ FieldFileInfo readFieldInfo(const std::string& path) {
 }
 
 Field readField(const std::string& path) {
-    ContainerScan(path, std::uint64_t(checkFile(path))).run();
+    ContainerScan scan(path, std::uint64_t(checkFile(path)));
+    scan.run();
     initializeOpenVdb();
     Field field;
     guarded(path, "cannot read", [&] {
@@ -716,6 +823,7 @@ Field readField(const std::string& path) {
         file.open(false);
         VersionedHeader header = parseHeader(*file.getMetadata(), path);
         field = std::move(header.header);
+        scan.verifyGridHashes(field.coefficientCount());
         const ShellLayout& g = field.layout;
         const int nCoeff = field.coefficientCount();
         const bool rgb = field.kind == FieldKind::SourceRadiance;

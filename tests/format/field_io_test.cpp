@@ -3,8 +3,10 @@
 #include <openvdb/io/File.h>
 #include <openvdb/openvdb.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -57,13 +59,16 @@ std::string errorOf(const std::function<void()>& f) {
 /// Test-only OpenVDB rewrite: read `in`, let `edit` change the file metadata
 /// and grids, write `out` (a "future" or damaged asset the writer would refuse).
 void rewrite(const fs::path& in, const fs::path& out,
-             const std::function<void(openvdb::MetaMap&, openvdb::GridPtrVec&)>& edit) {
+             const std::function<void(openvdb::MetaMap&, openvdb::GridPtrVec&)>& edit, bool dropGridHash = true) {
     openvdb::initialize();
     openvdb::io::File file(in.string());
     file.open(false);
     openvdb::MetaMap::Ptr meta = file.getMetadata();
     openvdb::GridPtrVecPtr grids = file.getGrids();
     file.close();
+    // As a third-party writer would: without the container checksum, so that
+    // the reader's finer checks are reached (the "kept-grid-hash" case keeps it).
+    if (dropGridHash) meta->removeMeta("haze:grid_sha256");
     edit(*meta, *grids);
     openvdb::io::File target(out.string());
     target.write(*grids, *meta);
@@ -339,65 +344,115 @@ TEST(FieldIo, ForeignAndDamagedFilesGiveClearErrors) {
         EXPECT_EQ(message.rfind(bad.string() + ": ", 0), 0u) << c.name << ": " << message;
         EXPECT_NE(message.find(c.fragment), std::string::npos) << c.name << ": " << message;
     }
+    // With the container checksum kept, any change to a grid is caught before
+    // OpenVDB parses the grid.
+    {
+        const fs::path bad = dir / "kept-grid-hash.oof.vdb";
+        rewrite(good, bad, cases[8].edit, false);
+        EXPECT_EQ(errorOf([&] { readField(bad.string()); }),
+                  bad.string() + ": corrupted: grid data do not match haze:grid_sha256");
+    }
 }
 
 /// Truncated and bit-flipped files must give haze::Error (or, for a flip in
 /// a metadata value, a field that still validates), never a crash or another
 /// exception type.
+/// Offsets to damage: every `dense`-th byte of the header and first grid
+/// descriptor region (counts, lengths, offsets), then a sparse sweep of the
+/// grid data, so the test stays fast on a 40 KiB file.
+std::vector<std::size_t> damageOffsets(std::size_t size, std::size_t dense, std::size_t sparse) {
+    std::vector<std::size_t> at;
+    for (std::size_t n = 0; n < size; n += (n < 2048 ? dense : sparse)) at.push_back(n);
+    at.push_back(size - 1);
+    return at;
+}
+
+double secondsSince(std::chrono::steady_clock::time_point start) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
 TEST(FieldIo, TruncatedFilesGiveErrorsAtEveryOffset) {
     const fs::path dir = freshDir("truncated");
     const fs::path good = dir / "good.srf.vdb", cut = dir / "cut.srf.vdb";
     writeField(makeField(FieldKind::SourceRadiance, 2, 3, 2, 4, wiggle), good.string());
     const std::string bytes = slurp(good);
-    int infoErrors = 0, tried = 0;
-    for (std::size_t size = 0; size < bytes.size(); size += (size < 400 ? 1 : 5)) {
+    for (std::size_t size : damageOffsets(bytes.size(), 3, 211)) {
         spit(cut, bytes.substr(0, size));
-        ++tried;
-        try {
-            readField(cut.string());
-            ADD_FAILURE() << "a file truncated to " << size << " of " << bytes.size() << " bytes was accepted";
-        } catch (const Error& e) {
-            EXPECT_EQ(std::string(e.what()).rfind(cut.string() + ": ", 0), 0u) << e.what();
+        const auto start = std::chrono::steady_clock::now();
+        // readFieldInfo included: the container scan checks every grid's end offset.
+        for (bool infoOnly : {false, true}) {
+            try {
+                if (infoOnly) readFieldInfo(cut.string());
+                else readField(cut.string());
+                ADD_FAILURE() << "a file truncated to " << size << " of " << bytes.size() << " bytes was accepted"
+                              << (infoOnly ? " by readFieldInfo" : "");
+            } catch (const Error& e) {
+                EXPECT_EQ(std::string(e.what()).rfind(cut.string() + ": ", 0), 0u) << e.what();
+            }
         }
-        try {
-            readFieldInfo(cut.string());
-        } catch (const Error&) {
-            ++infoErrors;
+        EXPECT_LT(secondsSince(start), 2.0) << "truncated to " << size;
+    }
+}
+
+/// A flipped bit must give haze::Error, or (for a flip inside a metadata
+/// string such as the node name) a field that still validates; never a
+/// crash, a hang or another exception type. Runs in a forked child (a death
+/// test): OpenVDB leaks the nodes it was building when it throws from inside
+/// a tree, and a crash must fail this test, not the whole binary.
+void flipBitsAndRead(const fs::path& good, const fs::path& bad) {
+    const std::string bytes = slurp(good);
+    int errors = 0, accepted = 0, problems = 0;
+    const bool trace = std::getenv("HAZE_TEST_TRACE") != nullptr; // to find the byte that crashes
+    for (std::size_t at : damageOffsets(bytes.size(), 7, 263)) {
+        for (int bit : {0, 5}) {
+            std::string flipped = bytes;
+            flipped[at] = char(flipped[at] ^ (1 << bit));
+            spit(bad, flipped);
+            if (trace) std::fprintf(stderr, "bit %d of byte %zu\n", bit, at);
+            const auto start = std::chrono::steady_clock::now();
+            try {
+                const Field f = readField(bad.string());
+                if (!validate(f).empty()) {
+                    std::fprintf(stderr, "bit %d of byte %zu: accepted an invalid field\n", bit, at);
+                    ++problems;
+                }
+                ++accepted;
+            } catch (const Error&) {
+                ++errors;
+            } catch (const std::exception& e) {
+                std::fprintf(stderr, "bit %d of byte %zu: non-haze exception: %s\n", bit, at, e.what());
+                ++problems;
+            }
+            try {
+                readFieldInfo(bad.string());
+            } catch (const Error&) {
+            } catch (const std::exception& e) {
+                std::fprintf(stderr, "bit %d of byte %zu: readFieldInfo: non-haze exception: %s\n", bit, at, e.what());
+                ++problems;
+            }
+            if (secondsSince(start) > 2.0) {
+                std::fprintf(stderr, "bit %d of byte %zu: took %.1f s\n", bit, at, secondsSince(start));
+                ++problems;
+            }
         }
     }
-    // Info stops at the grid descriptors; truncation inside the last grid's
-    // voxel data is found only by readField.
-    EXPECT_GT(infoErrors, tried / 2);
+    // Flips in metadata strings (node name, hashes, JSON) are the accepted ones.
+    if (errors <= accepted) {
+        std::fprintf(stderr, "only %d errors against %d accepted flips\n", errors, accepted);
+        ++problems;
+    }
+    std::exit(problems == 0 ? 0 : 1);
 }
 
 TEST(FieldIo, BitFlippedFilesGiveErrorsNotCrashes) {
+    GTEST_FLAG_SET(death_test_style, "threadsafe");
     const fs::path dir = freshDir("flipped");
-    const fs::path good = dir / "good.oof.vdb", bad = dir / "bad.oof.vdb";
     for (Compression compression : {Compression::Blosc, Compression::None}) {
+        const fs::path good = dir / "good.oof.vdb", bad = dir / "bad.oof.vdb";
         writeField(makeField(FieldKind::ObjectOcclusion, 2, 3, 2, 4, wiggle), good.string(),
                    {StoragePrecision::Float32, compression});
-        const std::string bytes = slurp(good);
-        int errors = 0, accepted = 0;
-        for (std::size_t at = 0; at < bytes.size(); ++at) {
-            for (int bit : {0, 6}) {
-                std::string flipped = bytes;
-                flipped[at] = char(flipped[at] ^ (1 << bit));
-                spit(bad, flipped);
-                try {
-                    const Field f = readField(bad.string());
-                    EXPECT_TRUE(validate(f).empty());
-                    ++accepted;
-                } catch (const Error&) {
-                    ++errors;
-                }
-                try {
-                    readFieldInfo(bad.string());
-                } catch (const Error&) {
-                }
-            }
-        }
-        // Flips in metadata strings (node name, hashes, JSON) are the accepted ones.
-        EXPECT_GT(errors, accepted) << "errors " << errors << ", accepted " << accepted;
+        EXPECT_EXIT(flipBitsAndRead(good, bad), ::testing::ExitedWithCode(0), "")
+            << "compression " << int(compression);
     }
 }
 
