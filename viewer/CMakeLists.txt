@@ -10,5 +10,5 @@ target_link_libraries(haze_view PUBLIC haze_format haze_scene
 haze_target_defaults(haze_view)
 
 add_executable(haze-view ${CMAKE_CURRENT_SOURCE_DIR}/tools/haze_view_main.cpp)
-target_link_libraries(haze-view PRIVATE haze_view nlohmann_json::nlohmann_json)
+target_link_libraries(haze-view PRIVATE haze_view nlohmann_json::nlohmann_json CLI11::CLI11)
 haze_target_defaults(haze-view)
