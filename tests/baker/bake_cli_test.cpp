@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
@@ -35,8 +36,9 @@ std::string readText(const std::string& path) {
 }
 
 RunResult run(const std::string& arguments) {
-    const std::string dir = fs::temp_directory_path().string();
-    const std::string outPath = dir + "/haze-bake-cli.out", errPath = dir + "/haze-bake-cli.err";
+    // CTest runs test cases as parallel processes: one capture file each.
+    const std::string stem = fs::temp_directory_path().string() + "/haze-bake-cli-" + std::to_string(::getpid());
+    const std::string outPath = stem + ".out", errPath = stem + ".err";
     const std::string command = std::string(HAZE_BAKE_EXE) + " " + arguments + " >" + outPath + " 2>" + errPath;
     const int status = std::system(command.c_str());
     RunResult r;

@@ -55,14 +55,14 @@ struct BakeRun {
 };
 
 BakeRun runBake(const std::string& arguments) {
-    const std::string dir = fs::temp_directory_path().string();
-    const std::string command = std::string(HAZE_BAKE_EXE) + " " + arguments + " >" + dir + "/haze-batch.out 2>" +
-                                dir + "/haze-batch.err";
+    // CTest runs test cases as parallel processes: one capture file each.
+    const std::string stem = fs::temp_directory_path().string() + "/haze-batch-" + std::to_string(::getpid());
+    const std::string command = std::string(HAZE_BAKE_EXE) + " " + arguments + " >" + stem + ".out 2>" + stem + ".err";
     const int status = std::system(command.c_str());
     BakeRun r;
     r.exitCode = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    r.out = readText(dir + "/haze-batch.out");
-    r.err = readText(dir + "/haze-batch.err");
+    r.out = readText(stem + ".out");
+    r.err = readText(stem + ".err");
     return r;
 }
 
