@@ -1,0 +1,88 @@
+// The module rules of STYLE.md, checked on the source tree: which module may
+// include which third-party library, and that public headers carry none.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <string>
+#include <vector>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Include {
+    std::string file;   // relative to the source root
+    std::string header; // as written between <> or ""
+};
+
+std::vector<Include> includesUnder(const std::string& folder) {
+    std::vector<Include> found;
+    const fs::path root(HAZE_SOURCE_DIR);
+    static const std::regex include(R"(^\s*#\s*include\s*[<"]([^>"]+)[>"])");
+    for (const auto& entry : fs::recursive_directory_iterator(root / folder)) {
+        const std::string ext = entry.path().extension().string();
+        if (ext != ".h" && ext != ".cpp" && ext != ".hpp") continue;
+        std::ifstream in(entry.path());
+        std::string line;
+        std::smatch match;
+        while (std::getline(in, line))
+            if (std::regex_search(line, match, include))
+                found.push_back({fs::relative(entry.path(), root).string(), match[1]});
+    }
+    return found;
+}
+
+bool startsWith(const std::string& s, const std::string& prefix) { return s.rfind(prefix, 0) == 0; }
+
+/// Third-party header prefixes and the source folders allowed to include them.
+struct Rule {
+    std::string header;
+    std::vector<std::string> allowed;
+};
+
+const std::vector<Rule> kRules = {
+    {"openvdb/", {"format/src/"}},
+    {"embree3/", {"baker/src/scene/"}},
+    {"CGAL/", {"baker/src/scene/"}},
+    {"tiny_gltf", {"baker/src/scene/"}},
+    {"OpenEXR/", {"viewer/src/"}},
+    {"Imath/", {"viewer/src/"}},
+    {"Imf", {"viewer/src/"}},
+    {"png.h", {"viewer/src/"}},
+};
+
+TEST(Layering, ThirdPartyHeadersStayInTheirModule) {
+    for (const char* module : {"format", "baker", "viewer"})
+        for (const Include& inc : includesUnder(module))
+            for (const Rule& rule : kRules) {
+                if (!startsWith(inc.header, rule.header)) continue;
+                bool ok = false;
+                for (const std::string& folder : rule.allowed) ok = ok || startsWith(inc.file, folder);
+                EXPECT_TRUE(ok) << inc.file << " includes " << inc.header;
+            }
+}
+
+TEST(Layering, PublicHeadersIncludeOnlyTheStandardLibraryAndHaze) {
+    for (const char* folder : {"format/include", "baker/include", "viewer/include"})
+        for (const Include& inc : includesUnder(folder)) {
+            const bool haze = startsWith(inc.header, "haze/");
+            const bool standard = inc.header.find('/') == std::string::npos && inc.header.find('.') == std::string::npos;
+            EXPECT_TRUE(haze || standard) << inc.file << " includes " << inc.header
+                                          << " (no third-party type in a public header)";
+        }
+}
+
+TEST(Layering, ModulesDependOnlyDownward) {
+    for (const Include& inc : includesUnder("format"))
+        EXPECT_TRUE(!startsWith(inc.header, "haze/") || startsWith(inc.header, "haze/format/"))
+            << inc.file << " includes " << inc.header << " (format depends on no other module)";
+    for (const Include& inc : includesUnder("viewer"))
+        EXPECT_FALSE(startsWith(inc.header, "haze/bake/")) << inc.file << " includes " << inc.header
+                                                          << " (the viewer uses the scene library, never the bake)";
+    for (const Include& inc : includesUnder("baker/src/scene"))
+        EXPECT_FALSE(startsWith(inc.header, "haze/bake/")) << inc.file << " includes " << inc.header;
+}
+
+} // namespace
