@@ -52,8 +52,3 @@ endif()
 if(TARGET haze_viewer_tests AND TARGET haze_bake)
   target_link_libraries(haze_viewer_tests PRIVATE haze_bake)
 endif()
-
-# tests/viewer/example_scene_test.cpp bakes the example scene in-process.
-if(TARGET haze_viewer_tests AND TARGET haze_bake)
-  target_link_libraries(haze_viewer_tests PRIVATE haze_bake)
-endif()
