@@ -177,7 +177,7 @@ void checkSphereEmitter(double sigmaT) {
     scene.objects = {test::icosphere("Bulb", {0, 1, 0}, 1.0, 4, &inradius)};
     bake::BakeParameters p = smallLayout(4096);
     p.sigmaT = sigmaT;
-    const Field field = bakeOne(scene, p, "srf-sphere", FieldKind::SourceRadiance);
+    const Field field = bakeOne(scene, p, sigmaT > 0 ? "srf-sphere-fog" : "srf-sphere-clear", FieldKind::SourceRadiance);
     ASSERT_EQ(field.kind, FieldKind::SourceRadiance);
     EXPECT_EQ(field.metadata.sigmaT, sigmaT);
     const int n = field.coefficientCount();
