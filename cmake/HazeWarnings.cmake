@@ -1,6 +1,8 @@
 # haze_target_defaults(<target>): warnings on, shared include layout.
 function(haze_target_defaults target)
-  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic)
+  # -Wno-psabi: GCC notes that 64-byte vector arguments changed ABI in GCC 4.6
+  # (the renderer's AVX-512 clones); nothing crosses a library boundary by value.
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wno-psabi)
   if(HAZE_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
   endif()
