@@ -6,15 +6,21 @@
 #include <bit>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <map>
 #include <sstream>
 
+#include <unistd.h>
+
 #include "haze/format/error.h"
 #include "haze/format/field_io.h"
 #include "haze/format/sh_plan.h"
 #include "haze/view/render.h"
+
+#include <unistd.h>
+#include <cstdio>
 
 // The per-point loops run in clones for AVX-512, AVX2+FMA and the baseline,
 // picked once at load time (GCC ifunc); a machine always runs the same clone,
@@ -334,6 +340,29 @@ std::vector<FieldSet::Support> FieldSet::lightSupports() const {
 
 FieldSet FieldSet::load(const scene::Scene& scene, const std::string& dir, const Options& options) {
     std::vector<NamedField> fields;
+    // The budget is checked from the metadata alone, before any coefficient is read.
+    std::uint64_t needBytes = 0;
+    for (const scene::Object& object : scene.objects)
+        for (FieldKind kind : {FieldKind::SourceRadiance, FieldKind::ObjectOcclusion}) {
+            const std::string path = assetPath(dir, object.name, kind);
+            std::error_code ec;
+            if (!std::filesystem::is_regular_file(path, ec)) continue; // reported below
+            const FieldFileInfo info = readFieldInfo(path);
+            needBytes += std::uint64_t(info.header.layout.sampleCount()) * std::uint64_t(info.header.sampleStride()) * 4;
+        }
+    std::uint64_t budget = options.maxMemoryBytes;
+    if (budget == 0) {
+        const long pages = ::sysconf(_SC_PHYS_PAGES), pageSize = ::sysconf(_SC_PAGE_SIZE);
+        budget = pages > 0 && pageSize > 0 ? std::uint64_t(pages) * std::uint64_t(pageSize) / 2 : std::uint64_t(4) << 30;
+    }
+    if (needBytes > budget) {
+        char text[200];
+        std::snprintf(text, sizeof text,
+                      ": the assets need %.2f GiB of coefficients in memory, above the memory budget of %.2f GiB "
+                      "(--max-memory)",
+                      needBytes / 1073741824.0, budget / 1073741824.0);
+        throw Error(dir + text);
+    }
     for (const scene::Object& object : scene.objects) {
         std::vector<FieldKind> kinds{FieldKind::ObjectOcclusion};
         if (object.isLight(scene.materials)) kinds.insert(kinds.begin(), FieldKind::SourceRadiance);

@@ -99,6 +99,12 @@ const std::vector<Option>& optionTable() {
          }},
         {"allow-sigma-mismatch", 0, nullptr, "fields: warn instead of failing when a light was baked with another sigma-t",
          [](RenderOptions& o, const std::string&, const std::string&) { o.settings.allowSigmaMismatch = true; }},
+        {"max-memory", 0, "GiB", "fields: refuse assets that need more memory than this (default: half the physical memory)",
+         [](RenderOptions& o, const std::string& f, const std::string& v) {
+             const double gib = parseDouble(f, v);
+             if (!(gib > 0)) throw UsageError(f + ": must be a positive number of GiB (got " + v + ")");
+             o.settings.maxMemoryBytes = std::uint64_t(gib * 1073741824.0);
+         }},
         {"spp", 's', "N", "reference: samples per pixel, 1 to 16777216 (default: 64)",
          [](RenderOptions& o, const std::string& f, const std::string& v) {
              o.settings.spp = int(parseInteger(f, v, 1, 1 << 24));

@@ -93,6 +93,7 @@ Image render(const scene::Scene& scene, const std::string& fieldsDir, const Rend
     FieldSet::Options options;
     options.sigmaT = medium.sigmaT;
     options.allowSigmaMismatch = settings.allowSigmaMismatch;
+    options.maxMemoryBytes = settings.maxMemoryBytes;
     options.log = callbacks.log;
     const FieldSet fields = FieldSet::load(scene, fieldsDir, options);
     return renderFields(scene, fields, settings, callbacks);

@@ -62,6 +62,7 @@ struct RenderSettings {
     int latticeWidth = 128, latticeHeight = 128; ///< lattice per plane; capped at the image size
     /// A light baked with another σt is an error, or only a warning when set.
     bool allowSigmaMismatch = false;
+    std::uint64_t maxMemoryBytes = 0;      ///< fields: budget for the loaded assets (0: half the physical memory)
 
     // Reference method.
     int spp = 64;          ///< samples per pixel (≥ 1)
@@ -138,6 +139,10 @@ public:
     struct Options {
         double sigmaT = 0;              ///< the render's σt, checked against every SRF
         bool allowSigmaMismatch = false;///< warn through `log` instead of throwing
+        /// Memory budget for the loaded coefficients in bytes (0: half the
+        /// physical memory); checked from the files' metadata before any
+        /// coefficient is read, naming both figures.
+        std::uint64_t maxMemoryBytes = 0;
         std::function<void(const std::string&)> log;
     };
 
