@@ -106,7 +106,7 @@ int main(int argc, char** argv) {
     app.add_option("--noise-target", parameters.noiseTarget,
                    "Automatic rays: RMS projection noise / RMS DC to reach")
         ->default_val(1e-3)
-        ->check(CLI::Range(1e-6, 0.1));
+        ->check(CLI::Range(1e-6, 1.0));
     app.add_option("--r-min", rMin, "Innermost shell radius in m (default: 0.2 × bounding radius)");
     app.add_option("--r-max", rMax, "Outermost shell radius in m (default: 8 × R for OOFs, from --srf-cutoff for SRFs)");
     app.add_option("--srf-cutoff", parameters.srfCutoff, "SRF r_max: fraction of the peak left beyond it")

@@ -41,7 +41,7 @@ const std::vector<ParameterSpec>& parameterSpecs() {
         {"r_min", T::OptionalNumber, 1e-9, 1e9, nullptr, nullptr, nullptr, &BakeParameters::rMin},
         {"r_max", T::OptionalNumber, 1e-9, 1e9, nullptr, nullptr, nullptr, &BakeParameters::rMax},
         {"srf_cutoff", T::Number, 1e-9, 0.5, nullptr, &BakeParameters::srfCutoff},
-        {"noise_target", T::Number, 1e-6, 0.1, nullptr, &BakeParameters::noiseTarget},
+        {"noise_target", T::Number, 1e-6, 1, nullptr, &BakeParameters::noiseTarget},
         {"repair", T::Boolean, 0, 1, nullptr, nullptr, &BakeParameters::repair},
         {"half", T::Boolean, 0, 1, nullptr, nullptr, &BakeParameters::halfStorage},
     };
