@@ -1,5 +1,7 @@
 #include "haze/view/compare.h"
 
+#include "metrics_json.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -80,12 +82,6 @@ LayerMetrics compareLayer(const Layer& a, const Layer& b, const std::vector<unsi
     else
         m.psnrDb = m.referencePeak > 0 ? 20.0 * std::log10(m.referencePeak / m.rmse) : -inf;
     return m;
-}
-
-/// A finite double, or null.
-nlohmann::ordered_json figure(double value) {
-    if (std::isfinite(value)) return value;
-    return nullptr;
 }
 
 } // namespace
@@ -169,22 +165,7 @@ std::string compareReportJson(const CompareResult& result, const CompareSources&
     doc["height"] = result.height;
     doc["epsilon"] = epsilon;
     nlohmann::ordered_json layers = nlohmann::ordered_json::array();
-    for (const LayerMetrics& m : result.layers) {
-        nlohmann::ordered_json layer;
-        layer["name"] = m.name;
-        layer["channels"] = m.channels;
-        layer["pixels"] = m.pixels;
-        layer["samples"] = m.samples;
-        layer["non_finite"] = m.nonFinite;
-        layer["rmse"] = figure(m.rmse);
-        layer["reference_rms"] = figure(m.referenceRms);
-        layer["relative_rmse"] = figure(m.relativeRmse);
-        layer["mean_relative_error"] = figure(m.meanRelativeError);
-        layer["reference_peak"] = figure(m.referencePeak);
-        layer["psnr_db"] = figure(m.psnrDb);
-        layer["max_abs_error"] = figure(m.maxAbsError);
-        layers.push_back(std::move(layer));
-    }
+    for (const LayerMetrics& m : result.layers) layers.push_back(layerMetricsJson(m));
     doc["layers"] = std::move(layers);
     return doc.dump(2) + "\n";
 }

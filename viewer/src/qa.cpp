@@ -1,5 +1,7 @@
 #include "haze/view/qa.h"
 
+#include "metrics_json.h"
+
 #include <algorithm>
 #include <array>
 #include <chrono>
@@ -49,11 +51,6 @@ std::array<double, 3> viridis(double t) {
 /// linear equivalent.
 float srgbToLinear(double s) {
     return float(s <= 0.04045 ? s / 12.92 : std::pow((s + 0.055) / 1.055, 2.4));
-}
-
-Json figure(double value) {
-    if (std::isfinite(value)) return value;
-    return nullptr;
 }
 
 std::string htmlEscape(const std::string& text) {
@@ -146,22 +143,6 @@ double falseColourDiff(const Layer& diff, int width, int height, Layer& out) {
     return maximum;
 }
 
-Json layerJson(const LayerMetrics& m) {
-    Json layer;
-    layer["name"] = m.name;
-    layer["channels"] = m.channels;
-    layer["pixels"] = m.pixels;
-    layer["samples"] = m.samples;
-    layer["non_finite"] = m.nonFinite;
-    layer["rmse"] = figure(m.rmse);
-    layer["reference_rms"] = figure(m.referenceRms);
-    layer["relative_rmse"] = figure(m.relativeRmse);
-    layer["mean_relative_error"] = figure(m.meanRelativeError);
-    layer["reference_peak"] = figure(m.referencePeak);
-    layer["psnr_db"] = figure(m.psnrDb);
-    layer["max_abs_error"] = figure(m.maxAbsError);
-    return layer;
-}
 
 Json reportDocument(const QaResult& result, const QaSettings& settings, const QaProvenance& provenance,
                     double exposureEv, double diffMaximum) {
@@ -172,7 +153,7 @@ Json reportDocument(const QaResult& result, const QaSettings& settings, const Qa
     Json gate;
     gate["layer"] = result.gateLayer;
     gate["metric"] = "relative_rmse";
-    gate["value"] = figure(result.gateValue);
+    gate["value"] = jsonFigure(result.gateValue);
     gate["threshold"] = result.threshold;
     doc["gate"] = std::move(gate);
     doc["failures"] = result.failures;
@@ -211,7 +192,7 @@ Json reportDocument(const QaResult& result, const QaSettings& settings, const Qa
     doc["timings"] = std::move(timings);
     doc["epsilon"] = settings.epsilon;
     doc["exposure_ev"] = exposureEv;
-    doc["diff_scale_max"] = figure(diffMaximum);
+    doc["diff_scale_max"] = jsonFigure(diffMaximum);
     Json files;
     files["fields_exr"] = "fields.exr";
     files["reference_exr"] = "reference.exr";
@@ -221,7 +202,7 @@ Json reportDocument(const QaResult& result, const QaSettings& settings, const Qa
     files["html"] = "report.html";
     doc["files"] = std::move(files);
     Json layers = Json::array();
-    for (const LayerMetrics& m : result.comparison.layers) layers.push_back(layerJson(m));
+    for (const LayerMetrics& m : result.comparison.layers) layers.push_back(layerMetricsJson(m));
     doc["layers"] = std::move(layers);
     return doc;
 }
