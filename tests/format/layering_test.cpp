@@ -4,7 +4,6 @@
 
 #include <filesystem>
 #include <fstream>
-#include <regex>
 #include <string>
 #include <vector>
 
@@ -20,16 +19,25 @@ struct Include {
 std::vector<Include> includesUnder(const std::string& folder) {
     std::vector<Include> found;
     const fs::path root(HAZE_SOURCE_DIR);
-    static const std::regex include(R"(^\s*#\s*include\s*[<"]([^>"]+)[>"])");
+
     for (const auto& entry : fs::recursive_directory_iterator(root / folder)) {
         const std::string ext = entry.path().extension().string();
         if (ext != ".h" && ext != ".cpp" && ext != ".hpp") continue;
         std::ifstream in(entry.path());
         std::string line;
-        std::smatch match;
-        while (std::getline(in, line))
-            if (std::regex_search(line, match, include))
-                found.push_back({fs::relative(entry.path(), root).string(), match[1]});
+        while (std::getline(in, line)) {
+            // `#include <x>` or `#include "x"`, spaces allowed around '#'
+            // (std::regex trips GCC 12's -Wmaybe-uninitialized under ASan).
+            std::size_t at = line.find_first_not_of(" \t");
+            if (at == std::string::npos || line[at] != '#') continue;
+            at = line.find_first_not_of(" \t", at + 1);
+            if (at == std::string::npos || line.compare(at, 7, "include") != 0) continue;
+            const std::size_t open = line.find_first_of("<\"", at + 7);
+            if (open == std::string::npos) continue;
+            const std::size_t close = line.find_first_of(">\"", open + 1);
+            if (close == std::string::npos) continue;
+            found.push_back({fs::relative(entry.path(), root).string(), line.substr(open + 1, close - open - 1)});
+        }
     }
     return found;
 }
