@@ -6,6 +6,11 @@ function(haze_target_defaults target)
   if(HAZE_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
   endif()
+  if(HAZE_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    # GCC 12 reports false -Wmaybe-uninitialized inside libstdc++'s <regex>
+    # and <functional> when ASan instruments them; the Release build keeps the warning.
+    target_compile_options(${target} PRIVATE -Wno-maybe-uninitialized)
+  endif()
 endfunction()
 option(HAZE_WERROR "Treat warnings as errors" OFF)
 
