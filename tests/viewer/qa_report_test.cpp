@@ -31,10 +31,15 @@ Image syntheticRender(float gain, float wobble) {
     Image image;
     image.width = 32;
     image.height = 24;
-    Layer& airlight = image.addLayer("airlight", 3);
-    Layer& surface = image.addLayer("surface", 3);
-    Layer& combined = image.addLayer("combined", 3);
-    Layer& depth = image.addLayer("depth", 1);
+    // addLayer may reallocate the layer vector: take the references after.
+    image.addLayer("airlight", 3);
+    image.addLayer("surface", 3);
+    image.addLayer("combined", 3);
+    image.addLayer("depth", 1);
+    Layer& airlight = *image.find("airlight");
+    Layer& surface = *image.find("surface");
+    Layer& combined = *image.find("combined");
+    Layer& depth = *image.find("depth");
     for (int y = 0; y < image.height; ++y)
         for (int x = 0; x < image.width; ++x) {
             const std::size_t p = std::size_t(y * image.width + x);
