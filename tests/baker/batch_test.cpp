@@ -143,6 +143,15 @@ TEST(JobManifest, ErrorsNameTheJsonPath) {
                 "jobs.json: defaults.n_phi: must be 1..2048 (got 0)");
     expectError(R"({"schema_version": 1, "jobs": [], "extra": 1})",
                 "jobs.json: extra: unknown key (known: schema_version, defaults, jobs)");
+    // Found by the bake_manifest fuzzer: a number beyond double's range.
+    for (const char* text : {"1e3307", R"({"schema_version": 1e3307})"}) {
+        try {
+            haze::bake::parseJobManifest(text, "jobs.json");
+            ADD_FAILURE() << "accepted " << text;
+        } catch (const haze::Error& e) {
+            EXPECT_EQ(std::string(e.what()).rfind("jobs.json: not valid JSON (", 0), 0u) << e.what();
+        }
+    }
     try {
         haze::bake::parseJobManifest("{not json", "jobs.json");
         ADD_FAILURE() << "broken JSON accepted";

@@ -135,8 +135,10 @@ std::vector<BakeJob> parseJobManifest(const std::string& jsonText, const std::st
     Json root;
     try {
         root = Json::parse(jsonText);
-    } catch (const Json::parse_error& e) {
-        // nlohmann's message carries the byte offset; keep just that part.
+    } catch (const Json::exception& e) {
+        // Syntax errors and numbers out of double's range (found by fuzzing:
+        // "1e3307" throws out_of_range, not parse_error); the message carries
+        // the byte offset.
         fail(path, std::string("not valid JSON (") + e.what() + ")");
     }
     if (!root.is_object()) fail(path, "the manifest must be a JSON object");
