@@ -219,6 +219,13 @@ std::vector<double> readAccessor(const Context& ctx, const std::string& where, i
             for (std::size_t c = 0; c < nComp; ++c)
                 out[i * nComp + c] = readComponent(base + i * stride + c * compSize, acc.componentType, acc.normalized);
     } else {
+        // Nothing in the file backs the count of an accessor without a buffer
+        // view (it is all zeros, or sparse), so a tiny file could claim
+        // billions of elements: cap it before allocating.
+        constexpr std::size_t kMaxUnbackedCount = std::size_t(1) << 24;
+        if (acc.count > kMaxUnbackedCount)
+            ctx.fail(accWhere, "count " + std::to_string(acc.count) + " without a bufferView exceeds the limit of " +
+                                   std::to_string(kMaxUnbackedCount) + " elements");
         out.assign(acc.count * nComp, 0.0);
     }
     if (acc.bufferView < 0 && !acc.sparse.isSparse) {
