@@ -742,6 +742,24 @@ std::string trimmed(std::string s) {
     return s;
 }
 
+/// tinygltf quotes a buffer's whole URI when it cannot decode it, so an
+/// embedded buffer put megabytes of base64 into the one-line error. Keeps the
+/// head of each data URI, says how long it was and what the failure means.
+std::string shortenDataUris(std::string text) {
+    constexpr std::size_t kKeep = 48;
+    for (std::size_t at = text.find("data:"); at != std::string::npos; at = text.find("data:", at + 1)) {
+        std::size_t end = at;
+        while (end < text.size() && text[end] != ' ' && text[end] != '\n') ++end;
+        if (end - at <= kKeep) continue;
+        const std::string note = "... (" + std::to_string(end - at) + " characters)";
+        text.replace(at + kKeep, end - at - kKeep, note);
+    }
+    const std::string decode = "Failed to decode 'uri'";
+    if (text.find(decode) != std::string::npos && text.find("in Buffer") != std::string::npos)
+        text += " (an embedded buffer must be valid base64 and decode to exactly its byteLength)";
+    return text;
+}
+
 } // namespace
 
 Scene loadGltf(const std::string& path, const LoadOptions& options) {
@@ -769,7 +787,8 @@ Scene loadGltf(const std::string& path, const LoadOptions& options) {
             if (!trimmed(line).empty()) warn(options, path + ": " + trimmed(line));
     }
     if (!ok || !trimmed(err).empty())
-        throw Error(path + ": invalid glTF: " + (trimmed(err).empty() ? "tinygltf failed without a message" : trimmed(err)));
+        throw Error(path + ": invalid glTF: " +
+                    (trimmed(err).empty() ? "tinygltf failed without a message" : shortenDataUris(trimmed(err))));
     try {
         const Context ctx{path, options, model};
         return convert(ctx);
