@@ -681,6 +681,15 @@ Scene convert(const Context& ctx) {
         }
         usedNames.insert(name);
         obj.name = name;
+        // Finite positions and a finite transform can still overflow together
+        // (scale 1e300 on a 1e10 m mesh); the bake would see inf everywhere.
+        for (std::size_t v = 0; v < obj.positions.size(); ++v) {
+            const Vec3 w = obj.worldFromObject.applyPoint(obj.positions[v]);
+            if (!std::isfinite(w.x) || !std::isfinite(w.y) || !std::isfinite(w.z))
+                throw Error(ctx.path + ": " + where + ": vertex " + std::to_string(v) + " is not finite in world space (" +
+                            formatNumber(w.x) + ", " + formatNumber(w.y) + ", " + formatNumber(w.z) +
+                            "): the node transform is too large for its mesh");
+        }
         scene.objects.push_back(std::move(obj));
     }
     if (usedDefault) {
@@ -730,6 +739,22 @@ bool fsWriteWholeFile(std::string* err, const std::string&, const std::vector<un
     return false;
 }
 
+/// tinygltf says only "Invalid glTF binary." for a cut GLB; the 12-byte
+/// header's total length tells what happened.
+void checkGlbLength(const std::string& path) {
+    std::ifstream in(path, std::ios::binary | std::ios::ate);
+    const auto fileBytes = static_cast<std::uint64_t>(in.tellg());
+    in.seekg(0);
+    unsigned char header[12] = {};
+    in.read(reinterpret_cast<char*>(header), 12);
+    if (in.gcount() < 12) throw Error(path + ": truncated GLB: " + std::to_string(fileBytes) + " bytes, shorter than its 12-byte header");
+    std::uint64_t length = 0;
+    for (int b = 3; b >= 0; --b) length = (length << 8) | header[8 + b];
+    if (length > fileBytes)
+        throw Error(path + ": truncated GLB: its header says " + std::to_string(length) + " bytes, the file has " +
+                    std::to_string(fileBytes));
+}
+
 bool isBinaryGltf(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
     char magic[4] = {};
@@ -767,13 +792,16 @@ Scene loadGltf(const std::string& path, const LoadOptions& options) {
     tinygltf::Model model;
     std::string err, warnText;
     bool ok = false;
+    // Outside the try below, which would wrap this message as tinygltf's.
+    const bool binary = isBinaryGltf(path);
+    if (binary) checkGlbLength(path);
     try {
         tinygltf::TinyGLTF loader;
         loader.SetFsCallbacks({&fsFileExists, &fsExpandFilePath, &fsReadWholeFile, &fsWriteWholeFile, nullptr});
         // Sniff the container instead of trusting the extension: a .gltf
         // that is really a GLB (or the reverse) still loads.
-        ok = isBinaryGltf(path) ? loader.LoadBinaryFromFile(&model, &err, &warnText, path)
-                                : loader.LoadASCIIFromFile(&model, &err, &warnText, path);
+        ok = binary ? loader.LoadBinaryFromFile(&model, &err, &warnText, path)
+                    : loader.LoadASCIIFromFile(&model, &err, &warnText, path);
     } catch (const std::exception& e) {
         // tinygltf parses with nlohmann::json, which throws on out-of-range
         // numbers and type errors.
