@@ -8,6 +8,7 @@
 #include <cerrno>
 #include <cmath>
 #include <csetjmp>
+#include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <exception>
@@ -107,7 +108,15 @@ int componentRank(const std::string& suffix) {
     return 4;
 }
 
-void readPart(Imf::MultiPartInputFile& file, int partIndex, Image& image, const std::string& path) {
+/// Largest ratio of decoded float bytes to file bytes a real EXR reaches:
+/// zlib tops out near 1032:1 on constant data, and half channels double on
+/// decoding. A header claiming more is corrupted or hostile, and is refused
+/// before anything is allocated for it.
+constexpr std::uintmax_t kMaxDecodedBytesPerFileByte = 4096;
+constexpr std::uintmax_t kDecodedBytesAlwaysAllowed = std::uintmax_t(64) << 20;
+
+void readPart(Imf::MultiPartInputFile& file, int partIndex, Image& image, const std::string& path,
+              std::uintmax_t fileBytes) {
     const Imf::Header& header = file.header(partIndex);
     if (header.hasType() && Imf::isDeepData(header.type()))
         throw Error(path + ": part " + std::to_string(partIndex) + " holds deep data, which is not supported");
@@ -147,6 +156,14 @@ void readPart(Imf::MultiPartInputFile& file, int partIndex, Image& image, const 
         exrNames[layer + '\0' + suffix] = name;
     }
     if (groups.empty()) throw Error(path + ": part " + std::to_string(partIndex) + " has no channels");
+    std::uintmax_t channelCount = 0;
+    for (const auto& group : groups) channelCount += group.second.size();
+    const std::uintmax_t decodedBytes = std::uintmax_t(width) * std::uintmax_t(height) * channelCount * sizeof(float);
+    if (decodedBytes > kDecodedBytesAlwaysAllowed && decodedBytes / kMaxDecodedBytesPerFileByte > fileBytes)
+        throw Error(path + ": part " + std::to_string(partIndex) + ": data window " + std::to_string(width) + "x" +
+                    std::to_string(height) + " with " + std::to_string(channelCount) + " channels needs " +
+                    std::to_string(decodedBytes >> 20) + " MiB, implausible for a file of " + std::to_string(fileBytes) +
+                    " bytes (corrupted header?)");
 
     // Layers are listed in their order of first appearance (EXR sorts
     // channels, so that is alphabetical).
@@ -234,8 +251,9 @@ Image readExr(const std::string& path) {
                     (std::filesystem::exists(path, ec) ? "not a regular file" : "no such file"));
     Image image;
     try {
+        const std::uintmax_t fileBytes = std::filesystem::file_size(path);
         Imf::MultiPartInputFile file(path.c_str());
-        for (int p = 0; p < file.parts(); ++p) readPart(file, p, image, path);
+        for (int p = 0; p < file.parts(); ++p) readPart(file, p, image, path, fileBytes);
     } catch (const Error&) {
         throw;
     } catch (const Iex::BaseExc& e) {
