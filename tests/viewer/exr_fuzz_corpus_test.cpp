@@ -1,0 +1,88 @@
+// Seeds of the exr_reader fuzz target (tests/fuzz/corpus/exr_reader/), made
+// with haze::view::writeExr, and the replay of that corpus (seeds and saved
+// crash inputs) through the fuzz target's checks. HAZE_REGENERATE_CORPUS=1
+// rewrites the seeds.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <filesystem>
+
+#include "bad_input_corpus.h"
+#include "fuzz/exr_reader_target.h"
+#include "haze/format/error.h"
+#include "haze/view/image.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using haze::view::Image;
+
+fs::path seedDir() { return fs::path(HAZE_SOURCE_DIR) / "tests" / "fuzz" / "corpus" / "exr_reader"; }
+
+Image smallImage(int width, int height, bool withDepth, const std::string& rgbName) {
+    Image image;
+    image.width = width;
+    image.height = height;
+    auto& rgb = image.addLayer(rgbName, 3);
+    for (std::size_t i = 0; i < rgb.pixels.size(); ++i) rgb.pixels[i] = float(0.5 + 0.5 * std::sin(0.9 * double(i)));
+    if (withDepth) {
+        auto& depth = image.addLayer("depth", 1);
+        for (std::size_t i = 0; i < depth.pixels.size(); ++i) depth.pixels[i] = float(1 + i);
+    }
+    return image;
+}
+
+TEST(ExrFuzzCorpus, Seeds) {
+    if (!haze::test::corpus::regenerating()) GTEST_SKIP() << "set HAZE_REGENERATE_CORPUS=1 to rewrite the exr_reader seeds";
+    fs::create_directories(seedDir());
+    haze::view::writeExr(smallImage(3, 2, true, "combined"), (seedDir() / "seed-combined-depth-float.exr").string());
+    haze::view::writeExr(smallImage(4, 3, true, "airlight"), (seedDir() / "seed-airlight-depth-half.exr").string(), true);
+    haze::view::writeExr(smallImage(2, 2, false, ""), (seedDir() / "seed-bare-rgb.exr").string());
+}
+
+TEST(ExrFuzzCorpus, Replays) {
+    ASSERT_TRUE(fs::is_directory(seedDir())) << seedDir();
+    int n = 0;
+    for (const auto& entry : fs::directory_iterator(seedDir())) {
+        SCOPED_TRACE(entry.path().string());
+        EXPECT_NO_THROW(haze::fuzz::checkExrFile(entry.path().string()));
+        ++n;
+    }
+    EXPECT_GE(n, 3);
+    const Image image = haze::view::readExr((seedDir() / "seed-combined-depth-float.exr").string());
+    EXPECT_EQ(image.width, 3);
+    EXPECT_EQ(image.height, 2);
+    EXPECT_NE(image.find("depth"), nullptr);
+}
+
+/// A tiny EXR whose header claims a 2^20 × 64 data window (768 MiB of floats
+/// for its three channels) is refused before anything is allocated for it.
+/// (64 rows keep the claimed line-offset table inside the file, so OpenEXR
+/// itself opens it.)
+TEST(ExrReader, HugeDataWindowIsRefusedBeforeAllocating) {
+    const fs::path dir = fs::path(HAZE_BINARY_DIR) / "test-tmp" / "exr-huge-window";
+    fs::create_directories(dir);
+    const std::string path = (dir / "huge.exr").string();
+    haze::view::writeExr(smallImage(3, 2, false, "combined"), path);
+    std::string bytes = haze::test::corpus::slurp(path);
+    // dataWindow is a box2i: name, type, size 16, then xMin yMin xMax yMax (int32 LE).
+    const std::string key = std::string("dataWindow") + '\0' + "box2i" + '\0';
+    const std::size_t at = bytes.find(key);
+    ASSERT_NE(at, std::string::npos);
+    const std::int32_t box[4] = {0, 0, (1 << 20) - 1, 63};
+    std::memcpy(&bytes[at + key.size() + 4], box, sizeof box);
+    std::ofstream(path, std::ios::binary | std::ios::trunc).write(bytes.data(), std::streamsize(bytes.size()));
+    std::string message = "(no error)";
+    try {
+        haze::view::readExr(path);
+    } catch (const haze::Error& e) {
+        message = e.what();
+    }
+    const std::string expected = path + ": part 0: data window 1048576x64 with 3 channels needs 768 MiB, "
+                                        "implausible for a file of " + std::to_string(bytes.size()) + " bytes";
+    EXPECT_NE(message.find(expected), std::string::npos) << "expected: " << expected << "\n  actual:   " << message;
+}
+
+} // namespace
