@@ -214,6 +214,25 @@ bool RayTracer::occluded(const Ray& ray) const {
     return r.tfar == -std::numeric_limits<float>::infinity();
 }
 
+namespace {
+/// Rays base..base+n of `rays` into one 16-wide packet; the unused lanes
+/// repeat ray `base` and are masked off in `valid`.
+void loadPacket(std::span<const Ray> rays, std::size_t base, std::size_t n, RTCRay16& packet, int* valid) {
+    for (std::size_t k = 0; k < kPacket; ++k) {
+        valid[k] = k < n ? -1 : 0;
+        const Ray& r = rays[base + (k < n ? k : 0)];
+        packet.org_x[k] = r.origin[0], packet.org_y[k] = r.origin[1], packet.org_z[k] = r.origin[2];
+        packet.dir_x[k] = r.direction[0], packet.dir_y[k] = r.direction[1], packet.dir_z[k] = r.direction[2];
+        packet.tnear[k] = r.tNear;
+        packet.tfar[k] = r.tFar;
+        packet.time[k] = 0;
+        packet.mask[k] = 0xffffffffu;
+        packet.id[k] = unsigned(k);
+        packet.flags[k] = 0;
+    }
+}
+} // namespace
+
 void RayTracer::intersect(std::span<const Ray> rays, std::span<Hit> hits) const {
     mImpl->requireCommitted("intersect");
     if (hits.size() != rays.size()) throw Error("RayTracer::intersect: hits.size() != rays.size()");
@@ -224,17 +243,8 @@ void RayTracer::intersect(std::span<const Ray> rays, std::span<Hit> hits) const 
     alignas(64) int valid[kPacket];
     for (std::size_t base = 0; base < rays.size(); base += kPacket) {
         const std::size_t n = std::min(kPacket, rays.size() - base);
+        loadPacket(rays, base, n, packet.ray, valid);
         for (std::size_t k = 0; k < kPacket; ++k) {
-            valid[k] = k < n ? -1 : 0;
-            const Ray& r = rays[base + (k < n ? k : 0)];
-            packet.ray.org_x[k] = r.origin[0], packet.ray.org_y[k] = r.origin[1], packet.ray.org_z[k] = r.origin[2];
-            packet.ray.dir_x[k] = r.direction[0], packet.ray.dir_y[k] = r.direction[1], packet.ray.dir_z[k] = r.direction[2];
-            packet.ray.tnear[k] = r.tNear;
-            packet.ray.tfar[k] = r.tFar;
-            packet.ray.time[k] = 0;
-            packet.ray.mask[k] = 0xffffffffu;
-            packet.ray.id[k] = unsigned(k);
-            packet.ray.flags[k] = 0;
             packet.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
             packet.hit.primID[k] = RTC_INVALID_GEOMETRY_ID;
             packet.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
@@ -256,18 +266,7 @@ void RayTracer::occluded(std::span<const Ray> rays, std::span<std::uint8_t> occl
     alignas(64) int valid[kPacket];
     for (std::size_t base = 0; base < rays.size(); base += kPacket) {
         const std::size_t n = std::min(kPacket, rays.size() - base);
-        for (std::size_t k = 0; k < kPacket; ++k) {
-            valid[k] = k < n ? -1 : 0;
-            const Ray& r = rays[base + (k < n ? k : 0)];
-            packet.org_x[k] = r.origin[0], packet.org_y[k] = r.origin[1], packet.org_z[k] = r.origin[2];
-            packet.dir_x[k] = r.direction[0], packet.dir_y[k] = r.direction[1], packet.dir_z[k] = r.direction[2];
-            packet.tnear[k] = r.tNear;
-            packet.tfar[k] = r.tFar;
-            packet.time[k] = 0;
-            packet.mask[k] = 0xffffffffu;
-            packet.id[k] = unsigned(k);
-            packet.flags[k] = 0;
-        }
+        loadPacket(rays, base, n, packet, valid);
         rtcOccluded16(valid, mImpl->scene, &context, &packet);
         for (std::size_t k = 0; k < n; ++k)
             occluded[base + k] = packet.tfar[k] == -std::numeric_limits<float>::infinity() ? 1 : 0;
