@@ -45,16 +45,6 @@ void coneRays(const ShellLayout& layout, std::size_t sample, int rays, std::vect
     }
 }
 
-struct StageTimer {
-    std::map<std::string, double> last;
-    double start = nowSeconds();
-    view::RenderCallbacks callbacks() {
-        view::RenderCallbacks c;
-        c.progress = [this](const std::string& stage, double) { last[stage] = nowSeconds(); };
-        return c;
-    }
-};
-
 view::RenderSettings paperSettings(int threads) {
     view::RenderSettings s;
     s.width = s.height = 512;
@@ -64,18 +54,59 @@ view::RenderSettings paperSettings(int threads) {
     return s;
 }
 
-// Median seconds per frame of the fields method over `frames` frames (after one warm-up).
-double fieldsFrameSeconds(const scene::Scene& scene, const view::FieldSet& fields, const view::RenderSettings& s,
-                          int frames) {
-    view::renderFields(scene, fields, s);
-    std::vector<double> t;
-    for (int f = 0; f < frames; ++f) {
+} // namespace
+
+FrameTiming fieldsFrameTiming(const scene::Scene& scene, const view::FieldSet& fields, const view::RenderSettings& s,
+                              int frames) {
+    view::FieldsRenderer renderer(scene, fields);
+    view::Image image;
+    renderer.render(s, image); // warm-up: BVH, scratch and buffers
+    std::vector<double> total;
+    std::map<std::string, std::vector<double>> stages;
+    std::vector<std::string> order;
+    for (int f = 0; f < std::max(1, frames); ++f) {
+        std::vector<std::pair<std::string, double>> ends;
+        view::RenderCallbacks callbacks;
+        callbacks.progress = [&](const std::string& stage, double fraction) {
+            if (fraction >= 1) ends.push_back({stage, nowSeconds()});
+        };
         const double t0 = nowSeconds();
-        view::renderFields(scene, fields, s);
-        t.push_back(nowSeconds() - t0);
+        renderer.render(s, image, callbacks);
+        const double t1 = nowSeconds();
+        total.push_back(t1 - t0);
+        double last = t0;
+        for (const auto& [stage, at] : ends) {
+            if (!stages.count(stage)) order.push_back(stage);
+            stages[stage].push_back(at - last);
+            last = at;
+        }
     }
-    return median(t);
+    FrameTiming out;
+    out.seconds = median(total);
+    out.statistics = renderer.lastFrameStatistics();
+    for (const std::string& stage : order) out.stages.push_back({stage, median(stages[stage])});
+    return out;
 }
+
+std::string FrameTiming::describe() const {
+    std::string text;
+    for (const auto& [stage, seconds] : stages)
+        text += (text.empty() ? "" : ", ") + stage + " " + formatNumber(seconds) + " s";
+    return text + "; " + std::to_string(statistics.latticePoints) + " lattice points, " +
+           std::to_string(statistics.surfaceNodes) + " surface nodes, " + std::to_string(statistics.surfaceFallbacks) +
+           " pixels shaded at the pixel";
+}
+
+nlohmann::json FrameTiming::stagesJson() const {
+    nlohmann::json j = nlohmann::json::object();
+    for (const auto& [stage, seconds] : stages) j[stage] = seconds;
+    j["lattice_points"] = statistics.latticePoints;
+    j["surface_nodes"] = statistics.surfaceNodes;
+    j["surface_pixels_shaded_at_pixel"] = statistics.surfaceFallbacks;
+    return j;
+}
+
+namespace {
 
 view::FieldSet loadFields(const scene::Scene& scene, const std::string& dir) {
     view::FieldSet::Options options;
@@ -208,13 +239,8 @@ Section paperRender(const RunConfig& config) {
     const view::RenderSettings settings = paperSettings(config.threads);
 
     // Fields method: frame time and its stages.
-    const double frame = fieldsFrameSeconds(scene, fields, settings, config.quick ? 2 : 7);
-    StageTimer timer;
-    const double s0 = nowSeconds();
-    view::renderFields(scene, fields, settings, timer.callbacks());
-    const double planesSeconds = timer.last["sample planes"] - timer.last["primary rays"];
-    const double compositeSeconds = timer.last["compositing"] - timer.last["sample planes"];
-    const double primarySeconds = timer.last["primary rays"] - s0;
+    const FrameTiming timing = fieldsFrameTiming(scene, fields, settings, config.quick ? 2 : 7);
+    const double frame = timing.seconds;
 
     // Lattice points per second on one core: every plane of every lattice ray
     // between the light's support bounds (no surface culling).
@@ -292,16 +318,14 @@ Section paperRender(const RunConfig& config) {
     render.rows.push_back({"reference @ " + formatNumber(sppEqual) + (bounded ? "+" : "") + " spp (equal error)",
                            formatNumber(referenceSeconds), formatNumber(1 / referenceSeconds), formatNumber(fieldsError),
                            formatNumber(referenceSeconds / frame)});
-    render.note = "Fields stages of one frame: primary rays " + formatNumber(primarySeconds) + " s, sample planes " +
-                  formatNumber(planesSeconds) + " s, compositing + surfaces " + formatNumber(compositeSeconds) +
-                  " s. Lattice points per second on one core (1 light, 2 occluders, L = 4): " +
+    render.note = "Fields stages of one frame (median): " + timing.describe() + ". Lattice points per second on one core (1 light, 2 occluders, L = 4): " +
                   formatNumber(pointsPerSecond * 1e-6) + " M. Error measured at 128 × 128 against the reference at " +
                   std::to_string(truthSpp) + " spp; reference MC error fitted as c/√spp at 4, 16, 64 spp; reference " +
                   "time at 512 × 512 = (measured seconds per spp at 4 spp) × spp" +
                   (bounded ? "; the fields error is below the high-spp reference's own noise: the spp is a lower bound." : ".");
     out.tables = {render};
     out.json = {{"fields_seconds_per_frame", frame},
-                {"fields_stage_seconds", {{"primary_rays", primarySeconds}, {"sample_planes", planesSeconds}, {"compositing_surfaces", compositeSeconds}}},
+                {"fields_stage_seconds", timing.stagesJson()},
                 {"lattice_points_per_second_one_core", pointsPerSecond},
                 {"fields_airlight_relative_rmse", fieldsError},
                 {"truth_spp", truthSpp},
@@ -311,6 +335,21 @@ Section paperRender(const RunConfig& config) {
                 {"reference_seconds_per_spp_512", perSpp512},
                 {"reference_seconds_equal_error", referenceSeconds},
                 {"speedup", referenceSeconds / frame}};
+    return out;
+}
+
+Section frameOnly(const RunConfig& config, const std::string& fieldsDir) {
+    Section out;
+    const scene::Scene scene = scene::loadScene(config.scenePath);
+    const view::FieldSet fields = loadFields(scene, fieldsDir);
+    const FrameTiming timing = fieldsFrameTiming(scene, fields, paperSettings(config.threads), config.quick ? 3 : 15);
+    Table t{"Fields frame (512 × 512, 32 planes, 128 × 128 lattice, " + std::to_string(config.threads) + " threads, " +
+                fieldsDir + ")",
+            {"seconds/frame", "frames/s"},
+            {{formatNumber(timing.seconds), formatNumber(1 / timing.seconds)}},
+            "Stages (median): " + timing.describe() + "."};
+    out.tables = {t};
+    out.json = {{"fields_seconds_per_frame", timing.seconds}, {"fields_stage_seconds", timing.stagesJson()}};
     return out;
 }
 
@@ -397,7 +436,7 @@ Section scaling(const RunConfig& config) {
                 fs::remove_all(dir);
                 bakeQuietly(scene, p, dir, threads);
                 const view::FieldSet fields = loadFields(scene, dir);
-                const double frame = fieldsFrameSeconds(scene, fields, paperSettings(threads), config.quick ? 1 : 3);
+                const double frame = fieldsFrameTiming(scene, fields, paperSettings(threads), config.quick ? 1 : 3).seconds;
                 t.rows.push_back({std::to_string(lights), std::to_string(occluders), formatNumber(frame), formatNumber(1 / frame)});
                 plot.series[std::size_t(which)].y.push_back(frame);
                 rows.push_back({{"lights", lights}, {"occluders", occluders}, {"seconds_per_frame", frame}});
@@ -420,7 +459,7 @@ Section scaling(const RunConfig& config) {
                 view::RenderSettings s = paperSettings(threads);
                 if (which == 0) s.planes = v;
                 else s.latticeWidth = s.latticeHeight = v;
-                const double frame = fieldsFrameSeconds(scene, fields, s, config.quick ? 1 : 3);
+                const double frame = fieldsFrameTiming(scene, fields, s, config.quick ? 1 : 3).seconds;
                 t.rows.push_back({std::to_string(s.planes), std::to_string(s.latticeWidth) + " × " + std::to_string(s.latticeHeight),
                                   formatNumber(frame), formatNumber(1 / frame)});
                 Plot& plot = which == 0 ? pp : pl;

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "bench_report.h"
+#include "haze/view/render.h"
 
 namespace haze::bench {
 
@@ -24,12 +25,27 @@ struct RunConfig {
     bool quick = false;     ///< smaller sweeps (a smoke test, not the table)
 };
 
+/// The fields method's frame time (median over `frames` frames of one
+/// FieldsRenderer, after a warm-up frame) and its stages in render order.
+struct FrameTiming {
+    double seconds = 0;
+    std::vector<std::pair<std::string, double>> stages;
+    view::FieldsRenderer::FrameStatistics statistics; ///< of the last frame
+    std::string describe() const;
+    nlohmann::json stagesJson() const;
+};
+FrameTiming fieldsFrameTiming(const scene::Scene& scene, const view::FieldSet& fields,
+                              const view::RenderSettings& settings, int frames);
+
 /// The paper's configuration on the example scene: bake (with the bare
 /// Embree ceiling), file sizes float/half, the half-storage error per shell.
 Section paperBake(const RunConfig& config);
 /// Render: fields at 512², 32 planes, 128² lattice against the reference at
 /// the spp of equal error; lattice points per second per core.
 Section paperRender(const RunConfig& config);
+/// Only the fields frame time of paperRender(), with the assets of
+/// `fieldsDir` (a quick check while working on the renderer).
+Section frameOnly(const RunConfig& config, const std::string& fieldsDir);
 /// Scaling sweeps: bake cost and triangle count; render against lights,
 /// occluders, planes and lattice size.
 Section scaling(const RunConfig& config);

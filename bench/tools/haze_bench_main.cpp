@@ -50,6 +50,9 @@ int main(int argc, char** argv) {
     app.add_option("-j,--threads", threads, "threads, 0: all cores (default: 0)")->check(CLI::Range(0, 4096));
     app.add_flag("--quick", quick, "small sweeps and few frames: a smoke test, not the table");
     app.add_flag("--no-scaling", noScaling, "skip the scaling sweeps");
+    std::string frameOnlyDir;
+    app.add_option("--frame-only", frameOnlyDir,
+                   "only time fields frames with the assets already baked in DIR (no bake, no reference)");
     app.set_version_flag("--version", std::string("haze-bench ") + haze::kHazeVersion);
     CLI11_PARSE(app, argc, argv);
     if (threads == 0) threads = int(std::max(1u, std::thread::hardware_concurrency()));
@@ -59,11 +62,15 @@ int main(int argc, char** argv) {
         const haze::bench::RunConfig config{scenePath, outputDir, threads, quick};
         const double t0 = haze::bench::nowSeconds();
         std::vector<std::pair<std::string, haze::bench::Section>> sections;
-        std::cerr << "haze-bench: paper bake...\n";
-        sections.push_back({"paper_bake", haze::bench::paperBake(config)});
-        std::cerr << "haze-bench: paper render...\n";
-        sections.push_back({"paper_render", haze::bench::paperRender(config)});
-        if (!noScaling) {
+        if (!frameOnlyDir.empty()) {
+            sections.push_back({"frame", haze::bench::frameOnly(config, frameOnlyDir)});
+        } else {
+            std::cerr << "haze-bench: paper bake...\n";
+            sections.push_back({"paper_bake", haze::bench::paperBake(config)});
+            std::cerr << "haze-bench: paper render...\n";
+            sections.push_back({"paper_render", haze::bench::paperRender(config)});
+        }
+        if (!noScaling && frameOnlyDir.empty()) {
             std::cerr << "haze-bench: scaling sweeps...\n";
             sections.push_back({"scaling", haze::bench::scaling(config)});
         }

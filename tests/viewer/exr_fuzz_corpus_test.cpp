@@ -85,4 +85,32 @@ TEST(ExrReader, HugeDataWindowIsRefusedBeforeAllocating) {
     EXPECT_NE(message.find(expected), std::string::npos) << "expected: " << expected << "\n  actual:   " << message;
 }
 
+/// An attribute whose declared size runs past the end of the file is refused
+/// by name before OpenEXR reads it (OpenEXR 3.1 allocates the declared size
+/// for attributes of unknown type: the fuzzer's 412-byte input asked for
+/// 1.6 GB).
+TEST(ExrReader, AttributeSizeBeyondTheFileIsRefused) {
+    const fs::path dir = fs::path(HAZE_BINARY_DIR) / "test-tmp" / "exr-attribute-size";
+    fs::create_directories(dir);
+    const std::string path = (dir / "attribute.exr").string();
+    haze::view::writeExr(smallImage(3, 2, false, "combined"), path);
+    std::string bytes = haze::test::corpus::slurp(path);
+    const std::string key = std::string("software") + '\0' + "string" + '\0';
+    const std::size_t at = bytes.find(key);
+    ASSERT_NE(at, std::string::npos);
+    const std::int32_t size = 0x61687a65; // what the fuzzer's bit flip made of it, about 1.6 GB
+    std::memcpy(&bytes[at + key.size()], &size, sizeof size);
+    std::ofstream(path, std::ios::binary | std::ios::trunc).write(bytes.data(), std::streamsize(bytes.size()));
+    std::string message = "(no error)";
+    try {
+        haze::view::readExr(path);
+    } catch (const haze::Error& e) {
+        message = e.what();
+    }
+    const std::string expected = path + ": cannot read EXR: header attribute \"software\" (string) declares " +
+                                 std::to_string(size) + " bytes, beyond the end of the file (" +
+                                 std::to_string(bytes.size()) + " bytes)";
+    EXPECT_EQ(message, expected);
+}
+
 } // namespace

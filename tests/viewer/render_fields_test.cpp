@@ -274,5 +274,107 @@ TEST(RenderFields, DeterministicForAnyThreadCount) {
     EXPECT_EQ(a.find("depth")->pixels, b.find("depth")->pixels);
 }
 
+// An occluder beyond the light (the ball above the lamp, seen from below)
+// never lies between a point under the lamp and the lamp: its OOF is skipped
+// there, so the lower half of the image equals the render without the ball
+// bit for bit. The plain product of every OOF (paper eq. (4)) would darken
+// it: from below, the ball hides behind the lamp in the lamp's directions.
+TEST(RenderFields, OccluderBeyondTheLightDoesNotDarkenIt) {
+    const scene::Scene withBall = lampScene(0.3, true, false, test::translation({0, 4.0, 0}));
+    const scene::Scene without = lampScene(0.3, false, false);
+    RenderSettings settings = smallSettings();
+    settings.planes = 64;
+    const Image a = renderFields(withBall, fieldSet(withBall, analyticFields(withBall, 4)), settings);
+    const Image b = renderFields(without, fieldSet(without, analyticFields(without, 4)), settings);
+    // Rows from the middle down look downward from the eye at y = 1.3, below the lamp's bounds (y ≥ 2.1).
+    const std::vector<float>& x = a.find("airlight")->pixels;
+    const std::vector<float>& y = b.find("airlight")->pixels;
+    const std::size_t firstLower = std::size_t(settings.height / 2) * std::size_t(settings.width) * 3;
+    double sum = 0;
+    for (std::size_t i = firstLower; i < x.size(); ++i) {
+        ASSERT_EQ(x[i], y[i]) << "at value " << i;
+        sum += y[i];
+    }
+    EXPECT_GT(sum, 0); // there is light to darken
+    // The same scene's reference agrees: the ball does not matter below the lamp.
+    settings.method = RenderMethod::Reference;
+    settings.spp = 64;
+    const Image ra = renderReference(withBall, settings), rb = renderReference(without, settings);
+    double num = 0, den = 0;
+    for (std::size_t i = firstLower; i < x.size(); ++i) {
+        const double d = double(ra.find("airlight")->pixels[i]) - rb.find("airlight")->pixels[i];
+        num += d * d;
+        den += double(rb.find("airlight")->pixels[i]) * rb.find("airlight")->pixels[i];
+    }
+    EXPECT_LT(std::sqrt(num / den), 1e-6);
+}
+
+// Surface irradiance at every 4th pixel, interpolated where the surface is
+// smooth, against every pixel evaluated: node pixels are exact, silhouettes
+// fall back to per-pixel evaluation, and what interpolation adds elsewhere
+// is a small fraction of the method's own surface error against the
+// reference (0.8% on this scene at L = 4, ShadowShaftFactorMatchesReference).
+TEST(RenderFields, SurfaceInterpolationMatchesPerPixelIrradiance) {
+    const scene::Scene s = lampScene(0.3, true, true);
+    const FieldSet fields = fieldSet(s, analyticFields(s, 4));
+    RenderSettings settings = smallSettings();
+    settings.width = 192;
+    settings.height = 144;
+    settings.latticeWidth = 48;
+    settings.latticeHeight = 36;
+    settings.planes = 32;
+    FieldsRenderer renderer(s, fields);
+    settings.surfaceSpacing = 1;
+    const Image exact = renderer.render(settings);
+    const FieldsRenderer::FrameStatistics perPixel = renderer.lastFrameStatistics();
+    settings.surfaceSpacing = 0; // the lattice spacing: 4
+    const Image interpolated = renderer.render(settings);
+    const FieldsRenderer::FrameStatistics nodes = renderer.lastFrameStatistics();
+    const std::vector<float>& e = exact.find("surface")->pixels;
+    const std::vector<float>& v = interpolated.find("surface")->pixels;
+    for (int py = 0; py < settings.height; py += 4)
+        for (int px = 0; px < settings.width; px += 4)
+            for (int c = 0; c < 3; ++c) {
+                const std::size_t i = (std::size_t(py) * settings.width + px) * 3 + c;
+                ASSERT_EQ(v[i], e[i]) << "node pixel " << px << ", " << py;
+            }
+    const double error = relativeRmse(interpolated, exact, "surface");
+    std::printf("surface nodes every 4 pixels: %lld nodes, %lld pixels evaluated at the pixel (of %lld surface pixels); "
+                "surface relative RMSE against every pixel %.4f%%\n",
+                (long long)nodes.surfaceNodes, (long long)nodes.surfaceFallbacks, (long long)perPixel.surfaceNodes,
+                100 * error);
+    EXPECT_LT(error, 0.002);
+    EXPECT_GT(nodes.surfaceFallbacks, 0);                        // the ball's silhouette and the horizon
+    EXPECT_LT(nodes.surfaceFallbacks, perPixel.surfaceNodes / 4); // most pixels are interpolated
+    EXPECT_EQ(exact.find("airlight")->pixels, interpolated.find("airlight")->pixels);
+}
+
+// One renderer for many frames: changing size and camera between frames and
+// back gives exactly the image of a fresh render.
+TEST(RenderFields, RendererReusedAcrossFramesMatchesFreshRender) {
+    scene::Scene s = lampScene(0.3, true, true);
+    s.cameras.push_back(test::lookAt("side", {4, 2, 3}, {0, 1.5, 0}, 0.7));
+    const FieldSet fields = fieldSet(s, analyticFields(s, 4));
+    RenderSettings first = smallSettings();
+    first.planes = 32;
+    first.latticeWidth = 16;
+    first.latticeHeight = 12;
+    RenderSettings other = first;
+    other.camera = "side";
+    other.width = 40;
+    other.height = 50;
+    other.planes = 20;
+    FieldsRenderer renderer(s, fields);
+    Image image;
+    renderer.render(first, image);
+    renderer.render(other, image);
+    EXPECT_EQ(image.width, 40);
+    EXPECT_EQ(image.find("combined")->pixels, renderFields(s, fields, other).find("combined")->pixels);
+    renderer.render(first, image);
+    const Image fresh = renderFields(s, fields, first);
+    for (const char* layer : {"airlight", "surface", "combined", "depth"})
+        EXPECT_EQ(image.find(layer)->pixels, fresh.find(layer)->pixels) << layer;
+}
+
 } // namespace
 } // namespace haze::view

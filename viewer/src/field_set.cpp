@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <limits>
 #include <map>
 #include <sstream>
 
@@ -60,6 +61,7 @@ struct ObjectAssets {
     std::string name;
     std::unique_ptr<Asset> srf; // lights only
     std::unique_ptr<Asset> oof;
+    Vec3 boxMin, boxMax;        // world bounds in the render pose, with a rounding margin
 };
 
 std::string describe(FieldKind kind) {
@@ -314,6 +316,7 @@ struct FieldSet::Scratch::Data {
     std::vector<std::uint8_t> relevant;      // objects × lanes: the OOF is not ≡ 1 there
     std::vector<std::uint8_t> anyRelevant;   // objects
     std::vector<std::uint8_t> lightActive;   // objects: the SRF reaches some lane
+    std::vector<std::uint8_t> inSupport;     // objects × lanes: the lane lies within that light's SRF
     std::vector<float> srf;        // 3 × N × lanes
     std::vector<float> kernel;     // N × lanes
     std::vector<float> prodA, prodB, prodC, weight; // N × lanes each
@@ -387,9 +390,24 @@ FieldSet FieldSet::fromFields(const scene::Scene& scene, std::vector<NamedField>
     std::map<std::string, int> byName;
     impl->objects.resize(scene.objects.size());
     for (std::size_t o = 0; o < scene.objects.size(); ++o) {
-        impl->objects[o].object = int(o);
-        impl->objects[o].name = scene.objects[o].name;
+        ObjectAssets& slot = impl->objects[o];
+        slot.object = int(o);
+        slot.name = scene.objects[o].name;
         byName[scene.objects[o].name] = int(o);
+        const double inf = std::numeric_limits<double>::infinity();
+        slot.boxMin = Vec3(inf, inf, inf);
+        slot.boxMax = Vec3(-inf, -inf, -inf);
+        for (const Vec3& v : scene::worldPositions(scene.objects[o]))
+            for (int k = 0; k < 3; ++k) {
+                slot.boxMin[k] = std::min(slot.boxMin[k], v[k]);
+                slot.boxMax[k] = std::max(slot.boxMax[k], v[k]);
+            }
+        // A margin for float rounding of the points the renderer passes in.
+        for (int k = 0; k < 3; ++k) {
+            const double margin = 1e-5 * (1 + std::abs(slot.boxMin[k]) + std::abs(slot.boxMax[k]));
+            slot.boxMin[k] -= margin;
+            slot.boxMax[k] += margin;
+        }
     }
     auto warn = [&](const std::string& m) {
         if (options.log) options.log(m);
@@ -476,6 +494,7 @@ FieldSet::Scratch::Scratch(const FieldSet& set) : mData(std::make_unique<Data>()
     mData->relevant.assign(objects * kLanes, 0);
     mData->anyRelevant.assign(objects, 0);
     mData->lightActive.assign(objects, 0);
+    mData->inSupport.assign(objects * kLanes, 0);
     mData->srf.assign(3 * n * kLanes, 0.f);
     mData->kernel.assign(n * kLanes, 0.f);
     mData->prodA.assign(n * kLanes, 0.f);
@@ -572,14 +591,14 @@ void FieldSet::integrateMany(const Vec3* points, int count, const float* kernels
         std::uint8_t* lightActive = s.lightActive.data();
         for (int l : impl.lights) {
             lightActive[l] = 0;
+            std::uint8_t* support = s.inSupport.data() + std::size_t(l) * kLanes;
+            std::fill(support, support + kLanes, std::uint8_t(0));
             if (l == excludeObject) continue;
             const Asset& a = *impl.objects[std::size_t(l)].srf;
             for (int p = 0; p < lanes; ++p) {
                 const Vec3 d = a.toField(Vec3(X[p], Y[p], Z[p])) - a.centre;
-                if (dot(d, d) <= a.rMax2) {
-                    lightActive[l] = 1;
-                    break;
-                }
+                support[p] = dot(d, d) <= a.rMax2;
+                lightActive[l] |= support[p];
             }
             activeLights += lightActive[l];
         }
@@ -588,16 +607,45 @@ void FieldSet::integrateMany(const Vec3* points, int count, const float* kernels
             continue;
         }
 
-        // Interpolated OOFs that some active light sees.
+        // Interpolated OOFs that some active light sees. An object that
+        // cannot lie between x and a light (its bounds are separated from the
+        // convex hull of x and the light's bounds along an axis) has
+        // O(x, ω) = 1 wherever that light's S(x, ω) ≠ 0, so the exact product
+        // is S itself and the OOF is skipped at x: that costs nothing,
+        // removes the SH ringing of a product with ≈ 1, and drops what the
+        // plain product of paper eq. (4) would wrongly include, an object
+        // behind the light along ω.
         for (std::size_t o = 0; o < objectCount; ++o) {
             s.anyRelevant[o] = 0;
             if (int(o) == excludeObject) continue;
             const bool isLight = impl.objects[o].srf != nullptr;
             if (isLight && activeLights - lightActive[o] == 0) continue; // only its own light would see it
+            const ObjectAssets& occluder = impl.objects[o];
+            std::uint8_t between[kLanes] = {};
+            bool anyBetween = false;
+            for (int l : impl.lights) {
+                if (!lightActive[l] || l == int(o)) continue;
+                const ObjectAssets& light = impl.objects[std::size_t(l)];
+                const std::uint8_t* support = s.inSupport.data() + std::size_t(l) * kLanes;
+                for (int p = 0; p < lanes; ++p) {
+                    if (!support[p] || between[p]) continue;
+                    const double x[3] = {X[p], Y[p], Z[p]};
+                    bool separated = false;
+                    for (int k = 0; k < 3 && !separated; ++k)
+                        separated = std::max(x[k], light.boxMax[k]) < occluder.boxMin[k] ||
+                                    std::min(x[k], light.boxMin[k]) > occluder.boxMax[k];
+                    between[p] = !separated;
+                    anyBetween |= !separated;
+                }
+            }
+            if (!anyBetween) continue;
             std::uint8_t* relevant = s.relevant.data() + o * kLanes;
-            interpolateLanes(*impl.objects[o].oof, X, Y, Z, lanes, s.aos.data(), s.tmp.data(), s.tmp2.data(), relevant,
+            interpolateLanes(*occluder.oof, X, Y, Z, lanes, s.aos.data(), s.tmp.data(), s.tmp2.data(), relevant,
                              s.occlusion.data() + o * block);
-            for (int p = 0; p < lanes; ++p) s.anyRelevant[o] |= relevant[p];
+            for (int p = 0; p < lanes; ++p) {
+                relevant[p] &= between[p];
+                s.anyRelevant[o] |= relevant[p];
+            }
         }
 
         // The kernel, structure-of-arrays.

@@ -244,6 +244,67 @@ void writeExr(const Image& image, const std::string& path, bool half) {
     }
 }
 
+namespace {
+
+// Walks the header attributes (name, type, int32 size, value) of every part
+// before OpenEXR sees the file: OpenEXR 3.1 allocates an attribute of an
+// unknown type with the size it declares (a 412-byte file found by
+// tests/fuzz asked for 1.6 GB), so a size beyond the end of the file is
+// refused here, naming the attribute.
+void checkExrHeaders(const std::string& path, std::uintmax_t fileBytes) {
+    std::FILE* f = std::fopen(path.c_str(), "rb");
+    if (!f) throw Error(path + ": cannot read EXR: " + std::strerror(errno));
+    struct Closer {
+        std::FILE* f;
+        ~Closer() { std::fclose(f); }
+    } closer{f};
+    auto fail = [&](const std::string& what) { throw Error(path + ": cannot read EXR: " + what); };
+    unsigned char start[8];
+    if (std::fread(start, 1, 8, f) != 8) fail("file too short for an OpenEXR header (" + std::to_string(fileBytes) + " bytes)");
+    const std::uint32_t magic = std::uint32_t(start[0]) | std::uint32_t(start[1]) << 8 | std::uint32_t(start[2]) << 16 |
+                                std::uint32_t(start[3]) << 24;
+    if (magic != 20000630u) fail("not an OpenEXR file (bad magic number)");
+    const bool multiPart = (start[5] & 0x10) != 0; // version flags, bit 12
+    const std::size_t maxName = (start[5] & 0x04) ? 255 : 31; // long-names flag, bit 10
+    std::uintmax_t at = 8;
+    // Reads a NUL-terminated string of at most maxName bytes; empty at the
+    // end of a header.
+    auto readName = [&](const char* what) {
+        std::string name;
+        for (;;) {
+            const int c = std::fgetc(f);
+            if (c == EOF) fail(std::string("truncated header (in an attribute ") + what + ")");
+            ++at;
+            if (c == 0) return name;
+            name.push_back(char(c));
+            if (name.size() > maxName) fail(std::string("header attribute ") + what + " longer than " + std::to_string(maxName) + " bytes");
+        }
+    };
+    for (int part = 0;; ++part) {
+        int attributes = 0;
+        for (;; ++attributes) {
+            const std::string name = readName("name");
+            if (name.empty()) break;
+            const std::string type = readName("type");
+            unsigned char sizeBytes[4];
+            if (std::fread(sizeBytes, 1, 4, f) != 4) fail("truncated header (size of attribute \"" + name + "\")");
+            at += 4;
+            const std::int32_t size = std::int32_t(std::uint32_t(sizeBytes[0]) | std::uint32_t(sizeBytes[1]) << 8 |
+                                                   std::uint32_t(sizeBytes[2]) << 16 | std::uint32_t(sizeBytes[3]) << 24);
+            if (size < 0 || std::uintmax_t(size) > fileBytes - at)
+                fail("header attribute \"" + name + "\" (" + type + ") declares " + std::to_string(size) +
+                     " bytes, beyond the end of the file (" + std::to_string(fileBytes) + " bytes)");
+            if (std::fseek(f, long(size), SEEK_CUR) != 0) fail("cannot seek in the header");
+            at += std::uintmax_t(size);
+        }
+        // A single-part header ends at its first empty name; multi-part
+        // headers end with an empty header.
+        if (!multiPart || attributes == 0) break;
+    }
+}
+
+} // namespace
+
 Image readExr(const std::string& path) {
     std::error_code ec;
     if (!std::filesystem::is_regular_file(path, ec))
@@ -252,6 +313,7 @@ Image readExr(const std::string& path) {
     Image image;
     try {
         const std::uintmax_t fileBytes = std::filesystem::file_size(path);
+        checkExrHeaders(path, fileBytes);
         Imf::MultiPartInputFile file(path.c_str());
         for (int p = 0; p < file.parts(); ++p) readPart(file, p, image, path, fileBytes);
     } catch (const Error&) {

@@ -113,6 +113,9 @@ void checkSettings(const RenderSettings& s) {
     positive(s.latticeWidth, 32768, "lattice width");
     positive(s.latticeHeight, 32768, "lattice height");
     positive(s.spp, 1 << 24, "spp");
+    if (s.surfaceSpacing < 0 || s.surfaceSpacing > 32768)
+        throw Error("render: surface spacing = " + std::to_string(s.surfaceSpacing) +
+                    " must be between 0 (the lattice spacing) and 32768");
     if (s.threads < 0 || s.threads > 4096)
         throw Error("render: threads = " + std::to_string(s.threads) + " must be between 0 and 4096");
 }
@@ -181,16 +184,16 @@ SceneGeometry::SceneGeometry(const scene::Scene& scene) : mScene(&scene) {
     for (std::size_t o = 0; o < scene.objects.size(); ++o) {
         mWorld.push_back(scene::worldPositions(scene.objects[o]));
         mTracer.addMesh(std::uint32_t(o), mWorld.back(), scene.objects[o].triangles);
+        const std::vector<Vec3>& p = mWorld.back();
+        std::vector<Vec3>& normals = mNormals.emplace_back();
+        normals.reserve(scene.objects[o].triangles.size());
+        for (const scene::Triangle& tri : scene.objects[o].triangles) {
+            const Vec3 n = cross(p[tri[1]] - p[tri[0]], p[tri[2]] - p[tri[0]]);
+            const double len = length(n);
+            normals.push_back(len > 0 ? n / len : Vec3(0, 0, 0));
+        }
     }
     mTracer.commit();
-}
-
-Vec3 SceneGeometry::triangleNormal(std::uint32_t object, std::uint32_t triangle) const {
-    const scene::Triangle& tri = mScene->objects[object].triangles[triangle];
-    const std::vector<Vec3>& p = mWorld[object];
-    const Vec3 n = cross(p[tri[1]] - p[tri[0]], p[tri[2]] - p[tri[0]]);
-    const double len = length(n);
-    return len > 0 ? n / len : Vec3(0, 0, 0);
 }
 
 const scene::Material& SceneGeometry::material(std::uint32_t object, std::uint32_t triangle) const {

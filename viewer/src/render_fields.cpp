@@ -8,23 +8,35 @@
 //    so every point of one lattice ray shares its view direction and phase
 //    coefficients. L_in there is the triple product of every SRF, the OOFs
 //    and the HG phase (FieldSet::integrate).
-// 3. Per pixel, back to front over the slabs in front of its surface:
-//        C ← C·e^(−σt·Δt) + L_in·(1 − e^(−σt·Δt))/σt,
-//    with L_in bilinear in the lattice and Δt the slab's length along this
-//    pixel's ray (Δz / cos of the pixel's angle to the axis), the slab that
-//    holds the surface cut at it. The weight (1 − e^(−σtΔt))/σt is the exact
-//    integral of e^(−σt·s) over the slab for a constant L_in; it tends to the
-//    paper's Δt as σt·Δt → 0 and removes an O(σt·Δt) bias at no cost.
-//    Finally C is attenuated over the distance from the camera to `near`.
+// 3. Along each lattice ray, front to back, the composited airlight of its
+//    first k slabs (the prefix of paper eq. (1)'s discrete sum):
+//        A_k = Σ_{p<k} L_in,p · w(Δt) · e^(−σt·p·Δt),
+//    Δt = Δz / cos of the ray's angle to the axis, w(Δt) = (1 − e^(−σtΔt))/σt,
+//    the exact integral of e^(−σt·s) over a slab for a constant L_in (it
+//    tends to the paper's Δt as σt·Δt → 0 and removes an O(σt·Δt) bias at
+//    no cost). A pixel whose surface lies in slab k reads A_k and L_in,k
+//    bilinearly from its four lattice rays and adds the cut slab with its
+//    own length: C = e^(−σt·t_near)·(A_k + L_in,k·e^(−σt·k·Δt)·w(len)).
+//    Per pixel this is O(1) whatever the plane count; interpolating the
+//    lattice rays' sums instead of L_in per plane differs only by the change
+//    of Δt between a pixel and its lattice rays (1/cos varies by < 0.1%
+//    over one lattice cell of a 512-pixel image).
 // 4. Surfaces lit from the same fields: irradiance with the clamped-cosine
 //    kernel (the hit object's own OOF and SRF excluded: they are unresolved
 //    at its own surface; the cosine's zero on the tangent plane stands in for
 //    the local horizon), baseColor/π, plus the emitter's own radiance on its
-//    emitting side, attenuated by e^(−σt·t_hit).
+//    emitting side, attenuated by e^(−σt·t_hit). The irradiance is evaluated
+//    at a grid of node pixels and interpolated bilinearly where the pixel
+//    and its four nodes lie on one smooth piece of one object (same object,
+//    normals within 5.7°, nodes on the pixel's tangent plane within 3°);
+//    the fields are themselves trilinear over cells many pixels wide, so
+//    this adds little (tests/viewer/render_fields_test.cpp measures it);
+//    silhouettes, creases and steps are evaluated per pixel.
 // Negative SH results (ringing of band-limited products) are clamped to 0
 // per lattice point and per surface point.
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 
 #include "haze/format/error.h"
@@ -45,42 +57,160 @@ inline double slabWeight(double sigmaT, double len) {
     return -std::expm1(-x) / sigmaT;
 }
 
+// Bilinear reconstruction from a coarser grid along one image axis: pixel p
+// reads grid entries i0, i1 with weight (1 − f, f).
+struct Tap {
+    int i0 = 0, i1 = 0;
+    float f = 0;
+};
+
+// Lattice rays sit at the centres of W/lattice-pixel cells (pixel-centre
+// convention of the camera), clamped at the borders.
+Tap latticeTap(int p, int pixels, int lattice) {
+    double x = (p + 0.5) * lattice / pixels - 0.5;
+    x = std::clamp(x, 0.0, double(lattice - 1));
+    Tap t;
+    t.i0 = std::min(int(x), lattice - 1);
+    t.i1 = std::min(t.i0 + 1, lattice - 1);
+    t.f = float(x - t.i0);
+    return t;
+}
+
+// Surface nodes: every `spacing`-th pixel and the last one.
+int nodeCount(int pixels, int spacing) { return (pixels - 1 + spacing - 1) / spacing + 1; }
+int nodePixel(int i, int pixels, int spacing) { return std::min(i * spacing, pixels - 1); }
+Tap nodeTap(int p, int pixels, int spacing) {
+    const int n = nodeCount(pixels, spacing);
+    Tap t;
+    if (n < 2) return t;
+    t.i0 = std::min(p / spacing, n - 2);
+    t.i1 = t.i0 + 1;
+    const int x0 = nodePixel(t.i0, pixels, spacing), x1 = nodePixel(t.i1, pixels, spacing);
+    t.f = float(double(p - x0) / double(x1 - x0));
+    return t;
+}
+
+struct SurfaceNode {
+    Vec3 position, normal, irradiance;
+    std::uint32_t object = scene::Hit::kInvalidId;
+};
+
+// Whether a node's irradiance may stand for the pixel's: same object, the
+// same orientation (cos ≥ 0.995, 5.7°) and on the pixel's tangent plane
+// (within 3°, plus float rounding of the hit distances), so that no
+// silhouette, crease or step lies between them.
+bool sameSmoothPiece(const SurfaceNode& node, std::uint32_t object, const Vec3& position, const Vec3& normal,
+                     double scale) {
+    if (node.object != object || dot(node.normal, normal) < 0.995) return false;
+    const Vec3 offset = node.position - position;
+    return std::abs(dot(normal, offset)) <= 0.05 * length(offset) + 1e-5 * scale;
+}
+
 } // namespace
+
+struct FieldsRenderer::Impl {
+    Impl(const scene::Scene& s, const FieldSet& f) : scene(&s), fields(&f), geometry(s) {}
+
+    const scene::Scene* scene;
+    const FieldSet* fields;
+    detail::SceneGeometry geometry;
+    std::vector<FieldSet::Scratch> scratch; // one per worker
+    std::vector<PrimaryHit> hits;
+    std::vector<double> pixelDepth;      // view depth of each pixel's surface (∞: none)
+    std::vector<double> rowLatticeDepth; // [py][a]: deepest pixel of row py that reads lattice column a
+    std::vector<double> rowDepthMax;     // per pixel row
+    std::vector<double> latticeDepth;    // [b][a]: deepest pixel that reads lattice ray (a, b)
+    // Per lattice ray, for slab p = 0..P (P: past the last plane):
+    // {A_p rgb (composited slabs 0..p−1), L_in,p rgb (0 for p = P)}.
+    std::vector<float> rays;
+    std::vector<SurfaceNode> nodes;
+    std::vector<Tap> latticeColumns, nodeColumns;
+    FieldsRenderer::FrameStatistics statistics;
+
+    void frame(const RenderSettings& settings, Image& image, const RenderCallbacks& callbacks);
+};
+
+FieldsRenderer::FieldsRenderer(const scene::Scene& scene, const FieldSet& fields)
+    : mImpl(std::make_unique<Impl>(scene, fields)) {}
+FieldsRenderer::~FieldsRenderer() = default;
+FieldsRenderer::FieldsRenderer(FieldsRenderer&&) noexcept = default;
+FieldsRenderer& FieldsRenderer::operator=(FieldsRenderer&&) noexcept = default;
+
+void FieldsRenderer::render(const RenderSettings& settings, Image& image, const RenderCallbacks& callbacks) {
+    mImpl->frame(settings, image, callbacks);
+}
+
+const FieldsRenderer::FrameStatistics& FieldsRenderer::lastFrameStatistics() const { return mImpl->statistics; }
+
+Image FieldsRenderer::render(const RenderSettings& settings, const RenderCallbacks& callbacks) {
+    Image image;
+    mImpl->frame(settings, image, callbacks);
+    return image;
+}
 
 Image renderFields(const scene::Scene& scene, const FieldSet& fields, const RenderSettings& settings,
                    const RenderCallbacks& callbacks) {
     detail::checkSettings(settings);
-    const Medium medium = resolveMedium(scene, settings);
-    const PinholeCamera camera(selectCamera(scene, settings.camera), settings.width, settings.height);
+    FieldsRenderer renderer(scene, fields);
+    return renderer.render(settings, callbacks);
+}
+
+void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, const RenderCallbacks& callbacks) {
+    detail::checkSettings(settings);
+    const FieldSet& fields = *this->fields;
+    const Medium medium = resolveMedium(*scene, settings);
+    const PinholeCamera camera(selectCamera(*scene, settings.camera), settings.width, settings.height);
     const int width = settings.width, height = settings.height;
     const std::size_t pixelCount = std::size_t(width) * std::size_t(height);
     const int workers = detail::resolveThreadCount(settings.threads);
+    while (scratch.size() < std::size_t(workers)) scratch.emplace_back(fields);
     const Vec3 origin = camera.origin(), forward = camera.forward();
+    const int lw = std::min(settings.latticeWidth, width), lh = std::min(settings.latticeHeight, height);
+    const std::size_t latticeCount = std::size_t(lw) * std::size_t(lh);
 
-    // 1. Primary rays.
-    const detail::SceneGeometry geometry(scene);
-    std::vector<PrimaryHit> hits(pixelCount);
+    // 1. Primary rays, with each pixel's view depth and, per row, the
+    //    deepest pixel that reads each lattice column.
+    // Every buffer below is written in full each frame: resize, no clearing.
+    hits.resize(pixelCount);
+    pixelDepth.resize(pixelCount);
+    rowLatticeDepth.resize(std::size_t(height) * std::size_t(lw));
+    rowDepthMax.resize(std::size_t(height));
     detail::parallelFor(
         std::size_t(height), 1, settings.threads,
         [&](std::size_t begin, std::size_t end, int) {
             // One row per batch: the tracer's 16-wide packets of coherent rays.
-            std::vector<scene::Ray> rays(static_cast<std::size_t>(width));
+            std::vector<scene::Ray> rayRow(static_cast<std::size_t>(width));
             std::vector<scene::Hit> rowHits(static_cast<std::size_t>(width));
+            std::vector<double> cosAxis(static_cast<std::size_t>(width));
             for (std::size_t py = begin; py < end; ++py) {
-                for (int px = 0; px < width; ++px)
-                    rays[std::size_t(px)] =
-                        detail::makeRay(origin, camera.pixelDirection(px, int(py)), 0.f, detail::kInfinity);
-                geometry.tracer().intersect(rays, rowHits);
+                for (int px = 0; px < width; ++px) {
+                    const Vec3 d = camera.pixelDirection(px, int(py));
+                    cosAxis[std::size_t(px)] = dot(d, forward);
+                    rayRow[std::size_t(px)] = detail::makeRay(origin, d, 0.f, detail::kInfinity);
+                }
+                geometry.tracer().intersect(rayRow, rowHits);
+                double* columns = rowLatticeDepth.data() + py * std::size_t(lw);
+                std::fill(columns, columns + lw, 0.0);
+                double rowMax = 0;
                 for (int px = 0; px < width; ++px) {
                     const scene::Hit& h = rowHits[std::size_t(px)];
-                    PrimaryHit& out = hits[py * std::size_t(width) + std::size_t(px)];
+                    const std::size_t i = py * std::size_t(width) + std::size_t(px);
+                    PrimaryHit& out = hits[i];
+                    out = PrimaryHit{};
                     if (h.hit() && std::isfinite(h.t)) {
                         out.t = h.t;
                         out.object = h.geometryId;
                         out.triangle = h.primitiveId;
                         out.frontFacing = h.frontFacing;
                     }
+                    const double z = double(out.t) * cosAxis[std::size_t(px)];
+                    pixelDepth[i] = z;
+                    rowMax = std::max(rowMax, z);
+                    const Tap a = latticeTap(px, width, lw);
+                    columns[a.i0] = std::max(columns[a.i0], z);
+                    columns[a.i1] = std::max(columns[a.i1], z);
                 }
+                rowDepthMax[py] = rowMax;
             }
         },
         callbacks, "primary rays");
@@ -95,12 +225,7 @@ Image renderFields(const scene::Scene& scene, const FieldSet& fields, const Rend
             supportNear = std::min(supportNear, zc - s.radius);
             supportFar = std::max(supportFar, zc + s.radius);
         }
-        double surfaceFar = 0;
-        for (std::size_t i = 0; i < pixelCount; ++i) {
-            const int px = int(i % std::size_t(width)), py = int(i / std::size_t(width));
-            const double z = double(hits[i].t) * dot(camera.pixelDirection(px, py), forward);
-            surfaceFar = std::max(surfaceFar, z);
-        }
+        const double surfaceFar = *std::max_element(rowDepthMax.begin(), rowDepthMax.end());
         zNear = std::max(zNear, supportNear);
         zFar = std::min(supportFar, surfaceFar);
         if (camera.zfar() > 0) zFar = std::min(zFar, camera.zfar());
@@ -109,41 +234,23 @@ Image renderFields(const scene::Scene& scene, const FieldSet& fields, const Rend
     const int planes = settings.planes;
     const double dz = anyAirlight ? (zFar - zNear) / planes : 0;
 
-    const int lw = std::min(settings.latticeWidth, width), lh = std::min(settings.latticeHeight, height);
-    const std::size_t latticeCount = std::size_t(lw) * std::size_t(lh);
-    auto latticeCoordinate = [](int p, int pixels, int lattice, int& i0, int& i1, float& f) {
-        double x = (p + 0.5) * lattice / pixels - 0.5;
-        x = std::clamp(x, 0.0, double(lattice - 1));
-        i0 = std::min(int(x), lattice - 1);
-        i1 = std::min(i0 + 1, lattice - 1);
-        f = float(x - i0);
-    };
-
     // Deepest surface among the pixels that read each lattice ray: planes
     // behind it are never composited, so they are not evaluated.
-    std::vector<double> latticeDepth(latticeCount, 0.0);
+    latticeDepth.assign(latticeCount, 0.0);
     for (int py = 0; py < height; ++py) {
-        int b0, b1, a0, a1;
-        float fb, fa;
-        latticeCoordinate(py, height, lh, b0, b1, fb);
-        for (int px = 0; px < width; ++px) {
-            latticeCoordinate(px, width, lw, a0, a1, fa);
-            const double z = double(hits[std::size_t(py) * width + px].t) * dot(camera.pixelDirection(px, py), forward);
-            for (int b : {b0, b1})
-                for (int a : {a0, a1}) {
-                    double& d = latticeDepth[std::size_t(b) * lw + a];
-                    d = std::max(d, z);
-                }
+        const Tap b = latticeTap(py, height, lh);
+        const double* columns = rowLatticeDepth.data() + std::size_t(py) * std::size_t(lw);
+        for (int row : {b.i0, b.i1}) {
+            double* d = latticeDepth.data() + std::size_t(row) * std::size_t(lw);
+            for (int a = 0; a < lw; ++a) d[a] = std::max(d[a], columns[a]);
         }
     }
 
-    std::vector<FieldSet::Scratch> scratch;
-    scratch.reserve(std::size_t(workers));
-    for (int w = 0; w < workers; ++w) scratch.emplace_back(fields);
-
-    // L_in per lattice point, [plane][b][a][rgb].
-    std::vector<float> lattice(anyAirlight ? std::size_t(planes) * latticeCount * 3 : 0, 0.f);
+    statistics = FieldsRenderer::FrameStatistics{};
+    std::atomic<std::int64_t> pointCount{0}, nodeHits{0};
+    const std::size_t rayStride = std::size_t(planes + 1) * 6;
     if (anyAirlight) {
+        rays.resize(latticeCount * rayStride);
         detail::parallelFor(
             std::size_t(lh), 1, settings.threads,
             [&](std::size_t begin, std::size_t end, int worker) {
@@ -164,102 +271,221 @@ Image renderFields(const scene::Scene& scene, const FieldSet& fields, const Rend
                         }
                         fields.integrateMany(points.data(), count, rho, 0, -1, scratch[std::size_t(worker)],
                                              values.data());
+                        pointCount.fetch_add(count, std::memory_order_relaxed);
+                        // The prefix sums A_p of this ray (planes past `count` add 0).
+                        const double dt = dz / cosAxis;
+                        const double attenuation = std::exp(-medium.sigmaT * dt), w = slabWeight(medium.sigmaT, dt);
+                        float* out = rays.data() + (b * std::size_t(lw) + std::size_t(a)) * rayStride;
+                        double ar = 0, ag = 0, ab = 0, transmittance = 1;
                         for (int p = 0; p < count; ++p) {
                             const Vec3 l = clampPositive(values[std::size_t(p)]) * medium.sigmaS;
-                            float* out = lattice.data() + ((std::size_t(p) * lh + b) * lw + std::size_t(a)) * 3;
-                            out[0] = float(l.x), out[1] = float(l.y), out[2] = float(l.z);
+                            float* slab = out + std::size_t(p) * 6;
+                            slab[0] = float(ar), slab[1] = float(ag), slab[2] = float(ab);
+                            slab[3] = float(l.x), slab[4] = float(l.y), slab[5] = float(l.z);
+                            const double f = w * transmittance;
+                            ar += l.x * f, ag += l.y * f, ab += l.z * f;
+                            transmittance *= attenuation;
+                        }
+                        for (int p = count; p <= planes; ++p) {
+                            float* slab = out + std::size_t(p) * 6;
+                            slab[0] = float(ar), slab[1] = float(ag), slab[2] = float(ab);
+                            slab[3] = slab[4] = slab[5] = 0.f;
                         }
                     }
             },
             callbacks, "sample planes");
     }
 
-    // 3 + 4. Compositing and surfaces, per pixel.
-    Image image = detail::makeImage(width, height);
+    // 4a. Surface irradiance at the nodes.
+    const int n = fields.coefficientCount();
+    const int spacingX = settings.surfaceSpacing > 0 ? settings.surfaceSpacing : std::max(1, width / lw);
+    const int spacingY = settings.surfaceSpacing > 0 ? settings.surfaceSpacing : std::max(1, height / lh);
+    const int nodesX = nodeCount(width, spacingX), nodesY = nodeCount(height, spacingY);
+    nodes.resize(std::size_t(nodesX) * std::size_t(nodesY));
+
+    // Irradiance at `count` surface pixels (one row's worth at most), grouped
+    // by the object they lie on (that object is excluded from their
+    // irradiance), so that each group is one integrateMany() call.
+    struct SurfaceBatch {
+        std::vector<int> order, pixel;
+        std::vector<Vec3> points, normals, groupPoints, groupIrradiance, irradiance;
+        std::vector<float> kernels;
+        std::vector<std::uint32_t> object;
+        explicit SurfaceBatch(std::size_t size, int n)
+            : order(size), pixel(size), points(size), normals(size), groupPoints(size), groupIrradiance(size),
+              irradiance(size), kernels(size * std::size_t(n)), object(size) {}
+    };
+    auto evaluateBatch = [&](SurfaceBatch& batch, int count, FieldSet::Scratch& s) {
+        for (int q = 0; q < count; ++q) batch.order[std::size_t(q)] = q;
+        std::stable_sort(batch.order.begin(), batch.order.begin() + count,
+                         [&](int l, int r) { return batch.object[std::size_t(l)] < batch.object[std::size_t(r)]; });
+        for (int g = 0; g < count;) {
+            const std::uint32_t object = batch.object[std::size_t(batch.order[std::size_t(g)])];
+            int size = 0;
+            for (; g + size < count; ++size) {
+                const int q = batch.order[std::size_t(g + size)];
+                if (batch.object[std::size_t(q)] != object) break;
+                batch.groupPoints[std::size_t(size)] = batch.points[std::size_t(q)];
+                fields.cosineCoefficients(batch.normals[std::size_t(q)],
+                                          batch.kernels.data() + std::size_t(size) * std::size_t(n));
+            }
+            fields.integrateMany(batch.groupPoints.data(), size, batch.kernels.data(), n, int(object), s,
+                                 batch.groupIrradiance.data());
+            for (int k = 0; k < size; ++k)
+                batch.irradiance[std::size_t(batch.order[std::size_t(g + k)])] = batch.groupIrradiance[std::size_t(k)];
+            g += size;
+        }
+    };
+
+    detail::parallelFor(
+        std::size_t(nodesY), 1, settings.threads,
+        [&](std::size_t begin, std::size_t end, int worker) {
+            SurfaceBatch batch(std::size_t(nodesX), n);
+            for (std::size_t j = begin; j < end; ++j) {
+                const int py = nodePixel(int(j), height, spacingY);
+                int count = 0;
+                for (int i = 0; i < nodesX; ++i) {
+                    const int px = nodePixel(i, width, spacingX);
+                    const PrimaryHit& hit = hits[std::size_t(py) * std::size_t(width) + std::size_t(px)];
+                    SurfaceNode& node = nodes[j * std::size_t(nodesX) + std::size_t(i)];
+                    node = SurfaceNode{};
+                    if (hit.object == scene::Hit::kInvalidId) continue;
+                    const Vec3 d = camera.pixelDirection(px, py);
+                    node.object = hit.object;
+                    node.position = origin + d * double(hit.t);
+                    node.normal = detail::shadingNormal(geometry, hit, d);
+                    batch.points[std::size_t(count)] = node.position;
+                    batch.normals[std::size_t(count)] = node.normal;
+                    batch.object[std::size_t(count)] = hit.object;
+                    batch.pixel[std::size_t(count)] = i;
+                    ++count;
+                }
+                evaluateBatch(batch, count, scratch[std::size_t(worker)]);
+                nodeHits.fetch_add(count, std::memory_order_relaxed);
+                for (int q = 0; q < count; ++q)
+                    nodes[j * std::size_t(nodesX) + std::size_t(batch.pixel[std::size_t(q)])].irradiance =
+                        batch.irradiance[std::size_t(q)];
+            }
+        },
+        callbacks, "surface nodes");
+
+    // 3 + 4b. Compositing and surfaces, per pixel.
+    auto hasLayer = [&](const char* name, int channels) {
+        const Layer* layer = image.find(name);
+        return layer && layer->channels == channels && layer->pixels.size() == pixelCount * std::size_t(channels);
+    };
+    const bool reuse = image.width == width && image.height == height && image.layers.size() == 4 &&
+                       hasLayer("airlight", 3) && hasLayer("surface", 3) && hasLayer("combined", 3) &&
+                       hasLayer("depth", 1);
+    if (!reuse) image = detail::makeImage(width, height);
     float* airlight = image.find("airlight")->pixels.data();
     float* surface = image.find("surface")->pixels.data();
     float* combined = image.find("combined")->pixels.data();
     float* depth = image.find("depth")->pixels.data();
     const double pi = 3.14159265358979323846;
+    // Per image column: its lattice and node taps (the same for every row).
+    latticeColumns.resize(std::size_t(width));
+    nodeColumns.resize(std::size_t(width));
+    for (int px = 0; px < width; ++px) {
+        latticeColumns[std::size_t(px)] = latticeTap(px, width, lw);
+        nodeColumns[std::size_t(px)] = nodeTap(px, width, spacingX);
+    }
+    std::atomic<std::int64_t> fallbackCount{0};
+    const double sigmaT = medium.sigmaT;
     detail::parallelFor(
         std::size_t(height), 1, settings.threads,
         [&](std::size_t begin, std::size_t end, int worker) {
-            const int n = fields.coefficientCount();
-            // Per row: the surface points grouped by the object they lie on
-            // (that object is excluded from their irradiance), so each group
-            // is one integrateMany() call.
-            std::vector<int> order(static_cast<std::size_t>(width));
-            std::vector<Vec3> points(static_cast<std::size_t>(width)), groupIrradiance(static_cast<std::size_t>(width)),
-                irradiance(static_cast<std::size_t>(width));
-            std::vector<float> kernels(std::size_t(width) * std::size_t(n));
+            SurfaceBatch fallback(static_cast<std::size_t>(width), n);
+            std::vector<Vec3> irradiance(static_cast<std::size_t>(width)), directions(static_cast<std::size_t>(width));
+            std::int64_t fallbacks = 0;
             for (std::size_t py = begin; py < end; ++py) {
-                int surfaceCount = 0;
-                for (int px = 0; px < width; ++px)
-                    if (hits[py * std::size_t(width) + std::size_t(px)].object != scene::Hit::kInvalidId)
-                        order[std::size_t(surfaceCount++)] = px;
-                std::stable_sort(order.begin(), order.begin() + surfaceCount, [&](int l, int r) {
-                    return hits[py * std::size_t(width) + std::size_t(l)].object <
-                           hits[py * std::size_t(width) + std::size_t(r)].object;
-                });
-                for (int g = 0; g < surfaceCount;) {
-                    const std::uint32_t object = hits[py * std::size_t(width) + std::size_t(order[std::size_t(g)])].object;
-                    int count = 0;
-                    for (; g + count < surfaceCount; ++count) {
-                        const int px = order[std::size_t(g + count)];
-                        const PrimaryHit& hit = hits[py * std::size_t(width) + std::size_t(px)];
-                        if (hit.object != object) break;
-                        const Vec3 d = camera.pixelDirection(px, int(py));
-                        points[std::size_t(count)] = origin + d * double(hit.t);
-                        fields.cosineCoefficients(detail::shadingNormal(geometry, hit, d),
-                                                  kernels.data() + std::size_t(count) * std::size_t(n));
+                for (int px = 0; px < width; ++px) directions[std::size_t(px)] = camera.pixelDirection(px, int(py));
+                // Irradiance: interpolated from the nodes, or evaluated here.
+                const Tap ny = nodeTap(int(py), height, spacingY);
+                const SurfaceNode* row0 = nodes.data() + std::size_t(ny.i0) * std::size_t(nodesX);
+                const SurfaceNode* row1 = nodes.data() + std::size_t(ny.i1) * std::size_t(nodesX);
+                int count = 0;
+                for (int px = 0; px < width; ++px) {
+                    const PrimaryHit& hit = hits[py * std::size_t(width) + std::size_t(px)];
+                    if (hit.object == scene::Hit::kInvalidId) continue;
+                    const Vec3& d = directions[std::size_t(px)];
+                    const Vec3 x = origin + d * double(hit.t);
+                    const Vec3 normal = detail::shadingNormal(geometry, hit, d);
+                    const Tap& nx = nodeColumns[std::size_t(px)];
+                    const SurfaceNode* corner[4] = {row0 + nx.i0, row0 + nx.i1, row1 + nx.i0, row1 + nx.i1};
+                    const double weight[4] = {(1.0 - nx.f) * (1.0 - ny.f), double(nx.f) * (1.0 - ny.f),
+                                              (1.0 - nx.f) * double(ny.f), double(nx.f) * double(ny.f)};
+                    bool smooth = true;
+                    Vec3 e;
+                    for (int c = 0; c < 4 && smooth; ++c) {
+                        if (weight[c] == 0) continue;
+                        smooth = sameSmoothPiece(*corner[c], hit.object, x, normal, double(hit.t));
+                        e += corner[c]->irradiance * weight[c];
                     }
-                    fields.integrateMany(points.data(), count, kernels.data(), n, int(object),
-                                         scratch[std::size_t(worker)], groupIrradiance.data());
-                    for (int q = 0; q < count; ++q)
-                        irradiance[std::size_t(order[std::size_t(g + q)])] = groupIrradiance[std::size_t(q)];
-                    g += count;
+                    if (smooth) {
+                        irradiance[std::size_t(px)] = e;
+                        continue;
+                    }
+                    fallback.points[std::size_t(count)] = x;
+                    fallback.normals[std::size_t(count)] = normal;
+                    fallback.object[std::size_t(count)] = hit.object;
+                    fallback.pixel[std::size_t(count)] = px;
+                    ++count;
                 }
+                evaluateBatch(fallback, count, scratch[std::size_t(worker)]);
+                fallbacks += count;
+                for (int q = 0; q < count; ++q)
+                    irradiance[std::size_t(fallback.pixel[std::size_t(q)])] = fallback.irradiance[std::size_t(q)];
 
-                int b0, b1;
-                float fb;
-                latticeCoordinate(int(py), height, lh, b0, b1, fb);
+                const Tap lb = latticeTap(int(py), height, lh);
+                const float* rays0 = rays.data() + std::size_t(lb.i0) * std::size_t(lw) * rayStride;
+                const float* rays1 = rays.data() + std::size_t(lb.i1) * std::size_t(lw) * rayStride;
                 for (int px = 0; px < width; ++px) {
                     const std::size_t i = py * std::size_t(width) + std::size_t(px);
                     const PrimaryHit& hit = hits[i];
-                    const Vec3 d = camera.pixelDirection(px, int(py));
-                    const double cosAxis = dot(d, forward);
                     const double tHit = double(hit.t);
+                    // e^(−σt·t) at the start of the slab that holds the
+                    // surface and across the cut part of it; their product
+                    // is the surface's attenuation when it lies among the planes.
+                    double toSlab = 1, acrossCut = 1;
+                    bool surfaceAmongPlanes = false;
                     Vec3 c;
                     if (anyAirlight) {
-                        int a0, a1;
-                        float fa;
-                        latticeCoordinate(px, width, lw, a0, a1, fa);
-                        const float w00 = (1 - fa) * (1 - fb), w10 = fa * (1 - fb), w01 = (1 - fa) * fb, w11 = fa * fb;
-                        const std::size_t o00 = (std::size_t(b0) * lw + a0) * 3, o10 = (std::size_t(b0) * lw + a1) * 3;
-                        const std::size_t o01 = (std::size_t(b1) * lw + a0) * 3, o11 = (std::size_t(b1) * lw + a1) * 3;
+                        const double cosAxis = dot(directions[std::size_t(px)], forward);
+                        const double zRel = pixelDepth[i] - zNear;
                         const double tNear = zNear / cosAxis, dt = dz / cosAxis;
-                        // Every slab but the one cut by the surface has the full length dt.
-                        const double attFull = std::exp(-medium.sigmaT * dt), wFull = slabWeight(medium.sigmaT, dt);
-                        double cr = 0, cg = 0, cb = 0;
-                        for (int p = planes - 1; p >= 0; --p) {
-                            const double tLo = tNear + p * dt;
-                            if (tLo >= tHit) continue;
-                            const double len = std::min(dt, tHit - tLo);
-                            const bool full = len == dt;
-                            const double att = full ? attFull : std::exp(-medium.sigmaT * len);
-                            const double w = full ? wFull : slabWeight(medium.sigmaT, len);
-                            const float* plane = lattice.data() + std::size_t(p) * latticeCount * 3;
-                            const double lr = w00 * plane[o00] + w10 * plane[o10] + w01 * plane[o01] + w11 * plane[o11];
-                            const double lg = w00 * plane[o00 + 1] + w10 * plane[o10 + 1] + w01 * plane[o01 + 1] +
-                                              w11 * plane[o11 + 1];
-                            const double lb = w00 * plane[o00 + 2] + w10 * plane[o10 + 2] + w01 * plane[o01 + 2] +
-                                              w11 * plane[o11 + 2];
-                            cr = cr * att + lr * w;
-                            cg = cg * att + lg * w;
-                            cb = cb * att + lb * w;
+                        // Slab k holds the surface; k = P past the last plane.
+                        int k = 0;
+                        double cut = 0;
+                        if (zRel > 0) {
+                            const double slabs = zRel / dz;
+                            k = slabs >= planes ? planes : int(slabs);
                         }
-                        const double front = std::exp(-medium.sigmaT * std::min(tNear, tHit));
-                        c = Vec3(cr, cg, cb) * front;
+                        if (zRel > 0 && k < planes) {
+                            const double len = (zRel - k * dz) / cosAxis;
+                            const double m = std::expm1(-sigmaT * len); // e^(−σt·len) − 1
+                            toSlab = std::exp(-sigmaT * (tNear + k * dt));
+                            acrossCut = 1 + m;
+                            cut = sigmaT * len < 1e-4 ? slabWeight(sigmaT, len) : -m / sigmaT;
+                            surfaceAmongPlanes = true;
+                        } else {
+                            toSlab = std::exp(-sigmaT * std::min(tNear, tHit));
+                        }
+                        const Tap& la = latticeColumns[std::size_t(px)];
+                        const float wa[4] = {(1 - la.f) * (1 - lb.f), la.f * (1 - lb.f), (1 - la.f) * lb.f, la.f * lb.f};
+                        const float* r[4] = {rays0 + std::size_t(la.i0) * rayStride, rays0 + std::size_t(la.i1) * rayStride,
+                                             rays1 + std::size_t(la.i0) * rayStride, rays1 + std::size_t(la.i1) * rayStride};
+                        double prefix[3] = {}, slab[3] = {};
+                        for (int q = 0; q < 4; ++q) {
+                            const float* at = r[q] + std::size_t(k) * 6;
+                            for (int ch = 0; ch < 3; ++ch) {
+                                prefix[ch] += wa[q] * at[ch];
+                                slab[ch] += wa[q] * at[3 + ch];
+                            }
+                        }
+                        // A_k is relative to t_near; the cut slab starts at k·Δt.
+                        const double front = std::exp(-sigmaT * std::min(tNear, tHit));
+                        for (int ch = 0; ch < 3; ++ch) c[ch] = prefix[ch] * front + slab[ch] * toSlab * cut;
                     }
                     Vec3 s;
                     if (hit.object != scene::Hit::kInvalidId) {
@@ -268,19 +494,22 @@ Image renderFields(const scene::Scene& scene, const FieldSet& fields, const Rend
                         s = Vec3(e.x * material.baseColor.x, e.y * material.baseColor.y, e.z * material.baseColor.z) *
                             (1.0 / pi);
                         if (detail::seesEmittingSide(material, hit.frontFacing)) s += material.emission;
-                        s *= std::exp(-medium.sigmaT * tHit);
+                        s *= surfaceAmongPlanes ? toSlab * acrossCut : std::exp(-sigmaT * tHit);
                     }
-                    for (int k = 0; k < 3; ++k) {
-                        airlight[i * 3 + k] = float(c[k]);
-                        surface[i * 3 + k] = float(s[k]);
-                        combined[i * 3 + k] = float(c[k] + s[k]);
+                    for (int ch = 0; ch < 3; ++ch) {
+                        airlight[i * 3 + ch] = float(c[ch]);
+                        surface[i * 3 + ch] = float(s[ch]);
+                        combined[i * 3 + ch] = float(c[ch] + s[ch]);
                     }
                     depth[i] = hit.t;
                 }
             }
+            fallbackCount += fallbacks;
         },
         callbacks, "compositing");
-    return image;
+    statistics.latticePoints = pointCount.load();
+    statistics.surfaceNodes = nodeHits.load();
+    statistics.surfaceFallbacks = fallbackCount.load();
 }
 
 } // namespace haze::view

@@ -35,13 +35,17 @@ public:
     const scene::Scene& scene() const { return *mScene; }
     /// World positions of object o.
     const std::vector<Vec3>& positions(std::uint32_t o) const { return mWorld[o]; }
-    /// Unit counter-clockwise normal of a triangle (world frame).
-    Vec3 triangleNormal(std::uint32_t object, std::uint32_t triangle) const;
+    /// Unit counter-clockwise normal of a triangle (world frame; 0 for a
+    /// degenerate one), computed once.
+    const Vec3& triangleNormal(std::uint32_t object, std::uint32_t triangle) const {
+        return mNormals[object][triangle];
+    }
     const scene::Material& material(std::uint32_t object, std::uint32_t triangle) const;
 
 private:
     const scene::Scene* mScene;
     std::vector<std::vector<Vec3>> mWorld;
+    std::vector<std::vector<Vec3>> mNormals;
     scene::RayTracer mTracer;
 };
 

@@ -63,6 +63,12 @@ struct RenderSettings {
     /// A light baked with another σt is an error, or only a warning when set.
     bool allowSigmaMismatch = false;
     std::uint64_t maxMemoryBytes = 0;      ///< fields: budget for the loaded assets (0: half the physical memory)
+    /// Fields: surface irradiance is evaluated at every N-th pixel in x and y
+    /// (the nodes) and interpolated bilinearly where a pixel and its four
+    /// nodes lie on one smooth piece of one object; elsewhere (silhouettes,
+    /// creases, steps) it is evaluated at the pixel itself. 0: the lattice
+    /// spacing (image size / lattice size); 1: every pixel.
+    int surfaceSpacing = 0;
 
     // Reference method.
     int spp = 64;          ///< samples per pixel (≥ 1)
@@ -238,7 +244,42 @@ private:
 Image render(const scene::Scene& scene, const std::string& fieldsDir, const RenderSettings& settings,
              const RenderCallbacks& callbacks = {});
 
-/// The fields method with an already matched FieldSet (tests, benchmarks).
+/// The fields method for many frames of one scene (interactive use,
+/// benchmarks): it keeps the scene's ray-tracing structure, the per-thread
+/// scratch of the FieldSet and the frame's working buffers between frames,
+/// so that a frame costs only its rays and its lattice points. The camera,
+/// medium and every other setting may change from frame to frame; the scene
+/// and the FieldSet must outlive the renderer and stay unchanged.
+/// One renderer renders one frame at a time (not thread-safe itself; each
+/// frame uses `settings.threads` workers).
+class FieldsRenderer {
+public:
+    FieldsRenderer(const scene::Scene& scene, const FieldSet& fields);
+    ~FieldsRenderer();
+    FieldsRenderer(FieldsRenderer&&) noexcept;
+    FieldsRenderer& operator=(FieldsRenderer&&) noexcept;
+
+    /// Renders into `image`, reusing its layers when it already has this
+    /// frame's size and layers (no allocation in steady state).
+    void render(const RenderSettings& settings, Image& image, const RenderCallbacks& callbacks = {});
+    Image render(const RenderSettings& settings, const RenderCallbacks& callbacks = {});
+
+    /// What the last frame evaluated: lattice points (in front of the
+    /// surfaces, within some SRF's depth range), surface nodes that hit an
+    /// object, and pixels whose irradiance was evaluated at the pixel
+    /// because no smooth piece joins it to its nodes.
+    struct FrameStatistics {
+        std::int64_t latticePoints = 0, surfaceNodes = 0, surfaceFallbacks = 0;
+    };
+    const FrameStatistics& lastFrameStatistics() const;
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> mImpl;
+};
+
+/// The fields method with an already matched FieldSet (tests, benchmarks):
+/// one frame of a FieldsRenderer.
 Image renderFields(const scene::Scene& scene, const FieldSet& fields, const RenderSettings& settings,
                    const RenderCallbacks& callbacks = {});
 /// The reference method.
