@@ -376,5 +376,27 @@ TEST(RenderFields, RendererReusedAcrossFramesMatchesFreshRender) {
         EXPECT_EQ(image.find(layer)->pixels, fresh.find(layer)->pixels) << layer;
 }
 
+// Beside the line of sight: where the cones of directions toward the lamp
+// and toward the ball do not overlap, the ball's OOF is skipped and L_in is
+// exactly the lamp's alone; in the ball's shadow it is not.
+TEST(RenderFields, OccluderOutsideTheConeToTheLightIsSkipped) {
+    const scene::Scene withBall = lampScene(0.3, true, false, test::translation({1.5, 1.5, 0}));
+    const scene::Scene without = lampScene(0.3, false, false);
+    const FieldSet a = fieldSet(withBall, analyticFields(withBall, 4));
+    const FieldSet b = fieldSet(without, analyticFields(without, 4));
+    const Medium medium{kSigmaT, kSigmaS, 0.3};
+    const Vec3 v = normalize(Vec3(0.2, -0.3, -1));
+    // Left of the lamp: the ball (right, below) is nowhere near the cone toward the lamp.
+    for (const Vec3& x : {Vec3(-1.5, 1.5, 0), Vec3(-0.5, 0.5, 0.5), Vec3(0, 4.0, 0)}) {
+        const Vec3 la = a.inScattering(x, v, medium), lb = b.inScattering(x, v, medium);
+        EXPECT_EQ(la.x, lb.x) << x.x << " " << x.y << " " << x.z;
+        EXPECT_GT(lb.x, 0);
+    }
+    // In the ball's shadow (on the line from the lamp through the ball) it darkens (by a third at
+    // L = 4: the band limit spreads the shadow).
+    const Vec3 shadow = kLampCentre + (Vec3(1.5, 1.5, 0) - kLampCentre) * 1.8;
+    EXPECT_LT(a.inScattering(shadow, v, medium).x, 0.8 * b.inScattering(shadow, v, medium).x);
+}
+
 } // namespace
 } // namespace haze::view

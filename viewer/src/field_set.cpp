@@ -46,6 +46,12 @@ struct Asset {
     Vec3 centre;                     // layout centre, field frame
     double rMax2 = 0;
     bool alwaysEvaluate = false;     // an OOF with a far-field model
+    // An SRF whose three channels are one colour times one scalar field
+    // (every light of one emissive colour: the bake multiplies L_e per
+    // channel): interpolated once as `scalar` (samples × N), times `colour`.
+    bool monochrome = false;
+    float colour[3] = {1, 1, 1};
+    std::vector<float> scalar;
     Vec3 centreRender;               // layout centre, render frame
 
     // Interpolation constants in single precision (the batched path).
@@ -62,6 +68,8 @@ struct ObjectAssets {
     std::unique_ptr<Asset> srf; // lights only
     std::unique_ptr<Asset> oof;
     Vec3 boxMin, boxMax;        // world bounds in the render pose, with a rounding margin
+    Vec3 sphereCentre;          // a bounding sphere in the render pose (box centre), with the margin
+    double sphereRadius = 0;
 };
 
 std::string describe(FieldKind kind) {
@@ -97,6 +105,40 @@ bool parseAssetFileName(const std::string& path, std::string& name, FieldKind& k
 
 std::string assetPath(const std::string& dir, const std::string& name, FieldKind kind) {
     return (std::filesystem::path(dir) / (name + "." + std::string(toString(kind)) + ".vdb")).string();
+}
+
+// Whether an SRF is colour × scalar to float rounding (then the renderer
+// blends 16 floats per corner instead of 48 and dots once instead of three
+// times; the result differs from the RGB path by < 1e-5 relative).
+void detectMonochrome(Asset& asset) {
+    const Field& f = asset.field;
+    const int n = f.coefficientCount();
+    const std::size_t samples = f.layout.sampleCount();
+    double sum[3] = {};
+    float largest = 0;
+    for (std::size_t s = 0; s < samples; ++s)
+        for (int ch = 0; ch < 3; ++ch) {
+            const float dc = f.coefficients[(s * 3 + std::size_t(ch)) * std::size_t(n)];
+            sum[ch] += std::abs(double(dc));
+        }
+    for (float v : f.coefficients) largest = std::max(largest, std::abs(v));
+    const int reference = sum[0] >= sum[1] && sum[0] >= sum[2] ? 0 : (sum[1] >= sum[2] ? 1 : 2);
+    if (!(sum[reference] > 0)) return;
+    float colour[3];
+    for (int ch = 0; ch < 3; ++ch) colour[ch] = float(sum[ch] / sum[reference]);
+    std::vector<float> scalar(samples * std::size_t(n));
+    for (std::size_t s = 0; s < samples; ++s)
+        for (int k = 0; k < n; ++k) {
+            const float r = f.coefficients[(s * 3 + std::size_t(reference)) * std::size_t(n) + std::size_t(k)];
+            for (int ch = 0; ch < 3; ++ch) {
+                const float v = f.coefficients[(s * 3 + std::size_t(ch)) * std::size_t(n) + std::size_t(k)];
+                if (std::abs(v - colour[ch] * r) > 1e-5f * std::abs(r) + 1e-7f * largest) return;
+            }
+            scalar[s * std::size_t(n) + std::size_t(k)] = r;
+        }
+    asset.monochrome = true;
+    std::copy(colour, colour + 3, asset.colour);
+    asset.scalar = std::move(scalar);
 }
 
 // M = T_now · T_bake⁻¹; refuses anything but a proper rigid motion.
@@ -136,6 +178,7 @@ void computeMotion(Asset& asset, const scene::Object& object) {
         asset.phiScale = float(g.nPhi / (2 * M_PI));
     }
     asset.alwaysEvaluate = asset.field.kind == FieldKind::ObjectOcclusion && asset.field.metadata.farField != FarField::None;
+    if (asset.field.kind == FieldKind::SourceRadiance) detectMonochrome(asset);
     if (asset.moved) {
         // Exact inverse of a rigid motion: Rᵀ, −Rᵀ·t.
         asset.bakeFromRender.linear = r.transposed();
@@ -298,6 +341,55 @@ void multiplyLanes(const sh::ProductPlan& plan, int n, const float* cur, const f
     for (int p = 0; p < kLanes; ++p) valid[p] = valid[p] | relevant[p];
 }
 
+// Whether `occluder` may block some ray from x toward `light`: false when
+// its bounds are separated from the convex hull of x and the light's bounds
+// along an axis, when the cones of directions from x toward the two bounding
+// spheres do not overlap (angle between the axes > α + β), or when the
+// occluder lies wholly beyond the light's far side. Conservative: true
+// whenever x lies inside either sphere.
+bool mayLieBetween(const Vec3& x, const ObjectAssets& light, const ObjectAssets& occluder) {
+    for (int k = 0; k < 3; ++k)
+        if (std::max(x[k], light.boxMax[k]) < occluder.boxMin[k] || std::min(x[k], light.boxMin[k]) > occluder.boxMax[k])
+            return false;
+    const Vec3 toLight = light.sphereCentre - x, toOccluder = occluder.sphereCentre - x;
+    const double dl2 = dot(toLight, toLight), do2 = dot(toOccluder, toOccluder);
+    const double rl = light.sphereRadius, ro = occluder.sphereRadius;
+    if (dl2 <= rl * rl || do2 <= ro * ro) return true;
+    const double dl = std::sqrt(dl2), dOcc = std::sqrt(do2);
+    if (dOcc - ro > dl + rl) return false;
+    const double sinA = rl / dl, sinB = ro / dOcc;
+    const double cosA = std::sqrt(1 - sinA * sinA), cosB = std::sqrt(1 - sinB * sinB);
+    const double cosAB = cosA * cosB - sinA * sinB; // cos(α + β)
+    if (cosAB <= -1 + 1e-12) return true;           // α + β ≥ π: the cones overlap
+    const double cosTheta = dot(toLight, toOccluder) / (dl * dOcc);
+    // A small slack keeps rounding on the conservative side.
+    return cosTheta >= cosAB - 1e-9;
+}
+
+// sums[c][p] = Σ_k S[c][k][p] · (valid[p] ? product[k][p] : kernel[k][p]):
+// the last step of the triple product for `channels` channels.
+HAZE_SIMD_CLONES void shadeLanes(const float* srf, int channels, int n, const float* product, const float* kernel,
+                                 const std::uint8_t* valid, bool anyValid, float* sums) {
+    VecF mask = splat(0.f);
+    if (anyValid)
+        for (int p = 0; p < kLanes; ++p) mask[p] = valid[p] ? 1.f : 0.f;
+    for (int ch = 0; ch < channels; ++ch) {
+        VecF sum = splat(0.f);
+        const float* sc = srf + std::size_t(ch) * std::size_t(n) * kLanes;
+        for (int k = 0; k < n; ++k) {
+            VecF sv, pv, kv;
+            std::memcpy(&sv, sc + std::size_t(k) * kLanes, sizeof sv);
+            std::memcpy(&kv, kernel + std::size_t(k) * kLanes, sizeof kv);
+            if (anyValid) {
+                std::memcpy(&pv, product + std::size_t(k) * kLanes, sizeof pv);
+                kv = mask > 0.f ? pv : kv;
+            }
+            sum += sv * kv;
+        }
+        std::memcpy(sums + std::size_t(ch) * kLanes, &sum, sizeof sum);
+    }
+}
+
 } // namespace
 
 struct FieldSet::Impl {
@@ -319,7 +411,7 @@ struct FieldSet::Scratch::Data {
     std::vector<std::uint8_t> inSupport;     // objects × lanes: the lane lies within that light's SRF
     std::vector<float> srf;        // 3 × N × lanes
     std::vector<float> kernel;     // N × lanes
-    std::vector<float> prodA, prodB, prodC, weight; // N × lanes each
+    std::vector<float> prodA, prodB, prodC, chainA, chainB; // N × lanes each
     std::vector<float> tmp, tmp2;  // maxStride: scalar evaluate() and rotation
     std::vector<float> aos;        // lanes × maxStride: interpolated samples before the transpose
 };
@@ -403,11 +495,17 @@ FieldSet FieldSet::fromFields(const scene::Scene& scene, std::vector<NamedField>
                 slot.boxMax[k] = std::max(slot.boxMax[k], v[k]);
             }
         // A margin for float rounding of the points the renderer passes in.
+        double largestMargin = 0;
         for (int k = 0; k < 3; ++k) {
             const double margin = 1e-5 * (1 + std::abs(slot.boxMin[k]) + std::abs(slot.boxMax[k]));
             slot.boxMin[k] -= margin;
             slot.boxMax[k] += margin;
+            largestMargin = std::max(largestMargin, margin);
         }
+        slot.sphereCentre = (slot.boxMin + slot.boxMax) * 0.5;
+        for (const Vec3& v : scene::worldPositions(scene.objects[o]))
+            slot.sphereRadius = std::max(slot.sphereRadius, length(v - slot.sphereCentre));
+        slot.sphereRadius = slot.sphereRadius * (1 + 1e-6) + largestMargin;
     }
     auto warn = [&](const std::string& m) {
         if (options.log) options.log(m);
@@ -500,7 +598,8 @@ FieldSet::Scratch::Scratch(const FieldSet& set) : mData(std::make_unique<Data>()
     mData->prodA.assign(n * kLanes, 0.f);
     mData->prodB.assign(n * kLanes, 0.f);
     mData->prodC.assign(n * kLanes, 0.f);
-    mData->weight.assign(n * kLanes, 0.f);
+    mData->chainA.assign(n * kLanes, 0.f);
+    mData->chainB.assign(n * kLanes, 0.f);
     mData->tmp.assign(stride, 0.f);
     mData->tmp2.assign(stride, 0.f);
     mData->aos.assign(stride * kLanes, 0.f);
@@ -520,17 +619,19 @@ namespace {
 LayoutConstants layoutConstants(const Asset& a) {
     const ShellLayout& g = a.field.layout;
     return {a.rMin2, a.rMaxF2, a.shellScale, a.logRMin, a.thetaScale, a.phiScale,
-            g.nShells, g.nTheta, g.nPhi, a.field.sampleStride()};
+            g.nShells, g.nTheta, g.nPhi, a.monochrome ? a.field.coefficientCount() : a.field.sampleStride()};
 }
 
 // Interpolates asset `a` at the lanes (render-frame points X, Y, Z) into
-// soa (stride × lanes, channel-major like the field: [(c·N + n)·16 + p]),
+// soa (stride × lanes, channel-major like the field: [(c·N + n)·16 + p];
+// one channel for a monochrome SRF),
 // rotated into the render frame. Lanes beyond rMax: an SRF is 0 there
 // (inside = 0); an OOF follows its far-field model (Field::evaluate) when it
 // has one, else it is ≡ 1 there and `inside` says so.
 void interpolateLanes(const Asset& a, const double* X, const double* Y, const double* Z, int lanes, float* aos,
                       float* tmp, float* tmp2, std::uint8_t* inside, float* soa) {
-    const int stride = a.field.sampleStride(), n = a.field.coefficientCount();
+    const int n = a.field.coefficientCount();
+    const int stride = a.monochrome ? n : a.field.sampleStride();
     float dx[kLanes], dy[kLanes], dz[kLanes];
     for (int p = 0; p < kLanes; ++p) {
         const int q = p < lanes ? p : 0;
@@ -540,7 +641,7 @@ void interpolateLanes(const Asset& a, const double* X, const double* Y, const do
     }
     LaneCoordinates c;
     laneCoordinates(layoutConstants(a), dx, dy, dz, c);
-    const float* data = a.field.coefficients.data();
+    const float* data = a.monochrome ? a.scalar.data() : a.field.coefficients.data();
     const bool oof = a.field.kind == FieldKind::ObjectOcclusion;
     for (int p = 0; p < lanes; ++p) {
         float* row = aos + std::size_t(p) * std::size_t(stride);
@@ -629,13 +730,8 @@ void FieldSet::integrateMany(const Vec3* points, int count, const float* kernels
                 const std::uint8_t* support = s.inSupport.data() + std::size_t(l) * kLanes;
                 for (int p = 0; p < lanes; ++p) {
                     if (!support[p] || between[p]) continue;
-                    const double x[3] = {X[p], Y[p], Z[p]};
-                    bool separated = false;
-                    for (int k = 0; k < 3 && !separated; ++k)
-                        separated = std::max(x[k], light.boxMax[k]) < occluder.boxMin[k] ||
-                                    std::min(x[k], light.boxMin[k]) > occluder.boxMax[k];
-                    between[p] = !separated;
-                    anyBetween |= !separated;
+                    between[p] = mayLieBetween(Vec3(X[p], Y[p], Z[p]), light, occluder);
+                    anyBetween |= between[p] != 0;
                 }
             }
             if (!anyBetween) continue;
@@ -648,21 +744,33 @@ void FieldSet::integrateMany(const Vec3* points, int count, const float* kernels
             }
         }
 
-        // The kernel, structure-of-arrays.
-        const float* kernelBase = kernels + (kernelStride ? std::size_t(first) * std::size_t(kernelStride) : 0);
-        for (int k = 0; k < n; ++k)
-            for (int p = 0; p < kLanes; ++p)
-                s.kernel[std::size_t(k) * kLanes + std::size_t(p)] =
-                    p < lanes ? kernelBase[std::size_t(p) * std::size_t(kernelStride) + std::size_t(k)] : 0.f;
+        // The kernel, structure-of-arrays (once per call when it is shared).
+        if (kernelStride != 0 || first == 0) {
+            const float* kernelBase = kernels + (kernelStride ? std::size_t(first) * std::size_t(kernelStride) : 0);
+            for (int k = 0; k < n; ++k)
+                for (int p = 0; p < kLanes; ++p)
+                    s.kernel[std::size_t(k) * kLanes + std::size_t(p)] =
+                        p < lanes || kernelStride == 0 ? kernelBase[std::size_t(p < lanes ? p : 0) * std::size_t(kernelStride) + std::size_t(k)]
+                                                       : 0.f;
+        }
 
-        // Product of the relevant non-light OOFs (truncated after each factor).
+        // Product of the relevant non-light OOFs (truncated after each
+        // factor). The first factor is used in place: lanes where it is not
+        // relevant are not `valid` and never read.
         std::uint8_t baseValid[kLanes] = {};
-        float* base = s.prodA.data();
-        std::fill(base, base + block, 0.f);
+        const float* base = nullptr;
         for (int o : impl.nonLights) {
             if (!s.anyRelevant[std::size_t(o)]) continue;
-            multiplyLanes(plan, n, base, s.occlusion.data() + std::size_t(o) * block,
-                          s.relevant.data() + std::size_t(o) * kLanes, baseValid, s.prodC.data(), base);
+            const float* occlusion = s.occlusion.data() + std::size_t(o) * block;
+            const std::uint8_t* relevant = s.relevant.data() + std::size_t(o) * kLanes;
+            if (!base) {
+                base = occlusion;
+                std::copy(relevant, relevant + kLanes, baseValid);
+                continue;
+            }
+            float* product = base == s.prodA.data() ? s.prodB.data() : s.prodA.data();
+            multiplyLanes(plan, n, base, occlusion, relevant, baseValid, s.prodC.data(), product);
+            base = product;
         }
 
         double result[3][kLanes] = {};
@@ -678,30 +786,31 @@ void FieldSet::integrateMany(const Vec3* points, int count, const float* kernels
             const float* occlusion = base;
             for (int o : impl.lights) {
                 if (o == l || !s.anyRelevant[std::size_t(o)]) continue;
-                float* chain = s.prodB.data();
-                multiplyLanes(plan, n, occlusion, s.occlusion.data() + std::size_t(o) * block,
-                              s.relevant.data() + std::size_t(o) * kLanes, valid, s.prodC.data(), chain);
+                const float* factor = s.occlusion.data() + std::size_t(o) * block;
+                const std::uint8_t* relevant = s.relevant.data() + std::size_t(o) * kLanes;
+                if (!occlusion) {
+                    occlusion = factor;
+                    std::copy(relevant, relevant + kLanes, valid);
+                    continue;
+                }
+                // Alternate between two buffers that never hold `base`.
+                float* chain = occlusion == s.chainA.data() ? s.chainB.data() : s.chainA.data();
+                multiplyLanes(plan, n, occlusion, factor, relevant, valid, s.prodC.data(), chain);
                 occlusion = chain;
             }
             // Triple product Σ Γ_ijk S_i O_j k_k = S · (O·k)_N, exact because S
             // is band-limited to N (Zhou et al. 2005); k alone where no OOF applies.
-            float* w = s.weight.data();
             bool anyValid = false;
             for (int p = 0; p < kLanes; ++p) anyValid |= valid[p] != 0;
             if (anyValid) plan.productLanes(occlusion, s.kernel.data(), s.prodC.data(), kLanes);
-            for (int k = 0; k < n; ++k)
-                for (int p = 0; p < kLanes; ++p) {
-                    const std::size_t at = std::size_t(k) * kLanes + std::size_t(p);
-                    w[at] = valid[p] ? s.prodC[at] : s.kernel[at];
-                }
+            const int channels = a.monochrome ? 1 : 3;
+            float sums[3 * kLanes];
+            shadeLanes(s.srf.data(), channels, n, s.prodC.data(), s.kernel.data(), valid, anyValid, sums);
             for (int ch = 0; ch < 3; ++ch) {
-                float sum[kLanes] = {};
-                const float* sc = s.srf.data() + std::size_t(ch) * block;
-                for (int k = 0; k < n; ++k)
-                    for (int p = 0; p < kLanes; ++p)
-                        sum[p] += sc[std::size_t(k) * kLanes + std::size_t(p)] * w[std::size_t(k) * kLanes + std::size_t(p)];
+                const float* sum = sums + (a.monochrome ? 0 : ch) * kLanes;
+                const double scale = a.monochrome ? double(a.colour[ch]) : 1.0;
                 for (int p = 0; p < lanes; ++p)
-                    if (srfInside[p]) result[ch][p] += sum[p];
+                    if (srfInside[p]) result[ch][p] += double(sum[p]) * scale;
             }
         }
         for (int p = 0; p < lanes; ++p) out[first + p] = Vec3(result[0][p], result[1][p], result[2][p]);

@@ -97,6 +97,12 @@ const std::vector<Option>& optionTable() {
              o.settings.latticeWidth = int(parseInteger(f, v.substr(0, x), 1, 32768));
              o.settings.latticeHeight = int(parseInteger(f, v.substr(x + 1), 1, 32768));
          }},
+        {"surface-spacing", 0, "N",
+         "fields: surface irradiance every N pixels, interpolated where the surface is smooth; 1: every pixel "
+         "(default: 0, the lattice spacing)",
+         [](RenderOptions& o, const std::string& f, const std::string& v) {
+             o.settings.surfaceSpacing = int(parseInteger(f, v, 0, 32768));
+         }},
         {"allow-sigma-mismatch", 0, nullptr, "fields: warn instead of failing when a light was baked with another sigma-t",
          [](RenderOptions& o, const std::string&, const std::string&) { o.settings.allowSigmaMismatch = true; }},
         {"max-memory", 0, "GiB", "fields: refuse assets that need more memory than this (default: half the physical memory)",

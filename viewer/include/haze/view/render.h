@@ -204,7 +204,13 @@ public:
     /// index, or −1) drops that object's OOF and, if it is a light, its SRF.
     /// Several OOFs are multiplied pairwise with truncation to N first
     /// (Zhou et al. 2005), in object order. Objects whose OOF is identically
-    /// 1 at x (beyond rMax without a far-field model) cost nothing.
+    /// 1 at x (beyond rMax without a far-field model) cost nothing, and so do
+    /// objects that cannot lie between x and any light whose SRF reaches x
+    /// (bounds separated from the hull of x and the light, or disjoint cones
+    /// of directions toward their bounding spheres, or wholly beyond the
+    /// light): there O = 1 wherever S ≠ 0, so skipping them is exact, and it
+    /// drops the darkening the plain product gives an object behind a light.
+    /// An SRF whose channels are one colour times one field is evaluated once.
     /// The result may be slightly negative from SH ringing; callers clamp.
     Vec3 integrate(const Vec3& x, const float* kernel, int excludeObject, Scratch& scratch) const;
 
