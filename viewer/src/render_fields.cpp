@@ -3,7 +3,11 @@
 //
 // 1. Primary rays (Embree, render pose) give each pixel's surface distance.
 // 2. Planes at view depths z_p = near + (p + ½)·Δz, p = 0..P−1, each the
-//    midpoint of a slab of thickness Δz. A W×H lattice of rays through the
+//    midpoint of a slab of thickness Δz (the slab that holds the deepest
+//    surface a lattice ray serves is sampled at the middle of its part in
+//    front of that surface: behind it the object's own OOF darkens L_in;
+//    on the example scene at 32 planes this took the airlight error against
+//    the reference from 11.3% to 9.9%). A W×H lattice of rays through the
 //    image; lattice point (a, b, p) sits on lattice ray (a, b) at depth z_p,
 //    so every point of one lattice ray shares its view direction and phase
 //    coefficients. L_in there is the triple product of every SRF, the OOFs
@@ -267,7 +271,12 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
                         for (int p = 0; p < planes; ++p) {
                             const double zLo = zNear + p * dz;
                             if (zLo >= zMaxHere) break;
-                            points[std::size_t(count++)] = origin + d * ((zLo + 0.5 * dz) / cosAxis);
+                            // The slab that holds the deepest surface is seen only in
+                            // front of it: sample the middle of that part, not a
+                            // point behind the surface (inside or under it, where
+                            // the object's own OOF makes L_in ≈ 0).
+                            const double zHi = std::min(zLo + dz, zMaxHere);
+                            points[std::size_t(count++)] = origin + d * ((0.5 * (zLo + zHi)) / cosAxis);
                         }
                         fields.integrateMany(points.data(), count, rho, 0, -1, scratch[std::size_t(worker)],
                                              values.data());
