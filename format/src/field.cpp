@@ -242,6 +242,8 @@ std::vector<ValidationIssue> validate(const Field& field) {
     if (m.raysPerSample < 0) add("metadata haze:rays_per_sample", "negative (" + std::to_string(m.raysPerSample) + ")");
     if (!std::isfinite(m.projectionNoise) || m.projectionNoise < 0)
         add("metadata haze:projection_noise", "not a finite number ≥ 0");
+    if (!std::isfinite(m.quantizationTolerance) || m.quantizationTolerance < 0)
+        add("metadata haze:quantization_tolerance", "not a finite number ≥ 0");
     if (m.farField == FarField::Cap) {
         if (field.kind != FieldKind::ObjectOcclusion)
             add("metadata haze:far_field", "the cap far-field model applies to OOFs only");

@@ -20,6 +20,7 @@
 #include "haze/format/atomic_file.h"
 #include "haze/format/error.h"
 #include "haze/format/hash.h"
+#include "haze/format/quantize.h"
 #include "haze/format/sh.h"
 #include "haze/format/version.h"
 
@@ -60,6 +61,7 @@ constexpr const char* kKeyStorage = "haze:storage";
 constexpr const char* kKeyCompression = "haze:compression";
 constexpr const char* kKeyCoefficientSha256 = "haze:coefficient_sha256";
 constexpr const char* kKeyGridSha256 = "haze:grid_sha256";
+constexpr const char* kKeyQuantizationTolerance = "haze:quantization_tolerance";
 
 constexpr const char* kShBasisName = "real-orthonormal-condon-shortley-zpolar";
 constexpr const char* kRadialSpacingGeometric = "geometric";
@@ -74,7 +76,7 @@ const std::set<std::string>& reservedKeys() {
         kKeyPolarAxis, kKeyAzimuthZero, kKeySigmaT, kKeyWorldFromObject, kKeySourceFile, kKeyNodeName,
         kKeySourceMeshHash, kKeyBakeParametersHash, kKeyBakeParameters, kKeyGenerator, kKeyRaysPerSample,
         kKeyProjectionNoise, kKeyFarField, kKeyFarFieldRadius, kKeyStorage, kKeyCompression,
-        kKeyCoefficientSha256, kKeyGridSha256};
+        kKeyCoefficientSha256, kKeyGridSha256, kKeyQuantizationTolerance};
     return keys;
 }
 
@@ -307,6 +309,7 @@ VersionedHeader parseHeader(openvdb::MetaMap meta, const std::string& path) {
         throw Error(path + ": metadata " + kKeyFarField + " = \"" + farField +
                     "\" is not supported (expected \"none\" or \"cap\")");
     m.farFieldRadius = optionalMeta<double>(meta, kKeyFarFieldRadius, path, 0.0);
+    m.quantizationTolerance = optionalMeta<double>(meta, kKeyQuantizationTolerance, path, 0.0);
 
     const std::string storage = requiredMeta<std::string>(meta, kKeyStorage, path);
     if (storage != "float32" && storage != "float16")
@@ -635,19 +638,53 @@ static void makeFileUuidDeterministic(const std::string& temporary, const std::s
     if (std::fclose(f) != 0 || !ok) throw Error(path + ": write failed while finalising " + temporary);
 }
 
-void writeField(const Field& field, const std::string& path, const FieldWriteOptions& options) {
-    const auto issues = validate(field);
+FieldWriteResult writeField(const Field& input, const std::string& path, const FieldWriteOptions& options) {
+    const auto issues = validate(input);
     if (!issues.empty()) {
         std::string message = path + ": refusing to write an invalid field: " + issues.front().where + ": " +
                               issues.front().message;
         if (issues.size() > 1) message += " (and " + std::to_string(issues.size() - 1) + " more)";
         throw Error(message);
     }
-    for (const auto& [key, value] : field.metadata.extra)
+    for (const auto& [key, value] : input.metadata.extra)
         if (reservedKeys().count(key))
             throw Error(path + ": metadata extra key " + key + " collides with a key the format defines");
+    const double epsilon = options.relativeTolerance;
+    if (!std::isfinite(epsilon) || epsilon < 0)
+        throw Error(path + ": relative tolerance " + std::to_string(epsilon) + " must be finite and ≥ 0");
     initializeOpenVdb();
-    const bool half = options.precision == StoragePrecision::Float16;
+    bool half = options.precision == StoragePrecision::Float16;
+    FieldWriteResult result;
+    result.quantizationTolerance = input.metadata.quantizationTolerance;
+
+    // Error-bounded quantisation (SPEC §6.7) works on a copy; the caller's
+    // field stays as baked.
+    Field quantized;
+    const Field* toWrite = &input;
+    if (epsilon > 0) {
+        quantized = input;
+        QuantizationResult q = quantizeCoefficients(quantized, epsilon, half);
+        if (!q.fits) {
+            half = false; // float16 cannot meet the bound somewhere: the bound wins
+            q = quantizeCoefficients(quantized, epsilon, false);
+        }
+        result.quantizationChangedValues = q.changed;
+        // Second rounding of an already quantised field: the errors add, and
+        // its D moved by at most ε₀·D, hence ε₀ + ε + ε₀·ε.
+        const double before = input.metadata.quantizationTolerance;
+        if (q.changed) result.quantizationTolerance = before + epsilon + before * epsilon;
+        toWrite = &quantized;
+    } else if (half && result.quantizationTolerance > 0) {
+        // Plain half rounding on top of a quantised field voids its bound,
+        // unless every value is already a half.
+        for (const float v : input.coefficients)
+            if (float(openvdb::math::half(v)) != v) {
+                result.quantizationTolerance = 0;
+                break;
+            }
+    }
+    result.precision = half ? StoragePrecision::Float16 : StoragePrecision::Float32;
+    const Field& field = *toWrite;
     if (half) {
         // Beyond ±65504 a half is infinite and the file would fail validation on read.
         for (std::size_t n = 0; n < field.coefficients.size(); ++n)
@@ -720,6 +757,9 @@ void writeField(const Field& field, const std::string& path, const FieldWriteOpt
         meta.insertMeta(kKeyStorage, openvdb::StringMetadata(half ? "float16" : "float32"));
         meta.insertMeta(kKeyCompression, openvdb::StringMetadata(compressionName(options.compression)));
         meta.insertMeta(kKeyCoefficientSha256, openvdb::StringMetadata(coefficientHash(field.coefficients, half)));
+        // Only when quantised, so lossless files keep the bytes of earlier builds.
+        if (result.quantizationTolerance > 0)
+            meta.insertMeta(kKeyQuantizationTolerance, openvdb::DoubleMetadata(result.quantizationTolerance));
         // Patched after writing, once the grid sections' bytes exist (SPEC §6.3);
         // the placeholder has the final length so no offset moves.
         std::string gridHashPlaceholder;
@@ -759,6 +799,7 @@ void writeField(const Field& field, const std::string& path, const FieldWriteOpt
             });
         });
     });
+    return result;
 }
 
 FieldFileInfo readFieldInfo(const std::string& path) {

@@ -80,6 +80,7 @@ Json toJson(const FieldFileInfo& info, const Statistics* stats, bool valid, cons
     j["coefficient_count"] = f.coefficientCount();
     j["channels"] = f.channelCount();
     j["storage"] = storageOf(info);
+    j["quantization_tolerance"] = f.metadata.quantizationTolerance;
     j["compression"] = info.compression;
     j["layout"] = {{"centre", {g.centre.x, g.centre.y, g.centre.z}},
                    {"bounding_radius", g.boundingRadius},
@@ -156,7 +157,10 @@ std::string toText(const FieldFileInfo& info, const Statistics* stats, bool vali
     std::ostringstream o;
     o << "file:              " << info.path << " (" << info.fileSizeBytes << " bytes)\n";
     o << "format:            " << kFieldFormatName << " " << info.versionMajor << "." << info.versionMinor << ", "
-      << storageOf(info) << ", " << (info.compression.empty() ? "unknown" : info.compression) << " compression\n";
+      << storageOf(info)
+      << (m.quantizationTolerance > 0 ? " quantized (error <= " + number(m.quantizationTolerance) + " x shell mean |DC|)"
+                                       : std::string())
+      << ", " << (info.compression.empty() ? "unknown" : info.compression) << " compression\n";
     o << "kind:              " << toString(f.kind)
       << (f.kind == FieldKind::SourceRadiance ? " (source radiance, RGB)" : " (object occlusion, 1 channel)")
       << ", SH order " << f.shOrder << " (" << f.coefficientCount() << " coefficients)\n";

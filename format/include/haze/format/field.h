@@ -84,6 +84,11 @@ struct FieldMetadata {
     double projectionNoise = 0;    ///< estimated RMS projection noise / DC (dimensionless)
     FarField farField = FarField::None;
     double farFieldRadius = 0;     ///< metres, when farField == Cap
+    /// ε of error-bounded quantisation (`haze:quantization_tolerance`,
+    /// format/SPEC.md §6.7): every coefficient is within ε·D of the
+    /// unquantised bake, D = mean |DC| of its shell and channel. 0: the
+    /// values are as baked (float32) or only half-rounded (float16).
+    double quantizationTolerance = 0;
     std::map<std::string, MetadataValue> extra; ///< unknown keys, kept verbatim
 };
 

@@ -17,13 +17,35 @@ enum class Compression { Blosc, Zip, None };
 struct FieldWriteOptions {
     StoragePrecision precision = StoragePrecision::Float32;
     Compression compression = Compression::Blosc;
+    /// ε ≥ 0 of error-bounded quantisation (format/SPEC.md §6.7). 0: lossless
+    /// (float32) or plain half rounding (float16). > 0: before storing, every
+    /// shell's coefficients are rounded to a power-of-two step so that each
+    /// stored value (after float16 rounding, with Float16) is within ε·D of
+    /// the input, D = mean |DC| of that shell and channel (quantizeCoefficients
+    /// in quantize.h); the low bits become zero and Blosc compresses them.
+    /// With Float16, a field where half rounding alone breaks the bound in
+    /// some shell is written as float32 instead (the bound wins; the result
+    /// says which precision was used). 1e-3 is what haze-bake uses.
+    double relativeTolerance = 0;
+};
+
+/// What writeField() did.
+struct FieldWriteResult {
+    StoragePrecision precision = StoragePrecision::Float32; ///< as stored (`haze:storage`)
+    /// `haze:quantization_tolerance` as written: the bound relative to the
+    /// unquantised bake, including any quantisation the input already carried
+    /// (FieldMetadata::quantizationTolerance); 0 when the key is absent.
+    double quantizationTolerance = 0;
+    bool quantizationChangedValues = false; ///< some coefficient was rounded
 };
 
 /// Writes `field` to `path` atomically: a unique temporary file in the same
 /// folder, then rename(); on any failure the temporary is removed and an
 /// existing file at `path` is untouched. Throws haze::Error naming the path.
-/// Refuses a field that fails validate().
-void writeField(const Field& field, const std::string& path, const FieldWriteOptions& options = {});
+/// Refuses a field that fails validate(), a negative or non-finite
+/// relativeTolerance, and (without a tolerance) float16 values beyond the
+/// half range. The same field and options always give the same bytes.
+FieldWriteResult writeField(const Field& field, const std::string& path, const FieldWriteOptions& options = {});
 
 /// Reads a whole field. Throws haze::Error naming the path for a missing,
 /// truncated or corrupted file, a file that is not a haze field, an unknown
