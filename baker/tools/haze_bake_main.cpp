@@ -112,7 +112,19 @@ int main(int argc, char** argv) {
     app.add_option("--srf-cutoff", parameters.srfCutoff, "SRF r_max: fraction of the peak left beyond it")
         ->default_val(1e-3)
         ->check(CLI::Range(1e-9, 0.5));
-    app.add_flag("--half", parameters.halfStorage, "Store coefficients as half floats");
+    std::string storage = "quantized";
+    app.add_option("--storage", storage,
+                   "Coefficient storage: quantized (error ≤ --tolerance × each shell's mean |DC|, half rounding "
+                   "included; float16 where that holds, else float32; Blosc), float16 (plain half: |error| ≤ "
+                   "2^-11·|x|) or float32 (lossless)")
+        ->default_val("quantized")
+        ->check(CLI::IsMember({"quantized", "float16", "float32"}));
+    app.add_option("--tolerance", parameters.storageTolerance,
+                   "--storage quantized: largest error relative to the shell's mean |DC|")
+        ->default_val(1e-3)
+        ->check(CLI::Range(1e-6, 1e-2));
+    bool half = false;
+    app.add_flag("--half", half, "Same as --storage float16");
     app.add_option("--only", parameters.only, "Bake only these objects (names as in the manifest)");
     app.add_flag("--no-repair", noRepair, "Bake the meshes as they are (no CGAL repair)");
     app.add_option("--threads", run.threads, "Worker threads in all (0: all cores)")->default_val(0)->check(CLI::Range(0, 1024));
@@ -134,7 +146,7 @@ int main(int argc, char** argv) {
                "Exit codes: 0 success, 1 bad input or some job failed, 2 usage error.\n\n"
                "Examples:\n"
                "  haze-bake examples/table/scene.gltf -o out/table\n"
-               "  haze-bake lamp.glb -o out --sigma-t 0.1 --shells 16 --theta 16 --phi 32 --half\n"
+               "  haze-bake lamp.glb -o out --sigma-t 0.1 --shells 16 --theta 16 --phi 32 --storage float32\n"
                "  haze-bake scene.gltf -o out --only AreaLight Table --json\n"
                "  haze-bake --manifest examples/batch/jobs.json -o out/batch --jobs 2\n"
                "  haze-bake --manifest jobs.json -o out --shard 3/8      # one task of an array of 8");
@@ -148,6 +160,9 @@ int main(int argc, char** argv) {
         return code == 0 ? kExitOk : kExitUsage;
     }
     run.maxMemoryBytes = std::uint64_t(maxMemoryGiB * 1073741824.0);
+    if (half) storage = "float16";
+    if (storage != "quantized") parameters.storageTolerance = 0;
+    parameters.halfStorage = storage == "float16";
     if (sigmaT >= 0) parameters.sigmaT = sigmaT;
     if (rMin > 0) parameters.rMin = rMin;
     if (rMax > 0) parameters.rMax = rMax;

@@ -9,6 +9,7 @@
 #include "direction_set.h"
 #include "haze/format/error.h"
 #include "haze/format/field_io.h"
+#include "haze/format/quantize.h"
 #include "haze/scene/embree_ceiling.h"
 #include "haze/view/compare.h"
 #include "haze/view/render.h"
@@ -95,11 +96,14 @@ Section paperBake(const RunConfig& config) {
     Section out;
     const scene::Scene scene = scene::loadScene(config.scenePath);
     const std::string floatDir = config.outputDir + "/fields", halfDir = config.outputDir + "/fields-half";
+    const std::string quantizedDir = config.outputDir + "/fields-quantized";
     bake::BakeParameters parameters; // the paper's: 32 shells, 32 × 32 directions, L = 4
+    parameters.storageTolerance = 0; // lossless: the size table needs the exact values
     const double t0 = nowSeconds();
     const bake::BakeReport report = bakeQuietly(scene, parameters, floatDir, config.threads);
     const double total = nowSeconds() - t0;
     fs::create_directories(halfDir);
+    fs::create_directories(quantizedDir);
 
     Table bake{"Bake (paper configuration: 32 shells, 32 × 32 directions, L = 4; " + std::to_string(config.threads) +
                    " threads)",
@@ -107,12 +111,18 @@ Section paperBake(const RunConfig& config) {
                 "noise / DC"},
                {},
                ""};
-    Table size{"File size and half-float error",
-               {"asset", "float32", "float16 (Blosc)", "max abs(half − float) / shell DC", "RMS / shell DC"},
+    const bake::BakeParameters defaults;
+    Table size{"File size and storage error",
+               {"asset", "float32", "float16", "default", "default stored as", "half max / DC", "half RMS / DC",
+                "default max / DC", "default RMS / DC"},
                {},
-               "Error: per shell, the largest (and RMS) difference of any coefficient between the half and the float "
-               "file, divided by the mean |DC| of that shell (per channel); the worst shell is shown."};
-    double floatBytes = 0, halfBytes = 0, worstHalf = 0;
+               "All Blosc. default: haze-bake's default storage, error-bounded quantisation with ε = " +
+                   formatNumber(defaults.storageTolerance) +
+                   " (format/SPEC.md §6.7; float16 where half rounding keeps the bound, else float32). Error: per "
+                   "shell and channel, the largest (and RMS) |stored − float32| over all coefficients of the shell, "
+                   "divided by the shell's mean |DC|; the worst shell is shown (max and RMS maximised separately)."};
+    double floatBytes = 0, halfBytes = 0, quantizedBytes = 0, worstHalf = 0, worstQuantized = 0;
+    double lightFloat = 0, lightHalf = 0, lightQuantized = 0; // SRF + OOF of the area light
     json assets = json::array();
     for (const bake::AssetRecord& a : report.jobs.at(0).assets) {
         const Field field = readField(a.path);
@@ -134,44 +144,41 @@ Section paperBake(const RunConfig& config) {
             srf ? scene::CeilingQuery::Intersect : scene::CeilingQuery::Occluded, 2);
         const double rate = double(a.raysTraced) / std::max(a.bakeSeconds, 1e-9);
 
-        // Half storage: write, read back, compare per shell.
+        // Plain half and the default (quantised) storage: write, read back,
+        // compare per shell against the lossless bake.
+        const std::string fileName = fs::path(a.path).filename().string();
         FieldWriteOptions half;
         half.precision = StoragePrecision::Float16;
         half.compression = Compression::Blosc;
-        const std::string halfPath = halfDir + "/" + fs::path(a.path).filename().string();
+        const std::string halfPath = halfDir + "/" + fileName;
         writeField(field, halfPath, half);
-        const Field back = readField(halfPath);
-        const int channels = field.channelCount(), n = field.coefficientCount();
-        const std::size_t perShell = std::size_t(field.layout.nTheta) * std::size_t(field.layout.nPhi);
-        double worstMax = 0, worstRms = 0;
-        for (int shell = 0; shell < field.layout.nShells; ++shell)
-            for (int c = 0; c < channels; ++c) {
-                double dc = 0, maxErr = 0, sumSq = 0;
-                for (std::size_t s = 0; s < perShell; ++s) {
-                    const std::size_t base = ((std::size_t(shell) * perShell + s) * std::size_t(channels) + std::size_t(c)) * std::size_t(n);
-                    dc += std::abs(field.coefficients[base]);
-                    for (int k = 0; k < n; ++k) {
-                        const double e = double(back.coefficients[base + std::size_t(k)]) - field.coefficients[base + std::size_t(k)];
-                        maxErr = std::max(maxErr, std::abs(e));
-                        sumSq += e * e;
-                    }
-                }
-                dc /= double(perShell);
-                if (dc <= 0) continue;
-                worstMax = std::max(worstMax, maxErr / dc);
-                worstRms = std::max(worstRms, std::sqrt(sumSq / double(perShell * std::size_t(n))) / dc);
-            }
-        const double halfSize = double(fs::file_size(halfPath));
+        const ShellError halfError = measureShellError(field, readField(halfPath));
+        FieldWriteOptions quantized = half; // haze-bake's default
+        quantized.relativeTolerance = defaults.storageTolerance;
+        const std::string quantizedPath = quantizedDir + "/" + fileName;
+        const FieldWriteResult written = writeField(field, quantizedPath, quantized);
+        const ShellError quantizedError = measureShellError(field, readField(quantizedPath));
+        const double worstMax = halfError.maxOverDc, worstRms = halfError.rmsOverDc;
+        const double halfSize = double(fs::file_size(halfPath)), quantizedSize = double(fs::file_size(quantizedPath));
+        const char* storedAs = written.precision == StoragePrecision::Float16 ? "float16" : "float32";
         floatBytes += double(a.fileSizeBytes);
         halfBytes += halfSize;
+        quantizedBytes += quantizedSize;
         worstHalf = std::max(worstHalf, worstMax);
+        worstQuantized = std::max(worstQuantized, quantizedError.maxOverDc);
+        if (fileName == "AreaLight.srf.vdb" || fileName == "AreaLight.oof.vdb") {
+            lightFloat += double(a.fileSizeBytes);
+            lightHalf += halfSize;
+            lightQuantized += quantizedSize;
+        }
         const std::string name = fs::path(a.path).filename().string();
         bake.rows.push_back({name, std::to_string(a.raysPerSample), formatNumber(double(a.raysTraced)),
                              formatNumber(a.bakeSeconds), formatNumber(rate * 1e-6),
                              formatNumber(ceiling.raysPerSecond * 1e-6), formatNumber(rate / ceiling.raysPerSecond),
                              formatNumber(a.projectionNoise)});
-        size.rows.push_back({name, mb(double(a.fileSizeBytes)), mb(halfSize), formatNumber(worstMax),
-                             formatNumber(worstRms)});
+        size.rows.push_back({name, mb(double(a.fileSizeBytes)), mb(halfSize), mb(quantizedSize), storedAs,
+                             formatNumber(worstMax), formatNumber(worstRms), formatNumber(quantizedError.maxOverDc),
+                             formatNumber(quantizedError.rmsOverDc)});
         assets.push_back({{"asset", name},
                           {"kind", srf ? "srf" : "oof"},
                           {"rays_per_sample", a.raysPerSample},
@@ -185,19 +192,32 @@ Section paperBake(const RunConfig& config) {
                           {"float_bytes", a.fileSizeBytes},
                           {"half_bytes", halfSize},
                           {"half_max_error_over_dc", worstMax},
-                          {"half_rms_error_over_dc", worstRms}});
+                          {"half_rms_error_over_dc", worstRms},
+                          {"default_bytes", quantizedSize},
+                          {"default_storage", storedAs},
+                          {"default_tolerance", defaults.storageTolerance},
+                          {"default_max_error_over_dc", quantizedError.maxOverDc},
+                          {"default_rms_error_over_dc", quantizedError.rmsOverDc}});
     }
     bake.note = "Bake wall time in all: " + formatNumber(total) +
                 " s. Ceiling: the same sample points and cone-stratified directions (every k-th sample, ~4 M rays "
                 "per asset, twice), traced by rtcOccluded16 (OOF) / rtcIntersect16 (SRF) in a bare loop on the same "
                 "threads (scene/embree_ceiling.h); the bake also traces its MIS surface-point rays.";
-    size.rows.push_back({"SRF + OOFs", mb(floatBytes), mb(halfBytes), formatNumber(worstHalf), ""});
+    size.rows.push_back({"SRF + OOF (one light: AreaLight)", mb(lightFloat), mb(lightHalf), mb(lightQuantized), "", "",
+                         "", "", ""});
+    size.rows.push_back({"all assets", mb(floatBytes), mb(halfBytes), mb(quantizedBytes), "", formatNumber(worstHalf),
+                         "", formatNumber(worstQuantized), ""});
     out.tables = {bake, size};
     out.json = {{"assets", assets},
                 {"bake_wall_seconds", total},
                 {"float_bytes", floatBytes},
                 {"half_bytes", halfBytes},
-                {"half_worst_max_error_over_dc", worstHalf}};
+                {"half_worst_max_error_over_dc", worstHalf},
+                {"default_bytes", quantizedBytes},
+                {"default_worst_max_error_over_dc", worstQuantized},
+                {"light_srf_plus_oof_float_bytes", lightFloat},
+                {"light_srf_plus_oof_half_bytes", lightHalf},
+                {"light_srf_plus_oof_default_bytes", lightQuantized}};
     return out;
 }
 

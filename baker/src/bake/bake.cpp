@@ -149,7 +149,8 @@ Json parametersJson(FieldKind kind, const BakeParameters& p, const ShellLayout& 
     j["rays_auto"] = p.raysPerSample == 0;
     if (p.raysPerSample == 0) j["noise_target"] = p.noiseTarget;
     j["repair"] = p.repair;
-    j["storage"] = p.halfStorage ? "float16" : "float32";
+    j["storage"] = p.storageTolerance > 0 ? "quantized" : (p.halfStorage ? "float16" : "float32");
+    if (p.storageTolerance > 0) j["storage_tolerance"] = p.storageTolerance;
     j["direction_set"] = "spherical-fibonacci-bounding-cone";
     if (kind == FieldKind::SourceRadiance) {
         j["sigma_t"] = sigmaT;
@@ -182,6 +183,7 @@ std::string cacheKey(FieldKind kind, const std::string& meshHash, const Affine& 
     j["r_max"] = p.rMax ? Json(*p.rMax) : Json();
     j["repair"] = p.repair;
     j["half"] = p.halfStorage;
+    j["storage_tolerance"] = p.storageTolerance;
     if (kind == FieldKind::SourceRadiance) {
         j["sigma_t"] = sigmaT;
         j["srf_cutoff"] = p.srfCutoff;
@@ -631,7 +633,11 @@ private:
         if (cancelled()) throw Error(where + ": bake cancelled before " + t.path + " was written");
         const auto writeStart = Clock::now();
         FieldWriteOptions options;
-        options.precision = p.halfStorage ? StoragePrecision::Float16 : StoragePrecision::Float32;
+        // Quantised storage tries float16 first; the writer falls back to
+        // float32 when half rounding alone would break the bound somewhere.
+        options.precision = p.halfStorage || p.storageTolerance > 0 ? StoragePrecision::Float16
+                                                                    : StoragePrecision::Float32;
+        options.relativeTolerance = p.storageTolerance;
         writeField(field, t.path, options);
 
         AssetRecord& record = t.record;

@@ -44,6 +44,7 @@ const std::vector<ParameterSpec>& parameterSpecs() {
         {"noise_target", T::Number, 1e-6, 1, nullptr, &BakeParameters::noiseTarget},
         {"repair", T::Boolean, 0, 1, nullptr, nullptr, &BakeParameters::repair},
         {"half", T::Boolean, 0, 1, nullptr, nullptr, &BakeParameters::halfStorage},
+        {"storage_tolerance", T::Number, 0, 0.01, nullptr, &BakeParameters::storageTolerance},
     };
     return specs;
 }

@@ -40,7 +40,13 @@ struct BakeParameters {
     std::optional<double> rMax;     ///< r_max: metres; default 8·R (OOF), from srf_cutoff (SRF)
     double srfCutoff = 1e-3;        ///< srf_cutoff: SRF r_max is where the light's DC bound falls below this fraction of its peak
     bool repair = true;             ///< repair: CGAL repair before baking
-    bool halfStorage = false;       ///< half: store coefficients as float16
+    /// storage_tolerance: ε of error-bounded quantisation (format/SPEC.md §6.7),
+    /// 0..0.01. > 0 (the default): every stored coefficient is within ε·D of
+    /// the bake, D = mean |DC| of its shell and channel, half rounding
+    /// included; stored as float16 where that holds in every shell, else
+    /// float32; Blosc. 0: lossless float32, or plain float16 with halfStorage.
+    double storageTolerance = 1e-3;
+    bool halfStorage = false;       ///< half: with storage_tolerance 0, plain float16 (|error| ≤ 2⁻¹¹·|x|)
     std::vector<std::string> only;  ///< only: object names to bake; empty: all
 };
 
