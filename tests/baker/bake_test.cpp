@@ -28,6 +28,10 @@ bake::BakeParameters smallLayout(int rays) {
     p.rMin = 1.5;
     p.rMax = 6;
     p.repair = false;
+    // Lossless: these tests compare baked coefficients with quadrature to
+    // tolerances (4σ + 1e-5) at or below the default quantisation's 1e-3 of
+    // each shell's DC, so they must see the bake's values, not the storage's.
+    p.storageTolerance = 0;
     return p;
 }
 
