@@ -113,16 +113,18 @@ Section paperBake(const RunConfig& config) {
                ""};
     const bake::BakeParameters defaults;
     Table size{"File size and storage error",
-               {"asset", "float32", "float16", "default", "default stored as", "half max / DC", "half RMS / DC",
-                "default max / DC", "default RMS / DC"},
+               {"asset", "float32", "float16", "default", "default, zip", "default stored as", "half max / DC",
+                "half RMS / DC", "default max / DC", "default RMS / DC"},
                {},
-               "All Blosc. default: haze-bake's default storage, error-bounded quantisation with ε = " +
+               "Blosc unless marked zip. default: haze-bake's default storage, error-bounded quantisation with ε = " +
                    formatNumber(defaults.storageTolerance) +
-                   " (format/SPEC.md §6.7; float16 where half rounding keeps the bound, else float32). Error: per "
+                   " (format/SPEC.md §6.7; each coefficient grid float16 where half rounding keeps the bound in "
+                   "every shell, else float32; 'stored as' counts the half grids). default, zip: the same values "
+                   "with Zip compression. Error: per "
                    "shell and channel, the largest (and RMS) |stored − float32| over all coefficients of the shell, "
                    "divided by the shell's mean |DC|; the worst shell is shown (max and RMS maximised separately)."};
-    double floatBytes = 0, halfBytes = 0, quantizedBytes = 0, worstHalf = 0, worstQuantized = 0;
-    double lightFloat = 0, lightHalf = 0, lightQuantized = 0; // SRF + OOF of the area light
+    double floatBytes = 0, halfBytes = 0, quantizedBytes = 0, zipBytes = 0, worstHalf = 0, worstQuantized = 0;
+    double lightFloat = 0, lightHalf = 0, lightQuantized = 0, lightZip = 0; // SRF + OOF of the area light
     json assets = json::array();
     for (const bake::AssetRecord& a : report.jobs.at(0).assets) {
         const Field field = readField(a.path);
@@ -158,9 +160,20 @@ Section paperBake(const RunConfig& config) {
         const std::string quantizedPath = quantizedDir + "/" + fileName;
         const FieldWriteResult written = writeField(field, quantizedPath, quantized);
         const ShellError quantizedError = measureShellError(field, readField(quantizedPath));
+        FieldWriteOptions zip = quantized;
+        zip.compression = Compression::Zip;
+        const std::string zipPath = quantizedDir + "/zip-" + fileName;
+        writeField(field, zipPath, zip);
+        const double zipSize = double(fs::file_size(zipPath));
         const double worstMax = halfError.maxOverDc, worstRms = halfError.rmsOverDc;
         const double halfSize = double(fs::file_size(halfPath)), quantizedSize = double(fs::file_size(quantizedPath));
-        const char* storedAs = written.precision == StoragePrecision::Float16 ? "float16" : "float32";
+        const auto halfGrids = std::count(written.gridSavedAsHalf.begin(), written.gridSavedAsHalf.end(), true);
+        const std::string storedAs =
+            halfGrids == 0 ? "float32"
+                           : (std::size_t(halfGrids) == written.gridSavedAsHalf.size() ? "float16" : "mixed") +
+                                 std::string(" (") + std::to_string(halfGrids) + "/" +
+                                 std::to_string(written.gridSavedAsHalf.size()) + " half)";
+        zipBytes += zipSize;
         floatBytes += double(a.fileSizeBytes);
         halfBytes += halfSize;
         quantizedBytes += quantizedSize;
@@ -170,13 +183,14 @@ Section paperBake(const RunConfig& config) {
             lightFloat += double(a.fileSizeBytes);
             lightHalf += halfSize;
             lightQuantized += quantizedSize;
+            lightZip += zipSize;
         }
         const std::string name = fs::path(a.path).filename().string();
         bake.rows.push_back({name, std::to_string(a.raysPerSample), formatNumber(double(a.raysTraced)),
                              formatNumber(a.bakeSeconds), formatNumber(rate * 1e-6),
                              formatNumber(ceiling.raysPerSecond * 1e-6), formatNumber(rate / ceiling.raysPerSecond),
                              formatNumber(a.projectionNoise)});
-        size.rows.push_back({name, mb(double(a.fileSizeBytes)), mb(halfSize), mb(quantizedSize), storedAs,
+        size.rows.push_back({name, mb(double(a.fileSizeBytes)), mb(halfSize), mb(quantizedSize), mb(zipSize), storedAs,
                              formatNumber(worstMax), formatNumber(worstRms), formatNumber(quantizedError.maxOverDc),
                              formatNumber(quantizedError.rmsOverDc)});
         assets.push_back({{"asset", name},
@@ -195,6 +209,8 @@ Section paperBake(const RunConfig& config) {
                           {"half_rms_error_over_dc", worstRms},
                           {"default_bytes", quantizedSize},
                           {"default_storage", storedAs},
+                          {"default_half_grids", halfGrids},
+                          {"default_zip_bytes", zipSize},
                           {"default_tolerance", defaults.storageTolerance},
                           {"default_max_error_over_dc", quantizedError.maxOverDc},
                           {"default_rms_error_over_dc", quantizedError.rmsOverDc}});
@@ -203,10 +219,10 @@ Section paperBake(const RunConfig& config) {
                 " s. Ceiling: the same sample points and cone-stratified directions (every k-th sample, ~4 M rays "
                 "per asset, twice), traced by rtcOccluded16 (OOF) / rtcIntersect16 (SRF) in a bare loop on the same "
                 "threads (scene/embree_ceiling.h); the bake also traces its MIS surface-point rays.";
-    size.rows.push_back({"SRF + OOF (one light: AreaLight)", mb(lightFloat), mb(lightHalf), mb(lightQuantized), "", "",
-                         "", "", ""});
-    size.rows.push_back({"all assets", mb(floatBytes), mb(halfBytes), mb(quantizedBytes), "", formatNumber(worstHalf),
-                         "", formatNumber(worstQuantized), ""});
+    size.rows.push_back({"SRF + OOF (one light: AreaLight)", mb(lightFloat), mb(lightHalf), mb(lightQuantized), mb(lightZip), "",
+                         "", "", "", ""});
+    size.rows.push_back({"all assets", mb(floatBytes), mb(halfBytes), mb(quantizedBytes), mb(zipBytes), "",
+                         formatNumber(worstHalf), "", formatNumber(worstQuantized), ""});
     out.tables = {bake, size};
     out.json = {{"assets", assets},
                 {"bake_wall_seconds", total},
@@ -214,10 +230,12 @@ Section paperBake(const RunConfig& config) {
                 {"half_bytes", halfBytes},
                 {"half_worst_max_error_over_dc", worstHalf},
                 {"default_bytes", quantizedBytes},
+                {"default_zip_bytes", zipBytes},
                 {"default_worst_max_error_over_dc", worstQuantized},
                 {"light_srf_plus_oof_float_bytes", lightFloat},
                 {"light_srf_plus_oof_half_bytes", lightHalf},
-                {"light_srf_plus_oof_default_bytes", lightQuantized}};
+                {"light_srf_plus_oof_default_bytes", lightQuantized},
+                {"light_srf_plus_oof_default_zip_bytes", lightZip}};
     return out;
 }
 

@@ -182,8 +182,10 @@ const char* compressionName(Compression c) {
 
 /// Hash of the coefficients as a reader will see them (SPEC §6.3): SHA-256 of
 /// Field::coefficients as little-endian IEEE float32 in its sample-major order.
-/// With float16 storage the writer hashes the values after half rounding.
-std::string coefficientHash(const std::vector<float>& values, bool roundToHalf) {
+/// The writer hashes the values of grids saved as half after half rounding
+/// (`roundToHalf[n]` for coefficient n; Field's order puts it at index mod N).
+std::string coefficientHash(const std::vector<float>& values, const std::vector<bool>& roundToHalf) {
+    const std::size_t nCoeff = roundToHalf.size();
     Sha256 hash;
     constexpr std::size_t kChunk = 4096;
     std::uint32_t words[kChunk];
@@ -192,7 +194,7 @@ std::string coefficientHash(const std::vector<float>& values, bool roundToHalf) 
         const std::size_t count = std::min(kChunk, values.size() - start);
         for (std::size_t n = 0; n < count; ++n) {
             float v = values[start + n];
-            if (roundToHalf) v = float(openvdb::math::half(v)); // the conversion OpenVDB's writer applies
+            if (roundToHalf[(start + n) % nCoeff]) v = float(openvdb::math::half(v)); // the conversion OpenVDB's writer applies
             std::memcpy(&words[n], &v, 4);
             for (int b = 0; b < 4; ++b) bytes[4 * n + b] = std::uint8_t(words[n] >> (8 * b));
         }
@@ -653,9 +655,11 @@ FieldWriteResult writeField(const Field& input, const std::string& path, const F
     if (!std::isfinite(epsilon) || epsilon < 0)
         throw Error(path + ": relative tolerance " + std::to_string(epsilon) + " must be finite and ≥ 0");
     initializeOpenVdb();
-    bool half = options.precision == StoragePrecision::Float16;
+    const bool wantHalf = options.precision == StoragePrecision::Float16;
     FieldWriteResult result;
     result.quantizationTolerance = input.metadata.quantizationTolerance;
+    // Precision per grid (SPEC §6.5): OpenVDB records half storage per grid.
+    std::vector<bool> halfGrids(std::size_t(input.coefficientCount()), wantHalf);
 
     // Error-bounded quantisation (SPEC §6.7) works on a copy; the caller's
     // field stays as baked.
@@ -663,18 +667,18 @@ FieldWriteResult writeField(const Field& input, const std::string& path, const F
     const Field* toWrite = &input;
     if (epsilon > 0) {
         quantized = input;
-        QuantizationResult q = quantizeCoefficients(quantized, epsilon, half);
-        if (!q.fits) {
-            half = false; // float16 cannot meet the bound somewhere: the bound wins
-            q = quantizeCoefficients(quantized, epsilon, false);
-        }
+        // A grid where half rounding alone breaks the bound in some shell is
+        // stored as float32 (the bound wins); the others as half.
+        if (wantHalf) halfGrids = halfMeetsBound(input, epsilon);
+        const QuantizationResult q = quantizeCoefficients(quantized, epsilon, halfGrids);
+        if (!q.fits) throw Error(path + ": internal error: quantisation missed the bound of a float16 grid");
         result.quantizationChangedValues = q.changed;
         // Second rounding of an already quantised field: the errors add, and
         // its D moved by at most ε₀·D, hence ε₀ + ε + ε₀·ε.
         const double before = input.metadata.quantizationTolerance;
         if (q.changed) result.quantizationTolerance = before + epsilon + before * epsilon;
         toWrite = &quantized;
-    } else if (half && result.quantizationTolerance > 0) {
+    } else if (wantHalf && result.quantizationTolerance > 0) {
         // Plain half rounding on top of a quantised field voids its bound,
         // unless every value is already a half.
         for (const float v : input.coefficients)
@@ -683,12 +687,15 @@ FieldWriteResult writeField(const Field& input, const std::string& path, const F
                 break;
             }
     }
+    const bool half = std::find(halfGrids.begin(), halfGrids.end(), true) != halfGrids.end();
     result.precision = half ? StoragePrecision::Float16 : StoragePrecision::Float32;
+    result.gridSavedAsHalf = halfGrids;
     const Field& field = *toWrite;
-    if (half) {
+    {
         // Beyond ±65504 a half is infinite and the file would fail validation on read.
+        const std::size_t nCoeff = std::size_t(field.coefficientCount());
         for (std::size_t n = 0; n < field.coefficients.size(); ++n)
-            if (!std::isfinite(float(openvdb::math::half(field.coefficients[n]))))
+            if (halfGrids[n % nCoeff] && !std::isfinite(float(openvdb::math::half(field.coefficients[n]))))
                 throw Error(path + ": coefficient " + std::to_string(field.coefficients[n]) +
                             " is outside the float16 range (|x| < 65520); write float32 storage");
     }
@@ -720,7 +727,7 @@ FieldWriteResult writeField(const Field& input, const std::string& path, const F
                 fill(openvdb::FloatGrid::create(0.0f), [&](const float* s) { return s[n]; });
             (void)stride;
             base->setName(gridName(n));
-            base->setSaveFloatAsHalf(half);
+            base->setSaveFloatAsHalf(halfGrids[std::size_t(n)]);
             grids.push_back(base);
         }
 
@@ -756,7 +763,7 @@ FieldWriteResult writeField(const Field& input, const std::string& path, const F
         meta.insertMeta(kKeyFarFieldRadius, openvdb::DoubleMetadata(m.farFieldRadius));
         meta.insertMeta(kKeyStorage, openvdb::StringMetadata(half ? "float16" : "float32"));
         meta.insertMeta(kKeyCompression, openvdb::StringMetadata(compressionName(options.compression)));
-        meta.insertMeta(kKeyCoefficientSha256, openvdb::StringMetadata(coefficientHash(field.coefficients, half)));
+        meta.insertMeta(kKeyCoefficientSha256, openvdb::StringMetadata(coefficientHash(field.coefficients, halfGrids)));
         // Only when quantised, so lossless files keep the bytes of earlier builds.
         if (result.quantizationTolerance > 0)
             meta.insertMeta(kKeyQuantizationTolerance, openvdb::DoubleMetadata(result.quantizationTolerance));
@@ -906,7 +913,7 @@ Field readField(const std::string& path) {
             }
         }
         if (!header.coefficientSha256.empty() &&
-            coefficientHash(field.coefficients, false) != header.coefficientSha256)
+            coefficientHash(field.coefficients, std::vector<bool>(std::size_t(field.coefficientCount()), false)) != header.coefficientSha256)
             throw Error(path + ": coefficients do not match " + kKeyCoefficientSha256 +
                         " (the file is corrupted)");
     });

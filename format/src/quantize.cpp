@@ -46,73 +46,112 @@ double shellMeanAbsDc(const Field& field, int shell, int channel) {
     return sum / double(perShell);
 }
 
-QuantizationResult quantizeCoefficients(Field& field, double relativeTolerance, bool toHalf) {
+std::vector<bool> halfMeetsBound(const Field& field, double relativeTolerance) {
     if (!(relativeTolerance >= 0) || !std::isfinite(relativeTolerance))
         throw Error("quantisation of " + field.metadata.nodeName + ": relative tolerance " +
                     std::to_string(relativeTolerance) + " must be finite and ≥ 0");
+    const std::size_t perShell = std::size_t(field.layout.nTheta) * std::size_t(field.layout.nPhi);
+    const int nCoeff = field.coefficientCount();
+    std::vector<bool> fits(std::size_t(nCoeff), true);
+    for (int shell = 0; shell < field.layout.nShells; ++shell)
+        for (int c = 0; c < field.channelCount(); ++c) {
+            const double bound = relativeTolerance * shellMeanAbsDc(field, shell, c);
+            for (std::size_t s = 0; s < perShell; ++s) {
+                const std::size_t base = baseIndex(field, shell, s, c);
+                for (int n = 0; n < nCoeff; ++n) {
+                    const double x = double(field.coefficients[base + std::size_t(n)]);
+                    // The nearest half is the best any step can give (the same
+                    // test quantizeCoefficients makes before its step search).
+                    if (fits[std::size_t(n)] && !(std::abs(roundedToHalf(x) - x) <= bound)) fits[std::size_t(n)] = false;
+                }
+            }
+        }
+    return fits;
+}
+
+QuantizationResult quantizeCoefficients(Field& field, double relativeTolerance, bool toHalf) {
+    return quantizeCoefficients(field, relativeTolerance, std::vector<bool>(std::size_t(field.coefficientCount()), toHalf));
+}
+
+QuantizationResult quantizeCoefficients(Field& field, double relativeTolerance, const std::vector<bool>& halfGrids) {
+    if (!(relativeTolerance >= 0) || !std::isfinite(relativeTolerance))
+        throw Error("quantisation of " + field.metadata.nodeName + ": relative tolerance " +
+                    std::to_string(relativeTolerance) + " must be finite and ≥ 0");
+    if (halfGrids.size() != std::size_t(field.coefficientCount()))
+        throw Error("quantisation of " + field.metadata.nodeName + ": " + std::to_string(halfGrids.size()) +
+                    " grid precisions given for " + std::to_string(field.coefficientCount()) + " coefficients");
     QuantizationResult result;
     const std::size_t perShell = std::size_t(field.layout.nTheta) * std::size_t(field.layout.nPhi);
-    const std::size_t nCoeff = std::size_t(field.coefficientCount());
+    const int nCoeff = field.coefficientCount();
     std::vector<float> out = field.coefficients;
-    std::vector<float> candidate(perShell * nCoeff);
-    auto stored = [&](double y) { return toHalf ? roundedToHalf(y) : double(float(y)); };
+    std::vector<double> x(perShell);
+    std::vector<float> candidate(perShell);
 
     for (int shell = 0; shell < field.layout.nShells; ++shell)
         for (int c = 0; c < field.channelCount(); ++c) {
-            // The shell's values, gathered so that each attempt is one tight loop.
-            std::vector<double> x(perShell * nCoeff);
-            for (std::size_t s = 0; s < perShell; ++s)
-                for (std::size_t n = 0; n < nCoeff; ++n)
-                    x[s * nCoeff + n] = double(field.coefficients[baseIndex(field, shell, s, c) + n]);
             const double d = shellMeanAbsDc(field, shell, c);
             const double bound = relativeTolerance * d;
+            // One step per shell, channel and coefficient: each grid has its
+            // own precision, and a coarse float32 grid (the DC) must not force
+            // a finer step on the others.
+            for (int n = 0; n < nCoeff; ++n) {
+                const bool half = halfGrids[std::size_t(n)];
+                auto stored = [&](double y) { return half ? roundedToHalf(y) : double(float(y)); };
+                for (std::size_t s = 0; s < perShell; ++s)
+                    x[s] = double(field.coefficients[baseIndex(field, shell, s, c) + std::size_t(n)]);
 
-            // Tries step q (0: no rounding, only the storage conversion);
-            // on success the stored values are in `candidate`.
-            auto attempt = [&](double q) {
-                for (std::size_t n = 0; n < x.size(); ++n) {
-                    const double y = q > 0 ? std::round(x[n] / q) * q : x[n];
-                    const double z = stored(y);
-                    if (!(std::abs(z - x[n]) <= bound)) return false;
-                    candidate[n] = float(z);
-                }
-                return true;
-            };
+                // Tries step q (0: no rounding, only the storage conversion);
+                // on success the stored values are in `candidate`.
+                auto attempt = [&](double q) {
+                    for (std::size_t s = 0; s < perShell; ++s) {
+                        const double y = q > 0 ? std::round(x[s] / q) * q : x[s];
+                        const double z = stored(y);
+                        if (!(std::abs(z - x[s]) <= bound)) return false;
+                        candidate[s] = float(z);
+                    }
+                    return true;
+                };
 
-            bool done = false;
-            if (!(bound > 0) || !std::isfinite(bound)) {
-                done = attempt(0); // exact (float32 always; half only for exact halves)
-            } else if (!attempt(0)) {
-                // The nearest half is the best any step can give: if it misses
-                // the bound, no quantisation makes float16 fit.
-                done = false;
-            } else {
-                const double q0 = powerOfTwoFloor(2 * bound);
-                // Already on a grid the search could have produced: keep it.
-                const double finest = std::ldexp(q0, -(kMaxHalvings + 1));
-                bool onGrid = true;
-                for (std::size_t n = 0; n < x.size() && onGrid; ++n)
-                    onGrid = std::fmod(x[n], finest) == 0 && stored(x[n]) == x[n];
-                if (onGrid) {
-                    for (std::size_t n = 0; n < x.size(); ++n) candidate[n] = float(x[n]);
-                    done = true;
+                bool done = false;
+                if (!(bound > 0) || !std::isfinite(bound)) {
+                    done = attempt(0); // exact (float32 always; half only for exact halves)
+                } else if (!attempt(0)) {
+                    // The nearest half is the best any step can give: if it
+                    // misses the bound, no quantisation makes float16 fit.
+                    done = false;
+                } else {
+                    const double q0 = powerOfTwoFloor(2 * bound);
+                    // Half grid already on a grid the search could have
+                    // produced: keep it (a coarser step might fit the rounded
+                    // values and move them). Not for float32 grids: their
+                    // search stops at q0 (unless float32 rounding of values
+                    // beyond 2^23 steps needs more), which leaves values on
+                    // q0's grid unchanged, while the finest grid would accept
+                    // raw float32 values of large magnitude unquantised.
+                    const double finest = std::ldexp(q0, -(kMaxHalvings + 1));
+                    bool onGrid = half;
+                    for (std::size_t s = 0; s < perShell && onGrid; ++s)
+                        onGrid = std::fmod(x[s], finest) == 0 && stored(x[s]) == x[s];
+                    if (onGrid) {
+                        for (std::size_t s = 0; s < perShell; ++s) candidate[s] = float(x[s]);
+                        done = true;
+                    }
+                    for (int h = 0; h <= kMaxHalvings && !done; ++h) done = attempt(std::ldexp(q0, -h));
+                    if (!done) done = attempt(0); // plain rounding, known to fit
                 }
-                for (int h = 0; h <= kMaxHalvings && !done; ++h) done = attempt(std::ldexp(q0, -h));
-                if (!done) done = attempt(0); // plain rounding, known to fit
-            }
-            if (!done) {
-                result.fits = false;
-                result.changed = false;
-                return result; // field untouched
-            }
-            for (std::size_t s = 0; s < perShell; ++s)
-                for (std::size_t n = 0; n < nCoeff; ++n) {
-                    float& target = out[baseIndex(field, shell, s, c) + n];
-                    const float value = candidate[s * nCoeff + n];
+                if (!done) {
+                    result.fits = false;
+                    result.changed = false;
+                    return result; // field untouched
+                }
+                for (std::size_t s = 0; s < perShell; ++s) {
+                    float& target = out[baseIndex(field, shell, s, c) + std::size_t(n)];
+                    const float value = candidate[s];
                     // Bitwise comparison: -0 vs 0 is a change of bytes.
                     if (std::signbit(target) != std::signbit(value) || target != value) result.changed = true;
                     target = value;
                 }
+            }
         }
     field.coefficients = std::move(out);
     return result;

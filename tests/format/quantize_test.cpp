@@ -229,6 +229,74 @@ TEST(QuantizedWrite, HalfWhereItFitsDeterministicAndIdempotent) {
     EXPECT_EQ(readField((dir / "d.oof.vdb").string()).metadata.quantizationTolerance, kTolerance);
 }
 
+TEST(QuantizedWrite, PrecisionIsChosenPerGrid) {
+    const fs::path dir = freshDir("mixed");
+    // Every grid fits float16 except sh_05, whose values reach ~13× the
+    // shell's mean |DC|: beyond 2048 steps of ε·D, so half's 11-bit
+    // significand alone misses the bound there (the DC and band-1 grids of a
+    // real SRF are like this). Only that grid may stay float32.
+    Field exact = halfFriendlyField(FieldKind::SourceRadiance, 8);
+    constexpr int kWide = 5;
+    const std::size_t nCoeff = std::size_t(exact.coefficientCount());
+    for (std::size_t s = 0; s < exact.coefficients.size(); ++s)
+        if (s % nCoeff == kWide) exact.coefficients[s] *= 40.0f;
+    std::vector<bool> expected(nCoeff, true);
+    expected[kWide] = false;
+    EXPECT_EQ(halfMeetsBound(exact, kTolerance), expected);
+
+    const FieldWriteOptions options{StoragePrecision::Float16, Compression::Blosc, kTolerance};
+    const FieldWriteResult result = writeField(exact, (dir / "a.srf.vdb").string(), options);
+    EXPECT_EQ(result.precision, StoragePrecision::Float16); // haze:storage: some grid is half
+    EXPECT_EQ(result.gridSavedAsHalf, expected);
+    EXPECT_EQ(result.quantizationTolerance, kTolerance);
+    EXPECT_NE(slurp(dir / "a.srf.vdb").find("float16"), std::string::npos);
+
+    // Reported per grid without loading coefficients.
+    const FieldFileInfo info = readFieldInfo((dir / "a.srf.vdb").string());
+    ASSERT_EQ(info.grids.size(), nCoeff);
+    for (std::size_t n = 0; n < nCoeff; ++n) EXPECT_EQ(info.grids[n].savedAsHalf, expected[n]) << info.grids[n].name;
+
+    // readField verifies haze:coefficient_sha256, which the writer computed
+    // with half rounding on the half grids only; every shell meets the bound,
+    // and the half grids hold exact halves.
+    const Field back = readField((dir / "a.srf.vdb").string());
+    expectBoundHolds(exact, back, kTolerance, "mixed file");
+    for (std::size_t s = 0; s < back.coefficients.size(); ++s)
+        if (expected[s % nCoeff]) {
+            const float v = back.coefficients[s];
+            ASSERT_EQ(float(openvdb::math::half(v)), v) << "coefficient " << s % nCoeff << " is not a half";
+        }
+
+    // Deterministic, and a rewrite with the same options moves nothing.
+    writeField(exact, (dir / "b.srf.vdb").string(), options);
+    EXPECT_EQ(slurp(dir / "a.srf.vdb"), slurp(dir / "b.srf.vdb")) << "same input, different bytes";
+    const FieldWriteResult again = writeField(back, (dir / "c.srf.vdb").string(), options);
+    EXPECT_FALSE(again.quantizationChangedValues);
+    EXPECT_EQ(again.gridSavedAsHalf, expected);
+    EXPECT_EQ(slurp(dir / "a.srf.vdb"), slurp(dir / "c.srf.vdb"));
+
+    // Float32 requested: no grid is half.
+    const FieldWriteResult f32 =
+        writeField(exact, (dir / "d.srf.vdb").string(), {StoragePrecision::Float32, Compression::Blosc, kTolerance});
+    EXPECT_EQ(f32.precision, StoragePrecision::Float32);
+    EXPECT_EQ(f32.gridSavedAsHalf, std::vector<bool>(nCoeff, false));
+    for (const GridInfo& g : readFieldInfo((dir / "d.srf.vdb").string()).grids) EXPECT_FALSE(g.savedAsHalf) << g.name;
+}
+
+TEST(Quantize, GridPrecisionsMustMatchTheCoefficients) {
+    Field f = halfFriendlyField(FieldKind::ObjectOcclusion, 9);
+    const std::string message = [&] {
+        try {
+            quantizeCoefficients(f, kTolerance, std::vector<bool>(3, true));
+        } catch (const Error& e) {
+            return std::string(e.what());
+        }
+        return std::string("no error");
+    }();
+    EXPECT_NE(message.find("3 grid precisions given for 16 coefficients"), std::string::npos) << message;
+    EXPECT_THROW(halfMeetsBound(f, -1), Error);
+}
+
 TEST(QuantizedWrite, SmoothFieldLosesItsLowBitsAndShrinks) {
     const fs::path dir = freshDir("smooth");
     // A smooth field whose coefficients stay within 4·D of each shell's mean

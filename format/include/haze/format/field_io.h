@@ -20,18 +20,22 @@ struct FieldWriteOptions {
     /// ε ≥ 0 of error-bounded quantisation (format/SPEC.md §6.7). 0: lossless
     /// (float32) or plain half rounding (float16). > 0: before storing, every
     /// shell's coefficients are rounded to a power-of-two step so that each
-    /// stored value (after float16 rounding, with Float16) is within ε·D of
+    /// stored value (after float16 rounding, for a half grid) is within ε·D of
     /// the input, D = mean |DC| of that shell and channel (quantizeCoefficients
-    /// in quantize.h); the low bits become zero and Blosc compresses them.
-    /// With Float16, a field where half rounding alone breaks the bound in
-    /// some shell is written as float32 instead (the bound wins; the result
-    /// says which precision was used). 1e-3 is what haze-bake uses.
+    /// in quantize.h); the low bits become zero and the file compresses better.
+    /// With Float16, precision is chosen per grid: a coefficient grid where
+    /// half rounding alone breaks the bound in some shell is written as float32
+    /// (the bound wins), the others as half (halfMeetsBound in quantize.h; the
+    /// result says which). 1e-3 is what haze-bake uses.
     double relativeTolerance = 0;
 };
 
 /// What writeField() did.
 struct FieldWriteResult {
-    StoragePrecision precision = StoragePrecision::Float32; ///< as stored (`haze:storage`)
+    /// `haze:storage` as written: Float16 when at least one grid is saved as half.
+    StoragePrecision precision = StoragePrecision::Float32;
+    /// Per coefficient grid sh_NN: saved as half (OpenVDB's is_saved_as_half_float).
+    std::vector<bool> gridSavedAsHalf;
     /// `haze:quantization_tolerance` as written: the bound relative to the
     /// unquantised bake, including any quantisation the input already carried
     /// (FieldMetadata::quantizationTolerance); 0 when the key is absent.
