@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -115,6 +116,30 @@ TEST(Info, TextReportNamesTheEssentials) {
                                  "3 shells x 2 theta x 4 phi = 24 samples", "sh_08  vec3s  24 voxels",
                                  "l=1  0.1875 0.1875 0.1875", "studio:tag = \"hero\"", "validation:        OK"})
         EXPECT_NE(report.output.find(fragment), std::string::npos) << fragment << " missing from:\n" << report.output;
+}
+
+TEST(Info, MixedPrecisionFileReportsEachGrid) {
+    // Quantised float16 with ε = 1e-3: sh_04 holds values ~5× the shell's DC,
+    // where half's spacing (2⁻⁸·DC) misses the bound, so only sh_04 is float32
+    // (format/SPEC.md §6.5).
+    Field f = knownSrf();
+    for (std::size_t s = 0; s < f.layout.sampleCount(); ++s)
+        for (int c = 0; c < 3; ++c) {
+            float* p = f.coefficients.data() + s * 27 + std::size_t(c) * 9;
+            p[4] = p[0] * (5.0013f + 0.01f * float(s));
+        }
+    const fs::path path = freshDir("mixed") / "lamp.srf.vdb";
+    const FieldWriteResult written = writeField(f, path.string(), {StoragePrecision::Float16, Compression::Blosc, 1e-3});
+    ASSERT_EQ(written.gridSavedAsHalf, std::vector<bool>({true, true, true, true, false, true, true, true, true}));
+
+    const InfoReport text = describeFieldFile(path.string());
+    EXPECT_TRUE(text.valid) << text.problem;
+    for (const char* fragment : {"haze-field 1.0, mixed (8 of 9 grids float16) quantized", "sh_03  vec3s  24 voxels  [0,0,0]-[2,1,3]  half",
+                                 "sh_04  vec3s  24 voxels  [0,0,0]-[2,1,3]  min"})
+        EXPECT_NE(text.output.find(fragment), std::string::npos) << fragment << " missing from:\n" << text.output;
+    const auto j = nlohmann::json::parse(describeFieldFile(path.string(), {true, true}).output);
+    EXPECT_EQ(j["storage"], "mixed");
+    for (int n = 0; n < 9; ++n) EXPECT_EQ(j["grids"][n]["saved_as_half"], n != 4) << n;
 }
 
 TEST(Info, CorruptedCoefficientsMakeAnInvalidReport) {

@@ -64,6 +64,13 @@ std::string storageOf(const FieldFileInfo& info) {
     return half == 0 ? "float32" : (std::size_t(half) == info.grids.size() ? "float16" : "mixed");
 }
 
+/// " (k of N grids float16)" for a file that mixes precisions (format/SPEC.md §6.5).
+std::string halfGridCount(const FieldFileInfo& info) {
+    const auto half = std::count_if(info.grids.begin(), info.grids.end(), [](const GridInfo& g) { return g.savedAsHalf; });
+    if (half == 0 || std::size_t(half) == info.grids.size()) return "";
+    return " (" + std::to_string(half) + " of " + std::to_string(info.grids.size()) + " grids float16)";
+}
+
 Json toJson(const FieldFileInfo& info, const Statistics* stats, bool valid, const std::vector<ValidationIssue>& issues,
             bool dataChecked) {
     const Field& f = info.header;
@@ -157,7 +164,7 @@ std::string toText(const FieldFileInfo& info, const Statistics* stats, bool vali
     std::ostringstream o;
     o << "file:              " << info.path << " (" << info.fileSizeBytes << " bytes)\n";
     o << "format:            " << kFieldFormatName << " " << info.versionMajor << "." << info.versionMinor << ", "
-      << storageOf(info)
+      << storageOf(info) << halfGridCount(info)
       << (m.quantizationTolerance > 0 ? " quantized (error <= " + number(m.quantizationTolerance) + " x shell mean |DC|)"
                                        : std::string())
       << ", " << (info.compression.empty() ? "unknown" : info.compression) << " compression\n";
