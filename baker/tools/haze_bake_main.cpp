@@ -115,7 +115,7 @@ int main(int argc, char** argv) {
     std::string storage = "quantized";
     app.add_option("--storage", storage,
                    "Coefficient storage: quantized (error ≤ --tolerance × each shell's mean |DC|, half rounding "
-                   "included; float16 where that holds, else float32; Blosc), float16 (plain half: |error| ≤ "
+                   "included; per coefficient grid float16 where that holds, else float32; Blosc), float16 (plain half: |error| ≤ "
                    "2^-11·|x|) or float32 (lossless)")
         ->default_val("quantized")
         ->check(CLI::IsMember({"quantized", "float16", "float32"}));

@@ -633,8 +633,8 @@ private:
         if (cancelled()) throw Error(where + ": bake cancelled before " + t.path + " was written");
         const auto writeStart = Clock::now();
         FieldWriteOptions options;
-        // Quantised storage tries float16 first; the writer falls back to
-        // float32 when half rounding alone would break the bound somewhere.
+        // Quantised storage asks for float16; the writer keeps float32 for
+        // each grid where half rounding alone would break the bound somewhere.
         options.precision = p.halfStorage || p.storageTolerance > 0 ? StoragePrecision::Float16
                                                                     : StoragePrecision::Float32;
         options.relativeTolerance = p.storageTolerance;

@@ -43,8 +43,8 @@ struct BakeParameters {
     /// storage_tolerance: ε of error-bounded quantisation (format/SPEC.md §6.7),
     /// 0..0.01. > 0 (the default): every stored coefficient is within ε·D of
     /// the bake, D = mean |DC| of its shell and channel, half rounding
-    /// included; stored as float16 where that holds in every shell, else
-    /// float32; Blosc. 0: lossless float32, or plain float16 with halfStorage.
+    /// included; each coefficient grid stored as float16 where that holds in
+    /// every shell, else float32; Blosc. 0: lossless float32, or plain float16 with halfStorage.
     double storageTolerance = 1e-3;
     bool halfStorage = false;       ///< half: with storage_tolerance 0, plain float16 (|error| ≤ 2⁻¹¹·|x|)
     std::vector<std::string> only;  ///< only: object names to bake; empty: all
