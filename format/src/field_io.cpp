@@ -20,6 +20,7 @@
 #include "haze/format/atomic_file.h"
 #include "haze/format/error.h"
 #include "haze/format/hash.h"
+#include "haze/format/quantize.h"
 #include "haze/format/sh.h"
 #include "haze/format/version.h"
 
@@ -60,6 +61,7 @@ constexpr const char* kKeyStorage = "haze:storage";
 constexpr const char* kKeyCompression = "haze:compression";
 constexpr const char* kKeyCoefficientSha256 = "haze:coefficient_sha256";
 constexpr const char* kKeyGridSha256 = "haze:grid_sha256";
+constexpr const char* kKeyQuantizationTolerance = "haze:quantization_tolerance";
 
 constexpr const char* kShBasisName = "real-orthonormal-condon-shortley-zpolar";
 constexpr const char* kRadialSpacingGeometric = "geometric";
@@ -74,7 +76,7 @@ const std::set<std::string>& reservedKeys() {
         kKeyPolarAxis, kKeyAzimuthZero, kKeySigmaT, kKeyWorldFromObject, kKeySourceFile, kKeyNodeName,
         kKeySourceMeshHash, kKeyBakeParametersHash, kKeyBakeParameters, kKeyGenerator, kKeyRaysPerSample,
         kKeyProjectionNoise, kKeyFarField, kKeyFarFieldRadius, kKeyStorage, kKeyCompression,
-        kKeyCoefficientSha256, kKeyGridSha256};
+        kKeyCoefficientSha256, kKeyGridSha256, kKeyQuantizationTolerance};
     return keys;
 }
 
@@ -180,8 +182,10 @@ const char* compressionName(Compression c) {
 
 /// Hash of the coefficients as a reader will see them (SPEC §6.3): SHA-256 of
 /// Field::coefficients as little-endian IEEE float32 in its sample-major order.
-/// With float16 storage the writer hashes the values after half rounding.
-std::string coefficientHash(const std::vector<float>& values, bool roundToHalf) {
+/// The writer hashes the values of grids saved as half after half rounding
+/// (`roundToHalf[n]` for coefficient n; Field's order puts it at index mod N).
+std::string coefficientHash(const std::vector<float>& values, const std::vector<bool>& roundToHalf) {
+    const std::size_t nCoeff = roundToHalf.size();
     Sha256 hash;
     constexpr std::size_t kChunk = 4096;
     std::uint32_t words[kChunk];
@@ -190,7 +194,7 @@ std::string coefficientHash(const std::vector<float>& values, bool roundToHalf) 
         const std::size_t count = std::min(kChunk, values.size() - start);
         for (std::size_t n = 0; n < count; ++n) {
             float v = values[start + n];
-            if (roundToHalf) v = float(openvdb::math::half(v)); // the conversion OpenVDB's writer applies
+            if (roundToHalf[(start + n) % nCoeff]) v = float(openvdb::math::half(v)); // the conversion OpenVDB's writer applies
             std::memcpy(&words[n], &v, 4);
             for (int b = 0; b < 4; ++b) bytes[4 * n + b] = std::uint8_t(words[n] >> (8 * b));
         }
@@ -307,6 +311,7 @@ VersionedHeader parseHeader(openvdb::MetaMap meta, const std::string& path) {
         throw Error(path + ": metadata " + kKeyFarField + " = \"" + farField +
                     "\" is not supported (expected \"none\" or \"cap\")");
     m.farFieldRadius = optionalMeta<double>(meta, kKeyFarFieldRadius, path, 0.0);
+    m.quantizationTolerance = optionalMeta<double>(meta, kKeyQuantizationTolerance, path, 0.0);
 
     const std::string storage = requiredMeta<std::string>(meta, kKeyStorage, path);
     if (storage != "float32" && storage != "float16")
@@ -635,23 +640,62 @@ static void makeFileUuidDeterministic(const std::string& temporary, const std::s
     if (std::fclose(f) != 0 || !ok) throw Error(path + ": write failed while finalising " + temporary);
 }
 
-void writeField(const Field& field, const std::string& path, const FieldWriteOptions& options) {
-    const auto issues = validate(field);
+FieldWriteResult writeField(const Field& input, const std::string& path, const FieldWriteOptions& options) {
+    const auto issues = validate(input);
     if (!issues.empty()) {
         std::string message = path + ": refusing to write an invalid field: " + issues.front().where + ": " +
                               issues.front().message;
         if (issues.size() > 1) message += " (and " + std::to_string(issues.size() - 1) + " more)";
         throw Error(message);
     }
-    for (const auto& [key, value] : field.metadata.extra)
+    for (const auto& [key, value] : input.metadata.extra)
         if (reservedKeys().count(key))
             throw Error(path + ": metadata extra key " + key + " collides with a key the format defines");
+    const double epsilon = options.relativeTolerance;
+    if (!std::isfinite(epsilon) || epsilon < 0)
+        throw Error(path + ": relative tolerance " + std::to_string(epsilon) + " must be finite and ≥ 0");
     initializeOpenVdb();
-    const bool half = options.precision == StoragePrecision::Float16;
-    if (half) {
+    const bool wantHalf = options.precision == StoragePrecision::Float16;
+    FieldWriteResult result;
+    result.quantizationTolerance = input.metadata.quantizationTolerance;
+    // Precision per grid (SPEC §6.5): OpenVDB records half storage per grid.
+    std::vector<bool> halfGrids(std::size_t(input.coefficientCount()), wantHalf);
+
+    // Error-bounded quantisation (SPEC §6.7) works on a copy; the caller's
+    // field stays as baked.
+    Field quantized;
+    const Field* toWrite = &input;
+    if (epsilon > 0) {
+        quantized = input;
+        // A grid where half rounding alone breaks the bound in some shell is
+        // stored as float32 (the bound wins); the others as half.
+        if (wantHalf) halfGrids = halfMeetsBound(input, epsilon);
+        const QuantizationResult q = quantizeCoefficients(quantized, epsilon, halfGrids);
+        if (!q.fits) throw Error(path + ": internal error: quantisation missed the bound of a float16 grid");
+        result.quantizationChangedValues = q.changed;
+        // Second rounding of an already quantised field: the errors add, and
+        // its D moved by at most ε₀·D, hence ε₀ + ε + ε₀·ε.
+        const double before = input.metadata.quantizationTolerance;
+        if (q.changed) result.quantizationTolerance = before + epsilon + before * epsilon;
+        toWrite = &quantized;
+    } else if (wantHalf && result.quantizationTolerance > 0) {
+        // Plain half rounding on top of a quantised field voids its bound,
+        // unless every value is already a half.
+        for (const float v : input.coefficients)
+            if (float(openvdb::math::half(v)) != v) {
+                result.quantizationTolerance = 0;
+                break;
+            }
+    }
+    const bool half = std::find(halfGrids.begin(), halfGrids.end(), true) != halfGrids.end();
+    result.precision = half ? StoragePrecision::Float16 : StoragePrecision::Float32;
+    result.gridSavedAsHalf = halfGrids;
+    const Field& field = *toWrite;
+    {
         // Beyond ±65504 a half is infinite and the file would fail validation on read.
+        const std::size_t nCoeff = std::size_t(field.coefficientCount());
         for (std::size_t n = 0; n < field.coefficients.size(); ++n)
-            if (!std::isfinite(float(openvdb::math::half(field.coefficients[n]))))
+            if (halfGrids[n % nCoeff] && !std::isfinite(float(openvdb::math::half(field.coefficients[n]))))
                 throw Error(path + ": coefficient " + std::to_string(field.coefficients[n]) +
                             " is outside the float16 range (|x| < 65520); write float32 storage");
     }
@@ -683,7 +727,7 @@ void writeField(const Field& field, const std::string& path, const FieldWriteOpt
                 fill(openvdb::FloatGrid::create(0.0f), [&](const float* s) { return s[n]; });
             (void)stride;
             base->setName(gridName(n));
-            base->setSaveFloatAsHalf(half);
+            base->setSaveFloatAsHalf(halfGrids[std::size_t(n)]);
             grids.push_back(base);
         }
 
@@ -719,7 +763,10 @@ void writeField(const Field& field, const std::string& path, const FieldWriteOpt
         meta.insertMeta(kKeyFarFieldRadius, openvdb::DoubleMetadata(m.farFieldRadius));
         meta.insertMeta(kKeyStorage, openvdb::StringMetadata(half ? "float16" : "float32"));
         meta.insertMeta(kKeyCompression, openvdb::StringMetadata(compressionName(options.compression)));
-        meta.insertMeta(kKeyCoefficientSha256, openvdb::StringMetadata(coefficientHash(field.coefficients, half)));
+        meta.insertMeta(kKeyCoefficientSha256, openvdb::StringMetadata(coefficientHash(field.coefficients, halfGrids)));
+        // Only when quantised, so lossless files keep the bytes of earlier builds.
+        if (result.quantizationTolerance > 0)
+            meta.insertMeta(kKeyQuantizationTolerance, openvdb::DoubleMetadata(result.quantizationTolerance));
         // Patched after writing, once the grid sections' bytes exist (SPEC §6.3);
         // the placeholder has the final length so no offset moves.
         std::string gridHashPlaceholder;
@@ -759,6 +806,7 @@ void writeField(const Field& field, const std::string& path, const FieldWriteOpt
             });
         });
     });
+    return result;
 }
 
 FieldFileInfo readFieldInfo(const std::string& path) {
@@ -865,7 +913,7 @@ Field readField(const std::string& path) {
             }
         }
         if (!header.coefficientSha256.empty() &&
-            coefficientHash(field.coefficients, false) != header.coefficientSha256)
+            coefficientHash(field.coefficients, std::vector<bool>(std::size_t(field.coefficientCount()), false)) != header.coefficientSha256)
             throw Error(path + ": coefficients do not match " + kKeyCoefficientSha256 +
                         " (the file is corrupted)");
     });

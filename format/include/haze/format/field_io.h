@@ -17,13 +17,39 @@ enum class Compression { Blosc, Zip, None };
 struct FieldWriteOptions {
     StoragePrecision precision = StoragePrecision::Float32;
     Compression compression = Compression::Blosc;
+    /// ε ≥ 0 of error-bounded quantisation (format/SPEC.md §6.7). 0: lossless
+    /// (float32) or plain half rounding (float16). > 0: before storing, every
+    /// shell's coefficients are rounded to a power-of-two step so that each
+    /// stored value (after float16 rounding, for a half grid) is within ε·D of
+    /// the input, D = mean |DC| of that shell and channel (quantizeCoefficients
+    /// in quantize.h); the low bits become zero and the file compresses better.
+    /// With Float16, precision is chosen per grid: a coefficient grid where
+    /// half rounding alone breaks the bound in some shell is written as float32
+    /// (the bound wins), the others as half (halfMeetsBound in quantize.h; the
+    /// result says which). 1e-3 is what haze-bake uses.
+    double relativeTolerance = 0;
+};
+
+/// What writeField() did.
+struct FieldWriteResult {
+    /// `haze:storage` as written: Float16 when at least one grid is saved as half.
+    StoragePrecision precision = StoragePrecision::Float32;
+    /// Per coefficient grid sh_NN: saved as half (OpenVDB's is_saved_as_half_float).
+    std::vector<bool> gridSavedAsHalf;
+    /// `haze:quantization_tolerance` as written: the bound relative to the
+    /// unquantised bake, including any quantisation the input already carried
+    /// (FieldMetadata::quantizationTolerance); 0 when the key is absent.
+    double quantizationTolerance = 0;
+    bool quantizationChangedValues = false; ///< some coefficient was rounded
 };
 
 /// Writes `field` to `path` atomically: a unique temporary file in the same
 /// folder, then rename(); on any failure the temporary is removed and an
 /// existing file at `path` is untouched. Throws haze::Error naming the path.
-/// Refuses a field that fails validate().
-void writeField(const Field& field, const std::string& path, const FieldWriteOptions& options = {});
+/// Refuses a field that fails validate(), a negative or non-finite
+/// relativeTolerance, and (without a tolerance) float16 values beyond the
+/// half range. The same field and options always give the same bytes.
+FieldWriteResult writeField(const Field& field, const std::string& path, const FieldWriteOptions& options = {});
 
 /// Reads a whole field. Throws haze::Error naming the path for a missing,
 /// truncated or corrupted file, a file that is not a haze field, an unknown
