@@ -836,7 +836,7 @@ FieldFileInfo readFieldInfo(const std::string& path) {
             gi.name = grid->getName();
             gi.valueType = grid->valueType();
             if (gi.valueType != expectedType)
-                throw Error(path + ": grid " + gi.name + " has value type " + gi.valueType + ", a " +
+                throw Error(path + ": grid " + gi.name + " has value type " + gi.valueType + ", an " +
                             std::string(toString(f.kind)) + " needs " + expectedType);
             gi.savedAsHalf = grid->saveFloatAsHalf();
             const auto count = grid->getMetadata<openvdb::Int64Metadata>(openvdb::GridBase::META_FILE_VOXEL_COUNT);
