@@ -107,7 +107,8 @@ bool sameSmoothPiece(const SurfaceNode& node, std::uint32_t object, const Vec3& 
                      double scale) {
     if (node.object != object || dot(node.normal, normal) < 0.995) return false;
     const Vec3 offset = node.position - position;
-    return std::abs(dot(normal, offset)) <= 0.05 * length(offset) + 1e-5 * scale;
+    const double height = std::abs(dot(normal, offset)) - 1e-5 * scale; // |n·o| ≤ 0.05·|o| + 1e-5·scale
+    return height <= 0 || height * height <= 0.0025 * dot(offset, offset);
 }
 
 } // namespace
