@@ -146,6 +146,57 @@ void evaluateBasis(int order, float x, float y, float z, float* out) {
     evaluateBasisImpl(order, x, y, z, out, kTablesFloat);
 }
 
+void evaluateBasisBatch(int order, std::size_t count, const float* x, const float* y, const float* z, float* out,
+                        std::size_t stride) {
+    checkOrder(order, "sh::evaluateBasisBatch");
+    // evaluateBasisImpl with the vector index innermost, in chunks that keep
+    // the recurrence state (C_m, S_m, F_{l-1}^m, F_l^m) on the stack.
+    constexpr std::size_t kChunk = 64;
+    const TypedTables<float>& t = kTablesFloat;
+    alignas(64) float c[kChunk], s[kChunk], previous[kChunk], current[kChunk];
+    for (std::size_t first = 0; first < count; first += kChunk) {
+        const std::size_t n = std::min(kChunk, count - first);
+        const float* xs = x + first;
+        const float* ys = y + first;
+        const float* zs = z + first;
+        float* o = out + first;
+        for (std::size_t b = 0; b < n; ++b) c[b] = 1, s[b] = 0;
+        for (int m = 0; m < order; ++m) {
+            const float diagonal = t.diagonal[static_cast<size_t>(m)];
+            float* cosine = o + std::size_t(index(m, m)) * stride;
+            for (std::size_t b = 0; b < n; ++b) {
+                previous[b] = 0;
+                current[b] = diagonal;
+                cosine[b] = diagonal * c[b];
+            }
+            if (m > 0) {
+                float* sine = o + std::size_t(index(m, -m)) * stride;
+                for (std::size_t b = 0; b < n; ++b) sine[b] = diagonal * s[b];
+            }
+            for (int l = m + 1; l < order; ++l) {
+                const float a = t.a[static_cast<size_t>(l)][static_cast<size_t>(m)];
+                const float bl = t.b[static_cast<size_t>(l)][static_cast<size_t>(m)];
+                float* cosineL = o + std::size_t(index(l, m)) * stride;
+                for (std::size_t b = 0; b < n; ++b) {
+                    const float next = a * zs[b] * current[b] - bl * previous[b];
+                    previous[b] = current[b];
+                    current[b] = next;
+                    cosineL[b] = next * c[b];
+                }
+                if (m > 0) {
+                    float* sineL = o + std::size_t(index(l, -m)) * stride;
+                    for (std::size_t b = 0; b < n; ++b) sineL[b] = current[b] * s[b];
+                }
+            }
+            for (std::size_t b = 0; b < n; ++b) {
+                const float nextC = xs[b] * c[b] - ys[b] * s[b];
+                s[b] = xs[b] * s[b] + ys[b] * c[b];
+                c[b] = nextC;
+            }
+        }
+    }
+}
+
 double reconstruct(int order, const double* coefficients, const Vec3& direction) {
     std::array<double, coefficientCount(kMaxOrder)> y;
     evaluateBasis(order, direction, y.data());

@@ -146,6 +146,33 @@ TEST(ShBasis, FloatMatchesDouble) {
     }
 }
 
+TEST(ShBasis, BatchMatchesScalarFloat) {
+    // Same recurrence, same operation order: equal to the scalar float path
+    // up to rounding differences of contraction (none without FMA), checked
+    // at a few float ulps of |y| ≤ 1.1. 208 vectors cross the batch's internal
+    // 64-vector chunks; the stride leaves a gap that must stay untouched.
+    const std::vector<Vec3> dirs = testDirections(200, 9);
+    const std::size_t count = dirs.size(), stride = count + 3;
+    std::vector<float> x(count), y(count), z(count);
+    for (std::size_t b = 0; b < count; ++b)
+        x[b] = static_cast<float>(dirs[b].x), y[b] = static_cast<float>(dirs[b].y), z[b] = static_cast<float>(dirs[b].z);
+    for (int order = 1; order <= kMaxOrder; ++order) {
+        std::vector<float> batch(std::size_t(coefficientCount(order)) * stride, -7.0f);
+        evaluateBasisBatch(order, count, x.data(), y.data(), z.data(), batch.data(), stride);
+        for (std::size_t b = 0; b < count; ++b) {
+            float single[64];
+            evaluateBasis(order, x[b], y[b], z[b], single);
+            for (int i = 0; i < coefficientCount(order); ++i)
+                EXPECT_NEAR(batch[std::size_t(i) * stride + b], single[i], 4 * FLT_EPSILON * 1.1)
+                    << "order " << order << " vector " << b << " y" << i;
+        }
+        for (int i = 0; i < coefficientCount(order); ++i)
+            for (std::size_t b = count; b < stride; ++b) EXPECT_EQ(batch[std::size_t(i) * stride + b], -7.0f);
+    }
+    float none[1];
+    EXPECT_THROW(evaluateBasisBatch(0, 0, none, none, none, none, 0), Error);
+}
+
 TEST(ShBasis, GaussLegendreIntegratesMonomialsExactly) {
     // With nPhi = 1 the rule's weights are 2π w_j at nodes z = t_j, so it
     // integrates t^k to 2π · 2/(k+1) (k even) or 0 (k odd) for k ≤ 2n − 1,

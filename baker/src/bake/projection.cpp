@@ -36,6 +36,7 @@ struct LocalDirections {
 struct SurfaceSampler {
     std::vector<std::uint32_t> triangle; // primitive ids
     std::vector<double> cdf;             // cumulative area / total, size + 1
+    std::vector<double> inverseSpan;     // 1 / (cdf[t+1] − cdf[t]), 0 for an empty span
     std::vector<Vec3> v0, e1, e2, normal; // normal: unit, counter-clockwise
     double area = 0;
 
@@ -57,19 +58,52 @@ struct SurfaceSampler {
         }
         for (double& c : cdf) c /= area;
         cdf.push_back(1.0);
+        inverseSpan.resize(triangle.size());
+        for (std::size_t t = 0; t < triangle.size(); ++t) {
+            const double span = cdf[t + 1] - cdf[t];
+            inverseSpan[t] = span > 0 ? 1 / span : 0;
+        }
     }
     bool empty() const { return triangle.empty(); }
 
     /// Point of the stratified unit square (u, v) on the surface: u picks the
     /// triangle by area and, rescaled, places the point in it with v.
-    std::size_t locate(double u, double v, Vec3& point) const {
-        const std::size_t t =
-            std::min<std::size_t>(std::upper_bound(cdf.begin(), cdf.end() - 1, u) - cdf.begin() - 1, triangle.size() - 1);
-        const double span = cdf[t + 1] - cdf[t];
-        const double w = span > 0 ? std::clamp((u - cdf[t]) / span, 0.0, 1.0) : 0.5;
+    /// `cursor` (the previous point's triangle, kNoCursor to start) makes a
+    /// run of slowly increasing u cost O(1) per point: a few steps forward
+    /// from it, else the binary search. The triangle is the last t with
+    /// cdf[t] <= u either way, so the point is the same.
+    static constexpr std::size_t kNoCursor = ~std::size_t(0);
+    std::size_t locate(double u, double v, Vec3& point, std::size_t& cursor) const {
+        constexpr int kMaxSteps = 8;
+        const std::size_t last = triangle.size() - 1;
+        std::size_t t = cursor;
+        bool found = false;
+        if (t != kNoCursor && cdf[t] <= u) {
+            for (int step = 0; step < kMaxSteps && !found; ++step) {
+                if (t < last && cdf[t + 1] <= u) ++t;
+                else found = true;
+            }
+        }
+        if (!found)
+            t = std::min<std::size_t>(std::upper_bound(cdf.begin(), cdf.end() - 1, u) - cdf.begin() - 1, last);
+        cursor = t;
+        const double w = inverseSpan[t] > 0 ? std::clamp((u - cdf[t]) * inverseSpan[t], 0.0, 1.0) : 0.5;
         const double s = std::sqrt(w);
         point = v0[t] + e1[t] * (s * (1 - v)) + e2[t] * (s * v);
         return t;
+    }
+};
+
+/// Per triangle of the target, what a hit needs: the unit normal (the MIS
+/// weight's cosine), computed once instead of a normalize(cross()) per hit.
+struct TriangleNormals {
+    std::vector<Vec3> unit;
+    explicit TriangleNormals(const ProjectionTarget& target) : unit(target.triangles.size()) {
+        for (std::size_t t = 0; t < target.triangles.size(); ++t) {
+            const auto& tri = target.triangles[t];
+            const Vec3& a = target.positions[tri[0]];
+            unit[t] = normalize(cross(target.positions[tri[1]] - a, target.positions[tri[2]] - a));
+        }
     }
 };
 
@@ -77,6 +111,7 @@ struct Worker {
     const Field& field;
     const ProjectionTarget& target;
     const SurfaceSampler& surface;
+    const TriangleNormals& normals;
     const LocalDirections& local;
     int rays;
     double sigmaT;
@@ -90,11 +125,14 @@ struct Worker {
     std::vector<scene::Hit> hits = std::vector<scene::Hit>(kRayBatch);
     std::vector<std::uint8_t> occluded = std::vector<std::uint8_t>(kRayBatch);
 
-    Vec3 triangleNormal(std::uint32_t t) const {
-        const auto& tri = target.triangles[t];
-        const Vec3& a = target.positions[tri[0]];
-        return normalize(cross(target.positions[tri[1]] - a, target.positions[tri[2]] - a));
-    }
+    // The rays of one batch that carry something, as structure of arrays:
+    // unit direction and value x MIS weight per channel. Projected together
+    // (accumulateBatch) so that the basis evaluation and the sums vectorise.
+    std::vector<float> contributionX = std::vector<float>(kRayBatch), contributionY = contributionX,
+                       contributionZ = contributionX;
+    std::vector<float> contributionWeight = std::vector<float>(3 * kRayBatch);
+    std::vector<float> basis = std::vector<float>(std::size_t(sh::kMaxOrder * sh::kMaxOrder) * kRayBatch);
+    int contributions = 0;
 
     static void setRay(scene::Ray& ray, const Vec3& origin, const Vec3& d, float tFar) {
         ray.origin[0] = float(origin.x), ray.origin[1] = float(origin.y), ray.origin[2] = float(origin.z);
@@ -121,13 +159,41 @@ struct Worker {
         return true;
     }
 
-    void accumulate(double* half, const Vec3& d, const double v[3], double weight) const {
-        double basis[sh::kMaxOrder * sh::kMaxOrder];
-        sh::evaluateBasis(order, d.x, d.y, d.z, basis);
+    void addContribution(const Vec3& d, const double v[3], double weight) {
+        const int b = contributions++;
+        contributionX[b] = float(d.x), contributionY[b] = float(d.y), contributionZ[b] = float(d.z);
+        for (int ch = 0; ch < channels; ++ch) contributionWeight[ch * kRayBatch + b] = float(v[ch] * weight);
+    }
+
+    /// half[ch*N + n] += sum_b weight_ch[b] * y_n(w_b) over the batch's
+    /// contributions: the basis for all of them at once in float (SoA), each
+    /// sum over the batch in kLanes float partial sums (independent, so the
+    /// compiler vectorises without reassociating), added to the double
+    /// accumulator once per batch. Float rounding over <= 256 rays stays
+    /// ~1e-6 relative, far below the projection noise.
+    void accumulateBatch(double* half) {
+        constexpr int kLanes = 8;
+        if (contributions == 0) return;
+        const int padded = (contributions + kLanes - 1) / kLanes * kLanes;
+        for (int b = contributions; b < padded; ++b) { // zero weight on a valid unit vector
+            contributionX[b] = 0, contributionY[b] = 0, contributionZ[b] = 1;
+            for (int ch = 0; ch < channels; ++ch) contributionWeight[ch * kRayBatch + b] = 0;
+        }
+        contributions = 0;
+        sh::evaluateBasisBatch(order, std::size_t(padded), contributionX.data(), contributionY.data(),
+                               contributionZ.data(), basis.data(), kRayBatch);
         for (int ch = 0; ch < channels; ++ch) {
+            const float* weight = contributionWeight.data() + ch * kRayBatch;
             double* acc = half + ch * coefficientCount;
-            const double vw = v[ch] * weight;
-            for (int n = 0; n < coefficientCount; ++n) acc[n] += vw * basis[n];
+            for (int n = 0; n < coefficientCount; ++n) {
+                const float* y = basis.data() + std::size_t(n) * kRayBatch;
+                float lane[kLanes] = {};
+                for (int b = 0; b < padded; b += kLanes)
+                    for (int l = 0; l < kLanes; ++l) lane[l] += weight[b + l] * y[b + l];
+                double sum = 0;
+                for (int l = 0; l < kLanes; ++l) sum += lane[l];
+                acc[n] += sum;
+            }
         }
     }
 
@@ -178,7 +244,9 @@ struct Worker {
                     const double sinTheta = std::sqrt(std::max(0.0, 1 - z * z));
                     const double c = local.cosPhi[n] * cosOffset - local.sinPhi[n] * sinOffset;
                     const double s = local.sinPhi[n] * cosOffset + local.cosPhi[n] * sinOffset;
-                    directions[b] = normalize(frame.toWorld(sinTheta * c, sinTheta * s, z));
+                    // Unit by construction (orthonormal frame, z^2 + sin^2 = 1):
+                    // no normalize per ray.
+                    directions[b] = frame.toWorld(sinTheta * c, sinTheta * s, z);
                     setRay(rayBatch[b], point, directions[b], 1e30f);
                 }
                 target.tracer->intersect(std::span<const scene::Ray>(rayBatch.data(), count),
@@ -189,11 +257,13 @@ struct Worker {
                     double v[3];
                     if (!value(hit.primitiveId, hit.t, hit.frontFacing, v)) continue;
                     const Vec3& d = directions[b];
-                    const double cosine = std::abs(dot(triangleNormal(hit.primitiveId), d));
-                    accumulate(bucket, d, v, misWeight(hit.t, cosine));
+                    const double cosine = std::abs(dot(normals.unit[hit.primitiveId], d));
+                    addContribution(d, v, misWeight(hit.t, cosine));
                 }
+                accumulateBatch(bucket);
             }
 
+            std::size_t cursor = SurfaceSampler::kNoCursor;
             for (int first = 0; first < surfaceRays; first += kRayBatch) {
                 const int count = std::min(kRayBatch, surfaceRays - first);
                 int live = 0;
@@ -205,11 +275,16 @@ struct Worker {
                     u -= std::floor(u);
                     v -= std::floor(v);
                     Vec3 x;
-                    const std::size_t t = surface.locate(u, v, x);
-                    const Vec3 toPoint = x - point;
-                    const double d = length(toPoint);
-                    if (!(d > 1e-9)) continue;
-                    directions[live] = toPoint / d;
+                    const std::size_t t = surface.locate(u, v, x, cursor);
+                    // The offset in float, as the ray is traced: one float
+                    // square root and one division per ray (the divider is
+                    // what this loop waits on; double costs twice as much).
+                    const float ox = float(x.x - point.x), oy = float(x.y - point.y), oz = float(x.z - point.z);
+                    const float squared = ox * ox + oy * oy + oz * oz;
+                    if (!(squared > 1e-18f)) continue;
+                    const float inverse = 1.0f / std::sqrt(squared);
+                    const double d = double(squared * inverse);
+                    directions[live] = Vec3(ox * inverse, oy * inverse, oz * inverse);
                     distances[live] = d;
                     sampled[live] = std::uint32_t(t);
                     // Visible when nothing lies between the sample and the point.
@@ -225,8 +300,9 @@ struct Worker {
                     const double cosine = dot(surface.normal[t], d);
                     double v[3];
                     if (!value(surface.triangle[t], distances[b], cosine < 0, v)) continue;
-                    accumulate(bucket, d, v, misWeight(distances[b], std::abs(cosine)));
+                    addContribution(d, v, misWeight(distances[b], std::abs(cosine)));
                 }
+                accumulateBatch(bucket);
             }
         }
 
@@ -258,6 +334,7 @@ bool projectField(Field& field, const ProjectionTarget& target, int raysPerSampl
     std::atomic<std::int64_t> progress{0};
     const ShellLayout& layout = field.layout;
     const SurfaceSampler surface(target, field.kind == FieldKind::SourceRadiance);
+    const TriangleNormals normals(target);
     // Per replicate: a quarter of the rays over the cone and a quarter over
     // the surface (all of a half over the cone when there is no surface).
     const LocalDirections local(surface.empty() ? raysPerSample / 2 : raysPerSample / 4);
@@ -268,7 +345,7 @@ bool projectField(Field& field, const ProjectionTarget& target, int raysPerSampl
     const bool srf = field.kind == FieldKind::SourceRadiance;
 
     auto run = [&]() {
-        Worker worker{field, target, surface, local, raysPerSample, sigmaT, srf, field.shOrder,
+        Worker worker{field, target, surface, normals, local, raysPerSample, sigmaT, srf, field.shOrder,
                       field.coefficientCount(), field.channelCount()};
         for (;;) {
             if (cancel && cancel->load(std::memory_order_relaxed)) return;

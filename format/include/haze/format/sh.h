@@ -15,6 +15,7 @@
 /// Everything here is pure math: no I/O, no allocation in the per-point
 /// functions, thread-safe.
 
+#include <cstddef>
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -42,6 +43,15 @@ void checkOrder(int order, const char* context);
 void evaluateBasis(int order, double x, double y, double z, double* out);
 void evaluateBasis(int order, float x, float y, float z, float* out);
 inline void evaluateBasis(int order, const Vec3& d, double* out) { evaluateBasis(order, d.x, d.y, d.z, out); }
+
+/// Evaluates the basis at `count` unit vectors given as structure of arrays
+/// (x[b], y[b], z[b]): y_i at vector b goes to out[i·stride + b], so that each
+/// coefficient's values over the batch are contiguous (a loop over b per
+/// coefficient is what a compiler vectorises). The same recurrence as the
+/// scalar float evaluateBasis, so the values agree with it to rounding.
+/// Requires stride ≥ count; out holds N·stride floats. No allocation.
+void evaluateBasisBatch(int order, std::size_t count, const float* x, const float* y, const float* z, float* out,
+                        std::size_t stride);
 
 /// Reconstructs f(ω) = Σ f_i y_i(ω).
 double reconstruct(int order, const double* coefficients, const Vec3& direction);
