@@ -179,6 +179,38 @@ TEST(RayTracer, BatchedEqualsSingleOn10kRandomRays) {
     EXPECT_LT(nFront, nHit);
 }
 
+TEST(RayTracer, SoaOccludedFromOneOriginEqualsSingleRays) {
+    RayTracer rt;
+    std::vector<Vec3> p;
+    std::vector<Triangle> t;
+    sphere({0, 0, 0}, 1, 16, 24, p, t);
+    rt.addMesh(0, p, t);
+    rt.commit();
+    const float origin[3] = {0.2f, -2.5f, 0.1f}; // outside: the sphere covers part of the view
+    constexpr std::size_t kCount = 1003;          // not a multiple of the packet width
+    std::vector<float> x(kCount), y(kCount), z(kCount);
+    for (std::size_t n = 0; n < kCount; ++n) { // a spiral over the whole sphere of directions
+        const double cz = 1 - (n + 0.5) * 2 / kCount, sz = std::sqrt(1 - cz * cz), phi = n * 2.399963229728653;
+        x[n] = float(sz * std::cos(phi)), y[n] = float(sz * std::sin(phi)), z[n] = float(cz);
+    }
+    for (const float tFar : {1e30f, 2.0f}) { // 2: short of the far side, the near side still hits
+        std::vector<std::uint8_t> occ(kCount, 7);
+        rt.occluded(origin, kCount, x.data(), y.data(), z.data(), tFar, occ.data());
+        std::size_t nOccluded = 0;
+        for (std::size_t n = 0; n < kCount; ++n) {
+            Ray r;
+            r.origin[0] = origin[0], r.origin[1] = origin[1], r.origin[2] = origin[2];
+            r.direction[0] = x[n], r.direction[1] = y[n], r.direction[2] = z[n];
+            r.tFar = tFar;
+            ASSERT_LE(occ[n], 1) << "ray " << n;
+            ASSERT_EQ(occ[n] != 0, rt.occluded(r)) << "ray " << n << " tFar " << tFar;
+            nOccluded += occ[n];
+        }
+        EXPECT_GT(nOccluded, kCount / 50) << "tFar " << tFar;
+        EXPECT_LT(nOccluded, kCount / 2) << "tFar " << tFar;
+    }
+}
+
 TEST(RayTracer, ConcurrentQueries) {
     RayTracer rt;
     std::vector<Vec3> p;

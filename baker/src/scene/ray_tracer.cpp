@@ -4,6 +4,7 @@
 
 #include <embree3/rtcore.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <mutex>
@@ -270,6 +271,45 @@ void RayTracer::occluded(std::span<const Ray> rays, std::span<std::uint8_t> occl
         rtcOccluded16(valid, mImpl->scene, &context, &packet);
         for (std::size_t k = 0; k < n; ++k)
             occluded[base + k] = packet.tfar[k] == -std::numeric_limits<float>::infinity() ? 1 : 0;
+    }
+}
+
+void RayTracer::occluded(const float origin[3], std::size_t count, const float* dirX, const float* dirY,
+                         const float* dirZ, float tFar, std::uint8_t* occluded) const {
+    mImpl->requireCommitted("occluded");
+    RTCIntersectContext context;
+    rtcInitIntersectContext(&context);
+    context.flags = RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
+    alignas(64) RTCRay16 packet;
+    alignas(64) int valid[kPacket];
+    // Everything but the directions and tfar (the only field
+    // rtcOccluded16 writes) is the same for every packet.
+    for (std::size_t k = 0; k < kPacket; ++k) {
+        packet.org_x[k] = origin[0], packet.org_y[k] = origin[1], packet.org_z[k] = origin[2];
+        packet.tnear[k] = 0;
+        packet.time[k] = 0;
+        packet.mask[k] = 0xffffffffu;
+        packet.id[k] = unsigned(k);
+        packet.flags[k] = 0;
+        valid[k] = -1;
+    }
+    constexpr float kOccluded = -std::numeric_limits<float>::infinity();
+    for (std::size_t base = 0; base < count; base += kPacket) {
+        const std::size_t n = std::min(kPacket, count - base);
+        if (n == kPacket) {
+            std::copy_n(dirX + base, kPacket, packet.dir_x);
+            std::copy_n(dirY + base, kPacket, packet.dir_y);
+            std::copy_n(dirZ + base, kPacket, packet.dir_z);
+        } else {
+            for (std::size_t k = 0; k < kPacket; ++k) {
+                const std::size_t at = base + (k < n ? k : 0);
+                packet.dir_x[k] = dirX[at], packet.dir_y[k] = dirY[at], packet.dir_z[k] = dirZ[at];
+                valid[k] = k < n ? -1 : 0;
+            }
+        }
+        for (std::size_t k = 0; k < kPacket; ++k) packet.tfar[k] = tFar;
+        rtcOccluded16(valid, mImpl->scene, &context, &packet);
+        for (std::size_t k = 0; k < n; ++k) occluded[base + k] = packet.tfar[k] == kOccluded ? 1 : 0;
     }
 }
 

@@ -54,6 +54,14 @@ public:
     /// occluded[n] = 1 when ray n hits anything in (tNear, tFar).
     void occluded(std::span<const Ray> rays, std::span<std::uint8_t> occluded) const;
 
+    /// Occlusion of `count` rays from one `origin`, directions given as
+    /// structure of arrays (dirX[n], dirY[n], dirZ[n]), each over (0, tFar):
+    /// occluded[n] = 1 when ray n hits anything, else 0. The arrays are the
+    /// layout of Embree's 16-wide packets, so nothing is repacked per ray
+    /// (the bake's cone-only occlusion estimator). Thread-safe after commit().
+    void occluded(const float origin[3], std::size_t count, const float* dirX, const float* dirY, const float* dirZ,
+                  float tFar, std::uint8_t* occluded) const;
+
 private:
     struct Impl;
     std::unique_ptr<Impl> mImpl;
