@@ -19,6 +19,14 @@ if(HAZE_BAKE_SOURCES)
   target_link_libraries(haze_bake PUBLIC haze_format haze_scene
     PRIVATE nlohmann_json::nlohmann_json TBB::tbb Threads::Threads)
   haze_target_defaults(haze_bake)
+  # The projection's float loop that builds cone directions vectorises only
+  # when sqrt need not set errno and a compare-and-select need not keep FP
+  # traps; nothing in that file reads errno or the FP exception flags, and
+  # neither option changes a rounded result.
+  if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+    set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/bake/projection.cpp
+      PROPERTIES COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math")
+  endif()
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tools/haze_bake_main.cpp)
     add_executable(haze-bake ${CMAKE_CURRENT_SOURCE_DIR}/tools/haze_bake_main.cpp)
     target_link_libraries(haze-bake PRIVATE haze_bake CLI11::CLI11)

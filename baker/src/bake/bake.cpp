@@ -185,6 +185,10 @@ std::string cacheKey(FieldKind kind, const std::string& meshHash, const Affine& 
     if (kind == FieldKind::SourceRadiance) {
         j["sigma_t"] = sigmaT;
         j["srf_cutoff"] = p.srfCutoff;
+    } else {
+        // OOFs baked before the cone-only estimator (projection.h
+        // OofEstimator) have other bytes: a new key rebakes them.
+        j["estimator"] = "cone-occlusion";
     }
     return sha256Hex(j.dump());
 }

@@ -17,9 +17,13 @@ constexpr double kSqrtFourPi = 3.5449077018110320546;
 
 // Cap-local Fibonacci directions for one ray count, without the per-sample
 // azimuth offset: u_n in (0,1) (the cos θ stratum) and the unit azimuth.
+// The float copies feed the cone-only occlusion estimator, which builds its
+// directions in float, as they are traced.
 struct LocalDirections {
     std::vector<double> stratum, cosPhi, sinPhi;
-    explicit LocalDirections(int count) : stratum(count), cosPhi(count), sinPhi(count) {
+    std::vector<float> stratumF, cosPhiF, sinPhiF;
+    explicit LocalDirections(int count)
+        : stratum(count), cosPhi(count), sinPhi(count), stratumF(count), cosPhiF(count), sinPhiF(count) {
         constexpr double kGoldenFraction = 0.6180339887498948482;
         for (int n = 0; n < count; ++n) {
             stratum[n] = (n + 0.5) / count;
@@ -27,6 +31,7 @@ struct LocalDirections {
             turns -= std::floor(turns);
             cosPhi[n] = std::cos(2 * M_PI * turns);
             sinPhi[n] = std::sin(2 * M_PI * turns);
+            stratumF[n] = float(stratum[n]), cosPhiF[n] = float(cosPhi[n]), sinPhiF[n] = float(sinPhi[n]);
         }
     }
 };
@@ -116,6 +121,7 @@ struct Worker {
     int rays;
     double sigmaT;
     bool srf;
+    bool coneOnly; // OofEstimator::ConeOcclusion for an OOF
     int order, coefficientCount, channels;
 
     std::vector<scene::Ray> rayBatch = std::vector<scene::Ray>(kRayBatch);
@@ -133,6 +139,8 @@ struct Worker {
     std::vector<float> contributionWeight = std::vector<float>(3 * kRayBatch);
     std::vector<float> basis = std::vector<float>(std::size_t(sh::kMaxOrder * sh::kMaxOrder) * kRayBatch);
     int contributions = 0;
+    // Cone-only occlusion: one batch of directions in the tracer's SoA layout.
+    std::vector<float> directionX = std::vector<float>(kRayBatch), directionY = directionX, directionZ = directionX;
 
     static void setRay(scene::Ray& ray, const Vec3& origin, const Vec3& d, float tFar) {
         ray.origin[0] = float(origin.x), ray.origin[1] = float(origin.y), ray.origin[2] = float(origin.z);
@@ -197,6 +205,74 @@ struct Worker {
         }
     }
 
+    /// Cone-only OOF estimator, one replicate: acc[n] += Σ_occluded
+    /// (Ω / 2M) · y_n(ω) over the M cone directions, Ω the cone's solid angle
+    /// (the even + odd replicates together make the estimate). Directions
+    /// in float SoA straight into the tracer's packets; the occluded ones
+    /// compacted, their basis evaluated as a batch and summed in float
+    /// lanes, folded into the double accumulator once per batch.
+    void accumulateConeOcclusion(const Vec3& point, const Cone& cone, const Frame& frame, double cosOffset,
+                                 double sinOffset, double shiftStratum, double* acc) {
+        constexpr int kLanes = 8;
+        const int coneRays = int(local.stratum.size());
+        const double weight = cone.solidAngle() / (2.0 * coneRays);
+        const float span = float(1 - cone.cosHalfAngle), shift = float(shiftStratum / coneRays);
+        const float co = float(cosOffset), so = float(sinOffset);
+        const float tx = float(frame.tangent.x), ty = float(frame.tangent.y), tz = float(frame.tangent.z);
+        const float bx = float(frame.bitangent.x), by = float(frame.bitangent.y), bz = float(frame.bitangent.z);
+        const float ax = float(frame.axis.x), ay = float(frame.axis.y), az = float(frame.axis.z);
+        const float origin[3] = {float(point.x), float(point.y), float(point.z)};
+        for (int first = 0; first < coneRays; first += kRayBatch) {
+            const int count = std::min(kRayBatch, coneRays - first);
+            const float* __restrict stratum = local.stratumF.data() + first;
+            const float* __restrict cp = local.cosPhiF.data() + first;
+            const float* __restrict sp = local.sinPhiF.data() + first;
+            float* __restrict dx = directionX.data();
+            float* __restrict dy = directionY.data();
+            float* __restrict dz = directionZ.data();
+            for (int b = 0; b < count; ++b) {
+                const float shifted = stratum[b] + shift;
+                const float u = shifted >= 1 ? shifted - 1 : shifted;
+                // 1 − cos θ directly, so that sin θ keeps its precision in
+                // narrow cones: sin²θ = (1 − cos θ)(1 + cos θ) ≥ 0, as
+                // 0 ≤ 1 − cos θ < span ≤ 2.
+                const float oneMinusZ = span * u, z = 1 - oneMinusZ;
+                const float sinTheta = std::sqrt(oneMinusZ * (2 - oneMinusZ));
+                const float x = sinTheta * (cp[b] * co - sp[b] * so), y = sinTheta * (sp[b] * co + cp[b] * so);
+                dx[b] = tx * x + bx * y + ax * z;
+                dy[b] = ty * x + by * y + ay * z;
+                dz[b] = tz * x + bz * y + az * z;
+            }
+            target.tracer->occluded(origin, std::size_t(count), directionX.data(), directionY.data(),
+                                    directionZ.data(), 1e30f, occluded.data());
+            int hits = 0;
+            {
+                float* __restrict cx = contributionX.data();
+                float* __restrict cy = contributionY.data();
+                float* __restrict cz = contributionZ.data();
+                const std::uint8_t* __restrict mask = occluded.data();
+                for (int b = 0; b < count; ++b) { // branchless compaction
+                    cx[hits] = dx[b], cy[hits] = dy[b], cz[hits] = dz[b];
+                    hits += mask[b];
+                }
+            }
+            if (hits == 0) continue;
+            sh::evaluateBasisBatch(order, std::size_t(hits), contributionX.data(), contributionY.data(),
+                                   contributionZ.data(), basis.data(), kRayBatch);
+            const int full = hits / kLanes * kLanes;
+            for (int n = 0; n < coefficientCount; ++n) {
+                const float* y = basis.data() + std::size_t(n) * kRayBatch;
+                float lane[kLanes] = {};
+                for (int b = 0; b < full; b += kLanes)
+                    for (int l = 0; l < kLanes; ++l) lane[l] += y[b + l];
+                double sum = 0;
+                for (int l = 0; l < kLanes; ++l) sum += lane[l];
+                for (int b = full; b < hits; ++b) sum += y[b];
+                acc[n] += weight * sum;
+            }
+        }
+    }
+
     void projectSample(int i, int j, int k, float* out, double& deltaSquared, double& dcSquared) {
         const ShellLayout& layout = field.layout;
         const Vec3 point = layout.samplePosition(i, j, k);
@@ -233,6 +309,10 @@ struct Worker {
             const double offset = 2 * M_PI * uniform();
             const double shiftStratum = uniform(), shiftU = uniform(), shiftV = uniform();
             const double cosOffset = std::cos(offset), sinOffset = std::sin(offset);
+            if (coneOnly) {
+                accumulateConeOcclusion(point, cone, frame, cosOffset, sinOffset, shiftStratum, bucket);
+                continue;
+            }
 
             for (int first = 0; first < coneRays; first += kRayBatch) {
                 const int count = std::min(kRayBatch, coneRays - first);
@@ -330,11 +410,13 @@ struct Worker {
 
 bool projectField(Field& field, const ProjectionTarget& target, int raysPerSample, double sigmaT, int threads,
                   const std::function<void(std::int64_t)>& onProgress, const std::atomic<bool>* cancel,
-                  ProjectionStatistics& statistics, int sampleStride) {
+                  ProjectionStatistics& statistics, int sampleStride, OofEstimator oofEstimator) {
     std::atomic<std::int64_t> progress{0};
     const ShellLayout& layout = field.layout;
-    const SurfaceSampler surface(target, field.kind == FieldKind::SourceRadiance);
-    const TriangleNormals normals(target);
+    const bool srf = field.kind == FieldKind::SourceRadiance;
+    const bool coneOnly = !srf && oofEstimator == OofEstimator::ConeOcclusion;
+    const SurfaceSampler surface = coneOnly ? SurfaceSampler(ProjectionTarget{}, false) : SurfaceSampler(target, srf);
+    const TriangleNormals normals(coneOnly ? ProjectionTarget{} : target);
     // Per replicate: a quarter of the rays over the cone and a quarter over
     // the surface (all of a half over the cone when there is no surface).
     const LocalDirections local(surface.empty() ? raysPerSample / 2 : raysPerSample / 4);
@@ -342,10 +424,9 @@ bool projectField(Field& field, const ProjectionTarget& target, int raysPerSampl
     std::vector<double> deltaSquared(samples), dcSquared(samples);
     const int rows = layout.nShells * layout.nTheta;
     std::atomic<int> nextRow{0};
-    const bool srf = field.kind == FieldKind::SourceRadiance;
 
     auto run = [&]() {
-        Worker worker{field, target, surface, normals, local, raysPerSample, sigmaT, srf, field.shOrder,
+        Worker worker{field, target, surface, normals, local, raysPerSample, sigmaT, srf, coneOnly, field.shOrder,
                       field.coefficientCount(), field.channelCount()};
         for (;;) {
             if (cancel && cancel->load(std::memory_order_relaxed)) return;

@@ -1,12 +1,14 @@
 #pragma once
 // The per-sample SH projection of the bake (DESIGN.md §4, §7): what a sample
 // point sees of one object, projected onto SH by deterministic quasi-Monte
-// Carlo with two strategies combined by multiple importance sampling (Veach
-// 1997, balance heuristic): directions stratified over the bounding cone of
-// the object (exact outside it), and points stratified over the object's
-// surface (its emitting surface for an SRF). The cone strategy is best where
-// the object fills the view, the surface strategy where it is small, thin or
-// seen edge-on; together they converge far faster than either.
+// Carlo. An SRF combines two strategies by multiple importance sampling
+// (Veach 1997, balance heuristic): directions stratified over the bounding
+// cone of the object (exact outside it), and points stratified over its
+// emitting surface. The cone strategy is best where the object fills the
+// view, the surface strategy where it is small, thin or seen edge-on. An
+// OOF by default uses the cone directions alone, traced for occlusion only
+// (OofEstimator): per ray several times cheaper, and faster to the default
+// noise target on the example scene despite its higher noise per ray.
 
 #include <atomic>
 #include <cstdint>
@@ -40,6 +42,33 @@ struct ProjectionStatistics {
     double relativeNoise = 0;
 };
 
+/// How an OOF is estimated; an SRF always uses both strategies with MIS.
+///
+/// Measured on examples/table (one thread, 16 × 32 × 32 samples, the two
+/// estimators run alternately; seconds to noise 1e-3 interpolated log-log
+/// between the bracketing ray counts of 2048, 8192, 32768):
+///
+///   OOF        estimator  noise @ 8192 rays  noise ∝ N^−a  M rays/s  s to 1e-3
+///   Floor      cone       1.11e-3            a = 0.76      96        1.6
+///              MIS        4.77e-4            a = 1.04      23        2.9
+///   Table      cone       1.55e-3            a = 0.77      60        3.9
+///              MIS        1.10e-3            a = 0.84      25        6.0
+///   AreaLight  cone       1.11e-3            a = 0.76      99        1.6
+///              MIS        4.78e-4            a = 1.04      22        3.0
+///
+/// (8 × 16 × 16 gives the same ratios.) MIS converges faster with N, so it
+/// wins again at noise targets near 1e-4 and below; at the default 1e-3
+/// the cone-only estimator is 1.5–1.9× faster.
+enum class OofEstimator {
+    /// Cone directions only, traced with occluded(): (solid angle / N) · y(ω)
+    /// summed over the occluded ones. No hit distance or normal is needed,
+    /// so the per-ray path is a bare packet trace plus the basis. The default.
+    ConeOcclusion,
+    /// Cone directions (intersect()) and surface points (occluded())
+    /// combined by the balance heuristic, as for an SRF.
+    Mis,
+};
+
 /// Fills field.coefficients (already allocated for field.layout) with the SH
 /// projection of S (SRF, paper eq. (2)) or O (OOF, paper eq. (3)) at every
 /// sample, using `threads` worker threads. `onProgress(samplesDone)` runs on
@@ -49,6 +78,7 @@ struct ProjectionStatistics {
 /// Deterministic: the result does not depend on `threads`.
 bool projectField(Field& field, const ProjectionTarget& target, int raysPerSample, double sigmaT, int threads,
                   const std::function<void(std::int64_t)>& onProgress, const std::atomic<bool>* cancel,
-                  ProjectionStatistics& statistics, int sampleStride = 1);
+                  ProjectionStatistics& statistics, int sampleStride = 1,
+                  OofEstimator oofEstimator = OofEstimator::ConeOcclusion);
 
 } // namespace haze::bake
