@@ -25,6 +25,11 @@ haze_module_tests(format haze_format)
 haze_module_tests(baker haze_scene $<TARGET_NAME_IF_EXISTS:haze_bake>)
 haze_module_tests(viewer haze_view)
 
+# The projection tests call the bake's internal projectField.
+if(TARGET haze_baker_tests AND TARGET haze_bake)
+  target_include_directories(haze_baker_tests PRIVATE ${CMAKE_SOURCE_DIR}/baker/src/bake)
+endif()
+
 # The format tests build damaged and "future" assets with OpenVDB directly.
 if(TARGET haze_format_tests)
   target_link_libraries(haze_format_tests PRIVATE OpenVDB::openvdb)
