@@ -190,7 +190,9 @@ Section paperBake(const RunConfig& config) {
     bake.note = "Bake wall time in all: " + formatNumber(total) +
                 " s. Ceiling: the same sample points and cone-stratified directions (every k-th sample, ~4 M rays "
                 "per asset, twice), traced by rtcOccluded16 (OOF) / rtcIntersect16 (SRF) in a bare loop on the same "
-                "threads (scene/embree_ceiling.h); the bake also traces its MIS surface-point rays.";
+                "threads (scene/embree_ceiling.h); for the SRF the bake also traces MIS surface-point rays. The ceiling "
+                "packs every ray from a ~4 M-ray array, the OOF bake builds its directions in cache, so an OOF can "
+                "exceed 1.";
     size.rows.push_back({"SRF + OOFs", mb(floatBytes), mb(halfBytes), formatNumber(worstHalf), ""});
     out.tables = {bake, size};
     out.json = {{"assets", assets},
