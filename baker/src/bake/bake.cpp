@@ -530,8 +530,11 @@ private:
     /// Rays per sample: as given, or chosen by a pilot bake of every 16th
     /// sample at kPilotRays so that the full bake's estimated projection
     /// noise meets the noise target (randomised QMC error falls at least
-    /// like N^−0.75 for these discontinuous integrands: we assume that rate,
-    /// which errs towards more rays).
+    /// like N^−0.75 for these discontinuous integrands: we assume that rate
+    /// for an SRF (MIS: measured 0.84–1.07 on examples/table, so it errs
+    /// towards more rays) and N^−0.7 for an OOF, whose cone-only estimator
+    /// measured 0.75–0.78: at 0.75 the pilot's own scatter left Table at
+    /// 8 × 16 × 16 at 1.05e-3 for a 1e-3 target).
     int raysFor(Field& field, const ProjectionTarget& target, const BakeParameters& p, double sigmaT,
                 const std::string& where) {
         if (p.raysPerSample > 0) return effectiveRays(p);
@@ -540,8 +543,9 @@ private:
         if (!projectField(field, target, kPilotRays, sigmaT, mThreadsPerAsset, {}, mCallbacks.cancel, pilot,
                           kPilotStride))
             throw Error(where + ": bake cancelled");
+        const double rate = field.kind == FieldKind::SourceRadiance ? 0.75 : 0.7;
         const double ratio = pilot.relativeNoise / p.noiseTarget;
-        double rays = kPilotRays * (ratio > 1 ? std::pow(ratio, 1 / 0.75) : 1.0);
+        double rays = kPilotRays * (ratio > 1 ? std::pow(ratio, 1 / rate) : 1.0);
         rays = std::clamp(std::ceil(rays / 256) * 256, double(kPilotRays), double(kMaxAutoRays));
         return int(rays);
     }
