@@ -169,12 +169,11 @@ Section paperBake(const RunConfig& config) {
         const int rays = int(std::max<std::int64_t>(16, a.raysPerSample));
         const std::size_t samples = field.layout.sampleCount();
         const std::size_t stride = std::max<std::size_t>(1, samples * std::size_t(rays) / 4'000'000);
-        std::vector<scene::Ray> ceilingRays;
-        for (std::size_t s = 0; s < samples; s += stride) coneRays(field.layout, s, rays, ceilingRays);
         const bool srf = a.kind == FieldKind::SourceRadiance;
         const scene::CeilingResult ceiling = scene::bareEmbreeThroughput(
-            world, object->triangles, ceilingRays, config.threads,
-            srf ? scene::CeilingQuery::Intersect : scene::CeilingQuery::Occluded, 2);
+            world, object->triangles, (samples + stride - 1) / stride,
+            [&](std::size_t batch, std::vector<scene::Ray>& out) { coneRays(field.layout, batch * stride, rays, out); },
+            config.threads, srf ? scene::CeilingQuery::Intersect : scene::CeilingQuery::Occluded, 2);
         const double rate = double(a.raysTraced) / std::max(a.bakeSeconds, 1e-9);
 
         // Plain half and the default (quantised) storage: write, read back,
@@ -248,8 +247,10 @@ Section paperBake(const RunConfig& config) {
     }
     bake.note = "Bake wall time in all: " + formatNumber(total) +
                 " s. Ceiling: the same sample points and cone-stratified directions (every k-th sample, ~4 M rays "
-                "per asset, twice), traced by rtcOccluded16 (OOF) / rtcIntersect16 (SRF) in a bare loop on the same "
-                "threads (scene/embree_ceiling.h); the bake also traces its MIS surface-point rays.";
+                "per asset, twice), each sample's rays built in cache just before they are traced, as in the bake, "
+                "and only the tracing timed: rtcOccluded16 (OOF) / rtcIntersect16 (SRF) in a bare loop on the same "
+                "threads (scene/embree_ceiling.h). The bake's rate includes everything else it does (ray generation, "
+                "SH projection, for the SRF also its MIS surface-point rays).";
     size.rows.push_back({"SRF + OOF (one light: AreaLight)", mb(lightFloat), mb(lightHalf), mb(lightQuantized), mb(lightZip), "",
                          "", "", "", ""});
     size.rows.push_back({"all assets", mb(floatBytes), mb(halfBytes), mb(quantizedBytes), mb(zipBytes), "",

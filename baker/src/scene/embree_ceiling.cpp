@@ -62,7 +62,9 @@ std::int64_t traceSlice(RTCScene scene, std::span<const Ray> rays, CeilingQuery 
 } // namespace
 
 CeilingResult bareEmbreeThroughput(std::span<const Vec3> positions, std::span<const Triangle> triangles,
-                                   std::span<const Ray> rays, int threads, CeilingQuery query, int repeats) {
+                                   std::size_t batchCount,
+                                   const std::function<void(std::size_t batch, std::vector<Ray>& rays)>& makeBatch,
+                                   int threads, CeilingQuery query, int repeats) {
     if (threads < 1) throw Error("bareEmbreeThroughput: threads = " + std::to_string(threads) + " must be >= 1");
     RTCDevice device = rtcNewDevice(nullptr);
     if (!device) throw Error("Embree: bareEmbreeThroughput: cannot create device");
@@ -97,22 +99,30 @@ CeilingResult bareEmbreeThroughput(std::span<const Vec3> positions, std::span<co
     }
 
     CeilingResult result;
-    std::atomic<std::int64_t> hits{0};
-    const auto start = std::chrono::steady_clock::now();
-    for (int rep = 0; rep < std::max(1, repeats); ++rep) {
-        std::vector<std::thread> pool;
-        const std::size_t slice = (rays.size() + std::size_t(threads) - 1) / std::size_t(threads);
-        for (int t = 0; t < threads; ++t) {
-            const std::size_t begin = std::min(rays.size(), std::size_t(t) * slice);
-            const std::size_t end = std::min(rays.size(), begin + slice);
-            pool.emplace_back([&, begin, end] { hits += traceSlice(scene, rays.subspan(begin, end - begin), query); });
-        }
-        for (std::thread& t : pool) t.join();
-    }
-    result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    std::atomic<std::int64_t> hits{0}, rayCount{0};
+    std::vector<double> traced(std::size_t(threads), 0.0);
+    std::vector<std::thread> pool;
+    for (int t = 0; t < threads; ++t)
+        pool.emplace_back([&, t] {
+            std::vector<Ray> rays;
+            std::int64_t threadHits = 0, threadRays = 0;
+            for (int rep = 0; rep < std::max(1, repeats); ++rep)
+                for (std::size_t b = std::size_t(t); b < batchCount; b += std::size_t(threads)) {
+                    rays.clear();
+                    makeBatch(b, rays);
+                    const auto start = std::chrono::steady_clock::now();
+                    threadHits += traceSlice(scene, rays, query);
+                    traced[std::size_t(t)] += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+                    threadRays += std::int64_t(rays.size());
+                }
+            hits += threadHits;
+            rayCount += threadRays;
+        });
+    for (std::thread& t : pool) t.join();
+    result.seconds = *std::max_element(traced.begin(), traced.end());
     rtcReleaseScene(scene);
     rtcReleaseDevice(device);
-    result.rays = std::int64_t(rays.size()) * std::max(1, repeats);
+    result.rays = rayCount.load();
     result.hits = hits.load();
     result.raysPerSecond = result.rays / std::max(result.seconds, 1e-12);
     return result;

@@ -10,7 +10,9 @@
 /// it must not go through the wrapper it is the ceiling of).
 
 #include <cstdint>
+#include <functional>
 #include <span>
+#include <vector>
 
 #include "haze/format/math.h"
 #include "haze/scene/ray_tracer.h"
@@ -26,17 +28,23 @@ enum class CeilingQuery {
 struct CeilingResult {
     std::int64_t rays = 0;       ///< rays traced in all (rays.size() × repeats)
     std::int64_t hits = 0;       ///< of those, occluded / hit
-    double seconds = 0;          ///< wall time of the tracing loops
+    double seconds = 0;          ///< time in the tracing loops (the slowest thread's sum)
     double raysPerSecond = 0;
 };
 
 /// Builds an Embree scene of the world-space triangles with the flags the
-/// RayTracer uses (robust traversal, high build quality), then traces `rays`
-/// `repeats` times in packets of 16 (incoherent context flag, as the bake)
-/// on `threads` std::threads, each taking a contiguous slice of the rays.
-/// The build is not timed. Throws haze::Error for Embree failures or
-/// threads < 1.
+/// RayTracer uses (robust traversal, high build quality), then traces
+/// `batchCount` batches of rays `repeats` times in packets of 16 (incoherent
+/// context flag, as the bake) on `threads` std::threads, thread t taking
+/// batches t, t + threads, ... `makeBatch(b, rays)` fills batch b (called
+/// again for every repeat, outside the timed part), so the rays are in cache
+/// as they are in the bake, which builds each sample's rays just before
+/// tracing them; only the tracing loops are timed (per thread, the slowest
+/// thread's sum is `seconds`). The build is not timed. Throws haze::Error for
+/// Embree failures or threads < 1.
 CeilingResult bareEmbreeThroughput(std::span<const Vec3> positions, std::span<const Triangle> triangles,
-                                   std::span<const Ray> rays, int threads, CeilingQuery query, int repeats = 1);
+                                   std::size_t batchCount,
+                                   const std::function<void(std::size_t batch, std::vector<Ray>& rays)>& makeBatch,
+                                   int threads, CeilingQuery query, int repeats = 1);
 
 } // namespace haze::scene
