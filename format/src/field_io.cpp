@@ -482,10 +482,55 @@ private:
                 // A string value is stored as its byte count and its bytes.
                 mGridHashOffset = mPos + 4;
                 mGridHash = text(where);
+            } else if (type == "__delayedload") {
+                delayedLoad(where + " entry \"" + key + "\"");
             } else {
                 string(where); // the value: a byte count and the bytes
             }
         }
+    }
+
+    /// OpenVDB's per-grid delayed-load metadata (io::DelayedLoadMetadata):
+    /// a leaf count, then a leaf mask and optionally per-leaf compressed
+    /// sizes, each raw or as a Blosc buffer with its byte count. OpenVDB
+    /// allocates the count and the buffer sizes it reads without checking
+    /// them against the entry (the field_reader fuzzer's input asked for
+    /// 4 GB), so both are checked here: every buffer inside the entry, and a
+    /// Blosc buffer's uncompressed size equal to what the count needs.
+    void delayedLoad(const std::string& where) {
+        const std::uint32_t size = u32(where);
+        if (size > mSize - mPos) truncated(where);
+        const std::uint64_t end = mPos + size;
+        if (size == 0) return;
+        auto bad = [&](const std::string& what) {
+            throw Error(mPath + ": corrupted: " + where + " (delayed-load metadata): " + what);
+        };
+        if (size < 12) bad(std::to_string(size) + " bytes is too short");
+        const std::uint32_t count = u32(where);
+        if (count > mSize) bad("leaf count " + std::to_string(count) + " exceeds the file size");
+        auto buffer = [&](const char* what, std::uint64_t elementSize) {
+            if (end - mPos < 4) bad(std::string(what) + " size runs past the entry");
+            const std::uint32_t bytes = u32(where);
+            if (bytes == 0xffffffffu && elementSize == 8) return; // no compressed sizes stored
+            const std::uint64_t need = std::uint64_t(count) * elementSize;
+            if (bytes == 0) {
+                if (need > end - mPos) bad(std::string(what) + " of " + std::to_string(count) + " entries runs past the entry");
+                skip(need);
+                return;
+            }
+            if (bytes > end - mPos || bytes < 16) bad(std::string(what) + " buffer of " + std::to_string(bytes) + " bytes does not fit the entry");
+            unsigned char header[16];
+            read(header, 16, where);
+            const std::uint32_t nbytes = std::uint32_t(header[4]) | std::uint32_t(header[5]) << 8 |
+                                         std::uint32_t(header[6]) << 16 | std::uint32_t(header[7]) << 24;
+            if (nbytes != need)
+                bad(std::string(what) + " decompresses to " + std::to_string(nbytes) + " bytes, " +
+                    std::to_string(count) + " entries need " + std::to_string(need));
+            skip(bytes - 16);
+        };
+        buffer("leaf mask", 1);
+        buffer("compressed sizes", 8);
+        seek(end);
     }
 
     std::string mPath;
