@@ -523,9 +523,12 @@ private:
             read(header, 16, where);
             const std::uint32_t nbytes = std::uint32_t(header[4]) | std::uint32_t(header[5]) << 8 |
                                          std::uint32_t(header[6]) << 16 | std::uint32_t(header[7]) << 24;
-            if (nbytes != need)
+            // OpenVDB pads buffers under 128 bytes to 128 before compressing
+            // them (compression::BLOSC_PAD_BYTES).
+            const std::uint64_t padded = std::max<std::uint64_t>(need, 128);
+            if (nbytes != padded)
                 bad(std::string(what) + " decompresses to " + std::to_string(nbytes) + " bytes, " +
-                    std::to_string(count) + " entries need " + std::to_string(need));
+                    std::to_string(count) + " entries need " + std::to_string(padded));
             skip(bytes - 16);
         };
         buffer("leaf mask", 1);

@@ -132,6 +132,22 @@ TEST(FieldIo, Float32RoundTripIsBitExact) {
     }
 }
 
+// Layouts whose grids have 1, 64 and 216 leaf nodes: OpenVDB's delayed-load
+// metadata then holds a leaf mask that is stored raw (under 48 bytes),
+// padded to 128 bytes before Blosc (48–127) or compressed as is; the
+// container pre-scan checks each form and must accept all three.
+TEST(FieldIo, BloscLeafMasksOfEverySizeAreAccepted) {
+    const fs::path dir = freshDir("leaf-masks");
+    for (int side : {8, 32, 48}) {
+        const Field field = makeField(FieldKind::ObjectOcclusion, 1, side, side, side, wiggle);
+        const std::string path = (dir / ("side" + std::to_string(side) + ".oof.vdb")).string();
+        writeField(field, path, {StoragePrecision::Float32, Compression::Blosc});
+        const Field back = readField(path);
+        ASSERT_EQ(back.coefficients, field.coefficients) << side;
+        EXPECT_EQ(readFieldInfo(path).grids.size(), 1u) << side;
+    }
+}
+
 TEST(FieldIo, Float16RoundTripWithinHalfPrecision) {
     const fs::path path = freshDir("float16") / "h.srf.vdb";
     Field f = richSrf();
