@@ -13,18 +13,19 @@
 //    coefficients. L_in there is the triple product of every SRF, the OOFs
 //    and the HG phase (FieldSet::integrate).
 // 3. Along each lattice ray, front to back, the composited airlight of its
-//    first k slabs (the prefix of paper eq. (1)'s discrete sum):
-//        A_k = Σ_{p<k} L_in,p · w(Δt) · e^(−σt·p·Δt),
+//    first k slabs (the prefix of paper eq. (1)'s discrete sum), attenuated
+//    from the camera:
+//        A_k = Σ_{p<k} L_in,p · T_p · w(Δt),   T_p = e^(−σt·(t_near + p·Δt)),
 //    Δt = Δz / cos of the ray's angle to the axis, w(Δt) = (1 − e^(−σtΔt))/σt,
 //    the exact integral of e^(−σt·s) over a slab for a constant L_in (it
 //    tends to the paper's Δt as σt·Δt → 0 and removes an O(σt·Δt) bias at
-//    no cost). A pixel whose surface lies in slab k reads A_k and L_in,k
+//    no cost). A pixel whose surface lies in slab k reads A_k and L_in,k·T_k
 //    bilinearly from its four lattice rays and adds the cut slab with its
-//    own length: C = e^(−σt·t_near)·(A_k + L_in,k·e^(−σt·k·Δt)·w(len)).
-//    Per pixel this is O(1) whatever the plane count; interpolating the
-//    lattice rays' sums instead of L_in per plane differs only by the change
-//    of Δt between a pixel and its lattice rays (1/cos varies by < 0.1%
-//    over one lattice cell of a 512-pixel image).
+//    own length: C = A_k + (L_in·T)_k · w(len). Per pixel this is O(1)
+//    whatever the plane count; interpolating the lattice rays' sums instead
+//    of L_in per plane differs only by the change of Δt and t_near between a
+//    pixel and its lattice rays (1/cos varies by < 0.1% over one lattice
+//    cell of a 512-pixel image).
 // 4. Surfaces lit from the same fields: irradiance with the clamped-cosine
 //    kernel (the hit object's own OOF and SRF excluded: they are unresolved
 //    at its own surface; the cosine's zero on the tangent plane stands in for
@@ -193,7 +194,7 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
                     cosAxis[std::size_t(px)] = dot(d, forward);
                     rayRow[std::size_t(px)] = detail::makeRay(origin, d, 0.f, detail::kInfinity);
                 }
-                geometry.tracer().intersect(rayRow, rowHits);
+                geometry.tracer().intersect(rayRow, rowHits, /*coherent=*/true);
                 double* columns = rowLatticeDepth.data() + py * std::size_t(lw);
                 std::fill(columns, columns + lw, 0.0);
                 double rowMax = 0;
@@ -259,16 +260,25 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
         detail::parallelFor(
             std::size_t(lh), 1, settings.threads,
             [&](std::size_t begin, std::size_t end, int worker) {
+                // One integrateMany() call per lattice row, every plane of every
+                // ray of the row packed into full 16-point passes, each point
+                // with its ray's phase coefficients.
+                const int nCoeff = fields.coefficientCount();
+                const std::size_t rowPoints = std::size_t(lw) * std::size_t(planes);
+                std::vector<Vec3> points(rowPoints), values(rowPoints);
+                std::vector<float> kernels(rowPoints * std::size_t(nCoeff));
+                std::vector<int> first(std::size_t(lw) + 1);
+                std::vector<double> cosines(static_cast<std::size_t>(lw));
                 float rho[sh::kMaxOrder * sh::kMaxOrder];
-                std::vector<Vec3> points(static_cast<std::size_t>(planes)), values(static_cast<std::size_t>(planes));
-                for (std::size_t b = begin; b < end; ++b)
+                for (std::size_t b = begin; b < end; ++b) {
+                    int count = 0;
                     for (int a = 0; a < lw; ++a) {
                         const Vec3 d = camera.direction((a + 0.5) * width / lw, (b + 0.5) * height / lh);
                         const double cosAxis = dot(d, forward);
+                        cosines[std::size_t(a)] = cosAxis;
                         fields.phaseCoefficients(d, medium.g, rho);
                         const double zMaxHere = latticeDepth[b * std::size_t(lw) + std::size_t(a)];
-                        // Every plane of one lattice ray in one call: they share the phase.
-                        int count = 0;
+                        first[std::size_t(a)] = count;
                         for (int p = 0; p < planes; ++p) {
                             const double zLo = zNear + p * dz;
                             if (zLo >= zMaxHere) break;
@@ -277,31 +287,40 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
                             // point behind the surface (inside or under it, where
                             // the object's own OOF makes L_in ≈ 0).
                             const double zHi = std::min(zLo + dz, zMaxHere);
-                            points[std::size_t(count++)] = origin + d * ((0.5 * (zLo + zHi)) / cosAxis);
+                            points[std::size_t(count)] = origin + d * ((0.5 * (zLo + zHi)) / cosAxis);
+                            std::copy(rho, rho + nCoeff, kernels.data() + std::size_t(count) * std::size_t(nCoeff));
+                            ++count;
                         }
-                        fields.integrateMany(points.data(), count, rho, 0, -1, scratch[std::size_t(worker)],
-                                             values.data());
-                        pointCount.fetch_add(count, std::memory_order_relaxed);
-                        // The prefix sums A_p of this ray (planes past `count` add 0).
-                        const double dt = dz / cosAxis;
+                    }
+                    first[std::size_t(lw)] = count;
+                    fields.integrateMany(points.data(), count, kernels.data(), nCoeff, -1, scratch[std::size_t(worker)],
+                                         values.data());
+                    pointCount.fetch_add(count, std::memory_order_relaxed);
+                    for (int a = 0; a < lw; ++a) {
+                        // The prefix sums A_p of this ray (planes past its points add 0).
+                        const Vec3* l0 = values.data() + first[std::size_t(a)];
+                        const int rayPoints = first[std::size_t(a) + 1] - first[std::size_t(a)];
+                        const double dt = dz / cosines[std::size_t(a)];
                         const double attenuation = std::exp(-medium.sigmaT * dt), w = slabWeight(medium.sigmaT, dt);
                         float* out = rays.data() + (b * std::size_t(lw) + std::size_t(a)) * rayStride;
-                        double ar = 0, ag = 0, ab = 0, transmittance = 1;
-                        for (int p = 0; p < count; ++p) {
-                            const Vec3 l = clampPositive(values[std::size_t(p)]) * medium.sigmaS;
+                        // Transmittance from the camera: e^(−σt·(t_near + p·Δt)).
+                        double ar = 0, ag = 0, ab = 0;
+                        double transmittance = std::exp(-medium.sigmaT * zNear / cosines[std::size_t(a)]);
+                        for (int p = 0; p < rayPoints; ++p) {
+                            const Vec3 l = clampPositive(l0[p]) * (medium.sigmaS * transmittance);
                             float* slab = out + std::size_t(p) * 6;
                             slab[0] = float(ar), slab[1] = float(ag), slab[2] = float(ab);
                             slab[3] = float(l.x), slab[4] = float(l.y), slab[5] = float(l.z);
-                            const double f = w * transmittance;
-                            ar += l.x * f, ag += l.y * f, ab += l.z * f;
+                            ar += l.x * w, ag += l.y * w, ab += l.z * w;
                             transmittance *= attenuation;
                         }
-                        for (int p = count; p <= planes; ++p) {
+                        for (int p = rayPoints; p <= planes; ++p) {
                             float* slab = out + std::size_t(p) * 6;
                             slab[0] = float(ar), slab[1] = float(ag), slab[2] = float(ab);
                             slab[3] = slab[4] = slab[5] = 0.f;
                         }
                     }
+                }
             },
             callbacks, "sample planes");
     }
@@ -454,37 +473,25 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
                     const std::size_t i = py * std::size_t(width) + std::size_t(px);
                     const PrimaryHit& hit = hits[i];
                     const double tHit = double(hit.t);
-                    // e^(−σt·t) at the start of the slab that holds the
-                    // surface and across the cut part of it; their product
-                    // is the surface's attenuation when it lies among the planes.
-                    double toSlab = 1, acrossCut = 1;
-                    bool surfaceAmongPlanes = false;
                     Vec3 c;
                     if (anyAirlight) {
                         const double cosAxis = dot(directions[std::size_t(px)], forward);
                         const double zRel = pixelDepth[i] - zNear;
-                        const double tNear = zNear / cosAxis, dt = dz / cosAxis;
-                        // Slab k holds the surface; k = P past the last plane.
+                        // Slab k holds the surface (k = P past the last plane);
+                        // the cut part of it has length `len` along this pixel's ray.
                         int k = 0;
                         double cut = 0;
                         if (zRel > 0) {
                             const double slabs = zRel / dz;
                             k = slabs >= planes ? planes : int(slabs);
-                        }
-                        if (zRel > 0 && k < planes) {
-                            const double len = (zRel - k * dz) / cosAxis;
-                            const double m = std::expm1(-sigmaT * len); // e^(−σt·len) − 1
-                            toSlab = std::exp(-sigmaT * (tNear + k * dt));
-                            acrossCut = 1 + m;
-                            cut = sigmaT * len < 1e-4 ? slabWeight(sigmaT, len) : -m / sigmaT;
-                            surfaceAmongPlanes = true;
-                        } else {
-                            toSlab = std::exp(-sigmaT * std::min(tNear, tHit));
+                            if (k < planes) cut = slabWeight(sigmaT, (zRel - k * dz) / cosAxis);
                         }
                         const Tap& la = latticeColumns[std::size_t(px)];
                         const float wa[4] = {(1 - la.f) * (1 - lb.f), la.f * (1 - lb.f), (1 - la.f) * lb.f, la.f * lb.f};
                         const float* r[4] = {rays0 + std::size_t(la.i0) * rayStride, rays0 + std::size_t(la.i1) * rayStride,
                                              rays1 + std::size_t(la.i0) * rayStride, rays1 + std::size_t(la.i1) * rayStride};
+                        // A_k and the cut slab's L_in, both already attenuated
+                        // from the camera along the lattice rays.
                         double prefix[3] = {}, slab[3] = {};
                         for (int q = 0; q < 4; ++q) {
                             const float* at = r[q] + std::size_t(k) * 6;
@@ -493,9 +500,7 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
                                 slab[ch] += wa[q] * at[3 + ch];
                             }
                         }
-                        // A_k is relative to t_near; the cut slab starts at k·Δt.
-                        const double front = std::exp(-sigmaT * std::min(tNear, tHit));
-                        for (int ch = 0; ch < 3; ++ch) c[ch] = prefix[ch] * front + slab[ch] * toSlab * cut;
+                        for (int ch = 0; ch < 3; ++ch) c[ch] = prefix[ch] + slab[ch] * cut;
                     }
                     Vec3 s;
                     if (hit.object != scene::Hit::kInvalidId) {
@@ -504,7 +509,7 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
                         s = Vec3(e.x * material.baseColor.x, e.y * material.baseColor.y, e.z * material.baseColor.z) *
                             (1.0 / pi);
                         if (detail::seesEmittingSide(material, hit.frontFacing)) s += material.emission;
-                        s *= surfaceAmongPlanes ? toSlab * acrossCut : std::exp(-sigmaT * tHit);
+                        s *= std::exp(-sigmaT * tHit);
                     }
                     for (int ch = 0; ch < 3; ++ch) {
                         airlight[i * 3 + ch] = float(c[ch]);

@@ -234,12 +234,12 @@ void loadPacket(std::span<const Ray> rays, std::size_t base, std::size_t n, RTCR
 }
 } // namespace
 
-void RayTracer::intersect(std::span<const Ray> rays, std::span<Hit> hits) const {
+void RayTracer::intersect(std::span<const Ray> rays, std::span<Hit> hits, bool coherent) const {
     mImpl->requireCommitted("intersect");
     if (hits.size() != rays.size()) throw Error("RayTracer::intersect: hits.size() != rays.size()");
     RTCIntersectContext context;
     rtcInitIntersectContext(&context);
-    context.flags = RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
+    context.flags = coherent ? RTC_INTERSECT_CONTEXT_FLAG_COHERENT : RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
     RTCRayHit16 packet;
     alignas(64) int valid[kPacket];
     for (std::size_t base = 0; base < rays.size(); base += kPacket) {

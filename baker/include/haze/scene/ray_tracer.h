@@ -50,7 +50,10 @@ public:
     bool occluded(const Ray& ray) const;
 
     /// Batched queries (Embree packets/streams); hits.size() == rays.size().
-    void intersect(std::span<const Ray> rays, std::span<Hit> hits) const;
+    /// `coherent`: consecutive rays start close together and point in nearly
+    /// the same direction (a row of primary rays), which Embree's packet
+    /// traversal can exploit; the hits are the same either way.
+    void intersect(std::span<const Ray> rays, std::span<Hit> hits, bool coherent = false) const;
     /// occluded[n] = 1 when ray n hits anything in (tNear, tFar).
     void occluded(std::span<const Ray> rays, std::span<std::uint8_t> occluded) const;
 
