@@ -583,7 +583,14 @@ public:
     /// parses it: OpenVDB does not survive arbitrary damage inside a tree
     /// (heap corruption was seen for single flipped bits in Blosc streams).
     void verifyGridHashes(int nCoeff) {
-        if (mGridHashOffset == 0) return;
+        // Without the hashes nothing stands between damaged tree data and
+        // OpenVDB's tree reader (the field_reader fuzzer renamed the key and
+        // OpenVDB allocated 2 GB of nodes from a damaged root), so an asset
+        // without them is not parsed.
+        if (mGridHashOffset == 0)
+            throw Error(mPath + ": no " + std::string(kKeyGridSha256) +
+                        ": its grids cannot be verified before they are parsed (format/SPEC.md §6.3); "
+                        "rewrite the asset with haze-bake");
         if (gridHashes(nCoeff, false) != mGridHash)
             throw Error(mPath + ": corrupted: grid data do not match " + kKeyGridSha256);
     }
@@ -687,6 +694,41 @@ static void makeFileUuidDeterministic(const std::string& temporary, const std::s
                     std::fwrite(uuid.data(), 1, kUuidLength, f) == kUuidLength;
     if (std::fclose(f) != 0 || !ok) throw Error(path + ": write failed while finalising " + temporary);
 }
+
+namespace {
+
+// Patches the digests of the grid sections of `file` into its placeholder
+// (same length, so no offset moves); `label` names the asset in messages.
+void patchGridHashes(const std::string& file, const std::string& label, int gridCount) {
+    std::error_code ec;
+    const auto size = std::filesystem::file_size(file, ec);
+    if (ec) throw Error(label + ": cannot read " + file + ": " + ec.message());
+    std::string hashes;
+    std::uint64_t offset = 0;
+    {
+        ContainerScan scan(file, size);
+        scan.run();
+        hashes = scan.gridHashes(gridCount, false);
+        offset = scan.gridHashOffset();
+        if (offset == 0 || hashes.size() != scan.gridHash().size())
+            throw Error(label + ": write failed: cannot locate the " + kKeyGridSha256 + " placeholder in " + file);
+    }
+    std::fstream patch(file, std::ios::in | std::ios::out | std::ios::binary);
+    patch.seekp(std::streamoff(offset));
+    patch.write(hashes.data(), std::streamsize(hashes.size()));
+    patch.close();
+    if (!patch) throw Error(label + ": write failed: cannot update " + file);
+}
+
+} // namespace
+
+std::string gridHashPlaceholder(int gridCount) {
+    std::string value;
+    for (int n = 0; n < gridCount; ++n) value += (n ? " " : "") + gridName(n) + ":" + std::string(64, '0');
+    return value;
+}
+
+void sealGridHashes(const std::string& path, int gridCount) { patchGridHashes(path, path, gridCount); }
 
 FieldWriteResult writeField(const Field& input, const std::string& path, const FieldWriteOptions& options) {
     const auto issues = validate(input);
@@ -817,9 +859,7 @@ FieldWriteResult writeField(const Field& input, const std::string& path, const F
             meta.insertMeta(kKeyQuantizationTolerance, openvdb::DoubleMetadata(result.quantizationTolerance));
         // Patched after writing, once the grid sections' bytes exist (SPEC §6.3);
         // the placeholder has the final length so no offset moves.
-        std::string gridHashPlaceholder;
-        for (int n = 0; n < nCoeff; ++n) gridHashPlaceholder += (n ? " " : "") + gridName(n) + ":" + std::string(64, '0');
-        meta.insertMeta(kKeyGridSha256, openvdb::StringMetadata(gridHashPlaceholder));
+        meta.insertMeta(kKeyGridSha256, openvdb::StringMetadata(gridHashPlaceholder(nCoeff)));
         for (const auto& [key, value] : m.extra) meta.insertMeta(key, *toOpenVdb(value));
 
         std::uint32_t flags = openvdb::io::COMPRESS_ACTIVE_MASK;
@@ -835,21 +875,7 @@ FieldWriteResult writeField(const Field& input, const std::string& path, const F
                 std::error_code ec;
                 const auto size = std::filesystem::file_size(temporary, ec);
                 if (size == 0 || ec) throw Error(path + ": write failed: temporary file " + temporary + " is empty");
-                std::string hashes;
-                std::uint64_t offset = 0;
-                {
-                    ContainerScan scan(temporary, size);
-                    scan.run();
-                    hashes = scan.gridHashes(nCoeff, false);
-                    offset = scan.gridHashOffset();
-                    if (offset == 0 || hashes.size() != scan.gridHash().size())
-                        throw Error(path + ": write failed: cannot locate " + kKeyGridSha256 + " in " + temporary);
-                }
-                std::fstream patch(temporary, std::ios::in | std::ios::out | std::ios::binary);
-                patch.seekp(std::streamoff(offset));
-                patch.write(hashes.data(), std::streamsize(hashes.size()));
-                patch.close();
-                if (!patch) throw Error(path + ": write failed: cannot update " + temporary);
+                patchGridHashes(temporary, path, nCoeff);
                 makeFileUuidDeterministic(temporary, path);
             });
         });
@@ -919,6 +945,9 @@ Field readField(const std::string& path) {
         file.open(false);
         VersionedHeader header = parseHeader(*file.getMetadata(), path);
         field = std::move(header.header);
+        // Grid names and count from the descriptors alone (no tree is parsed)
+        // come first, so that a wrong count is reported as such.
+        gridsInOrder(file.readAllGridMetadata(), field, path);
         scan.verifyGridHashes(field.coefficientCount());
         const ShellLayout& g = field.layout;
         const int nCoeff = field.coefficientCount();

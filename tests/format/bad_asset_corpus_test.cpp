@@ -9,6 +9,8 @@
 // rewrites them.
 #include <gtest/gtest.h>
 
+#include <cstdio>
+
 #include <openvdb/io/File.h>
 #include <openvdb/openvdb.h>
 
@@ -55,6 +57,20 @@ Field smallField(FieldKind kind, int order = 2, int nShells = 2, int nTheta = 2,
     return f;
 }
 
+/// Number of grids named sh_00, sh_01, … in order from the first one (what
+/// sealGridHashes() can hash).
+int leadingCoefficientGrids(const openvdb::GridPtrVec& grids) {
+    int n = 0;
+    for (; n < int(grids.size()); ++n) {
+        char name[16];
+        std::snprintf(name, sizeof name, "sh_%02d", n);
+        bool found = false;
+        for (const auto& g : grids) found |= g->getName() == name;
+        if (!found) break;
+    }
+    return n;
+}
+
 /// Reads `in` with OpenVDB, lets `edit` change the metadata and grids, writes
 /// `out` (zip, to stay small). With `dropHashes` the content hashes go too, so
 /// the defect the file is about, not a hash mismatch, is what a reader finds.
@@ -67,14 +83,19 @@ void rewrite(const fs::path& in, const fs::path& out,
     openvdb::GridPtrVecPtr grids = file.getGrids();
     file.close();
     edit(*meta, *grids);
+    // The grid hashes are rewritten, as any writer must (SPEC §6.3), so that
+    // the defect the file is about is what a reader finds.
+    const int sealed = dropHashes ? leadingCoefficientGrids(*grids) : 0;
     if (dropHashes) {
-        meta->removeMeta("haze:grid_sha256");
         meta->removeMeta("haze:coefficient_sha256");
+        meta->removeMeta("haze:grid_sha256");
+        meta->insertMeta("haze:grid_sha256", openvdb::StringMetadata(haze::gridHashPlaceholder(sealed)));
     }
     openvdb::io::File target(out.string());
     target.setCompression(openvdb::io::COMPRESS_ACTIVE_MASK | openvdb::io::COMPRESS_ZIP);
     target.write(*grids, *meta);
     target.close();
+    if (sealed > 0) haze::sealGridHashes(out.string(), sealed);
 }
 
 void spit(const fs::path& path, const std::string& bytes) {
@@ -147,6 +168,9 @@ void generateBadAssets(const fs::path& dir) {
         grid->tree().setValue(openvdb::Coord(1, 0, 2), std::numeric_limits<float>::quiet_NaN());
         grid->tree().setValue(openvdb::Coord(0, 1, 0), std::numeric_limits<float>::infinity());
     }, true);
+    // written by another tool without the grid hashes: not parsed (SPEC §6.3)
+    rewrite(good, dir / "vdb-no-grid-hash.oof.vdb",
+            [](openvdb::MetaMap& meta, openvdb::GridPtrVec&) { meta.removeMeta("haze:grid_sha256"); });
     // 0 shells
     rewrite(good, dir / "vdb-zero-shells.oof.vdb", [](openvdb::MetaMap& meta, openvdb::GridPtrVec&) {
         meta.removeMeta("haze:n_shells");

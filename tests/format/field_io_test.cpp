@@ -56,6 +56,20 @@ std::string errorOf(const std::function<void()>& f) {
     return "(no error)";
 }
 
+/// Number of grids named sh_00, sh_01, … in order from the first one (what
+/// sealGridHashes() can hash).
+int leadingCoefficientGrids(const openvdb::GridPtrVec& grids) {
+    int n = 0;
+    for (; n < int(grids.size()); ++n) {
+        char name[16];
+        std::snprintf(name, sizeof name, "sh_%02d", n);
+        bool found = false;
+        for (const auto& g : grids) found |= g->getName() == name;
+        if (!found) break;
+    }
+    return n;
+}
+
 /// Test-only OpenVDB rewrite: read `in`, let `edit` change the file metadata
 /// and grids, write `out` (a "future" or damaged asset the writer would refuse).
 void rewrite(const fs::path& in, const fs::path& out,
@@ -66,13 +80,19 @@ void rewrite(const fs::path& in, const fs::path& out,
     openvdb::MetaMap::Ptr meta = file.getMetadata();
     openvdb::GridPtrVecPtr grids = file.getGrids();
     file.close();
-    // As a third-party writer would: without the container checksum, so that
-    // the reader's finer checks are reached (the "kept-grid-hash" case keeps it).
-    if (dropGridHash) meta->removeMeta("haze:grid_sha256");
+    // As a third-party writer must (SPEC §6.3): with the grid hashes of what
+    // it wrote, so that the reader's finer checks are reached (the
+    // "kept-grid-hash" case keeps the stale ones).
     edit(*meta, *grids);
+    const int sealed = dropGridHash ? leadingCoefficientGrids(*grids) : 0;
+    if (dropGridHash) {
+        meta->removeMeta("haze:grid_sha256");
+        meta->insertMeta("haze:grid_sha256", openvdb::StringMetadata(haze::gridHashPlaceholder(sealed)));
+    }
     openvdb::io::File target(out.string());
     target.write(*grids, *meta);
     target.close();
+    if (sealed > 0) haze::sealGridHashes(out.string(), sealed);
 }
 
 Field richSrf() {

@@ -57,6 +57,15 @@ FieldWriteResult writeField(const Field& field, const std::string& path, const F
 /// or non-finite coefficients.
 Field readField(const std::string& path);
 
+/// For writers that build a haze asset with OpenVDB directly (format/SPEC.md
+/// §6.3): the `haze:grid_sha256` placeholder for grids sh_00 … sh_{count−1}
+/// (store it in the file metadata before writing), and the in-place patch
+/// of the real digests once the file is written. readField() refuses to
+/// parse the grids of a file without the key. Throws haze::Error naming the
+/// file when a grid is missing or the placeholder is not found.
+std::string gridHashPlaceholder(int gridCount);
+void sealGridHashes(const std::string& path, int gridCount);
+
 /// What `haze-view info` shows, read without loading any coefficient.
 struct GridInfo {
     std::string name;       ///< "sh_00" ...
