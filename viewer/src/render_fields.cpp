@@ -3,11 +3,12 @@
 //
 // 1. Primary rays (Embree, render pose) give each pixel's surface distance.
 // 2. Planes at view depths z_p = near + (p + ½)·Δz, p = 0..P−1, each the
-//    midpoint of a slab of thickness Δz (the slab that holds the deepest
-//    surface a lattice ray serves is sampled at the middle of its part in
-//    front of that surface: behind it the object's own OOF darkens L_in;
+//    midpoint of a slab of thickness Δz (the slabs that hold the nearest and
+//    the deepest surface among the pixels a lattice ray serves are sampled
+//    in front of them: behind a surface the object's own OOF darkens L_in;
 //    on the example scene at 32 planes this took the airlight error against
-//    the reference from 11.3% to 9.9%). A W×H lattice of rays through the
+//    the reference from 11.3% to 9.9%, on the sphere-shadow scene of
+//    tests/viewer/render_fields_test.cpp from 2.6% to 1.5%). A W×H lattice of rays through the
 //    image; lattice point (a, b, p) sits on lattice ray (a, b) at depth z_p,
 //    so every point of one lattice ray shares its view direction and phase
 //    coefficients. L_in there is the triple product of every SRF, the OOFs
@@ -124,8 +125,10 @@ struct FieldsRenderer::Impl {
     std::vector<PrimaryHit> hits;
     std::vector<double> pixelDepth;      // view depth of each pixel's surface (∞: none)
     std::vector<double> rowLatticeDepth; // [py][a]: deepest pixel of row py that reads lattice column a
+    std::vector<double> rowLatticeNear;  // [py][a]: nearest such pixel
     std::vector<double> rowDepthMax;     // per pixel row
     std::vector<double> latticeDepth;    // [b][a]: deepest pixel that reads lattice ray (a, b)
+    std::vector<double> latticeNear;     // [b][a]: nearest pixel that reads it
     // Per lattice ray, for slab p = 0..P (P: past the last plane):
     // {A_p rgb (composited slabs 0..p−1), L_in,p rgb (0 for p = P)}.
     std::vector<float> rays;
@@ -180,7 +183,11 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
     hits.resize(pixelCount);
     pixelDepth.resize(pixelCount);
     rowLatticeDepth.resize(std::size_t(height) * std::size_t(lw));
+    rowLatticeNear.resize(std::size_t(height) * std::size_t(lw));
     rowDepthMax.resize(std::size_t(height));
+    // Per image column: its lattice taps (the same for every row).
+    latticeColumns.resize(std::size_t(width));
+    for (int px = 0; px < width; ++px) latticeColumns[std::size_t(px)] = latticeTap(px, width, lw);
     detail::parallelFor(
         std::size_t(height), 1, settings.threads,
         [&](std::size_t begin, std::size_t end, int) {
@@ -196,7 +203,9 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
                 }
                 geometry.tracer().intersect(rayRow, rowHits, /*coherent=*/true);
                 double* columns = rowLatticeDepth.data() + py * std::size_t(lw);
+                double* nearColumns = rowLatticeNear.data() + py * std::size_t(lw);
                 std::fill(columns, columns + lw, 0.0);
+                std::fill(nearColumns, nearColumns + lw, std::numeric_limits<double>::infinity());
                 double rowMax = 0;
                 for (int px = 0; px < width; ++px) {
                     const scene::Hit& h = rowHits[std::size_t(px)];
@@ -212,9 +221,11 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
                     const double z = double(out.t) * cosAxis[std::size_t(px)];
                     pixelDepth[i] = z;
                     rowMax = std::max(rowMax, z);
-                    const Tap a = latticeTap(px, width, lw);
+                    const Tap& a = latticeColumns[std::size_t(px)];
                     columns[a.i0] = std::max(columns[a.i0], z);
                     columns[a.i1] = std::max(columns[a.i1], z);
+                    nearColumns[a.i0] = std::min(nearColumns[a.i0], z);
+                    nearColumns[a.i1] = std::min(nearColumns[a.i1], z);
                 }
                 rowDepthMax[py] = rowMax;
             }
@@ -243,12 +254,18 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
     // Deepest surface among the pixels that read each lattice ray: planes
     // behind it are never composited, so they are not evaluated.
     latticeDepth.assign(latticeCount, 0.0);
+    latticeNear.assign(latticeCount, std::numeric_limits<double>::infinity());
     for (int py = 0; py < height; ++py) {
         const Tap b = latticeTap(py, height, lh);
         const double* columns = rowLatticeDepth.data() + std::size_t(py) * std::size_t(lw);
+        const double* nearColumns = rowLatticeNear.data() + std::size_t(py) * std::size_t(lw);
         for (int row : {b.i0, b.i1}) {
             double* d = latticeDepth.data() + std::size_t(row) * std::size_t(lw);
-            for (int a = 0; a < lw; ++a) d[a] = std::max(d[a], columns[a]);
+            double* e = latticeNear.data() + std::size_t(row) * std::size_t(lw);
+            for (int a = 0; a < lw; ++a) {
+                d[a] = std::max(d[a], columns[a]);
+                e[a] = std::min(e[a], nearColumns[a]);
+            }
         }
     }
 
@@ -278,15 +295,17 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
                         cosines[std::size_t(a)] = cosAxis;
                         fields.phaseCoefficients(d, medium.g, rho);
                         const double zMaxHere = latticeDepth[b * std::size_t(lw) + std::size_t(a)];
+                        const double zMinHere = latticeNear[b * std::size_t(lw) + std::size_t(a)];
                         first[std::size_t(a)] = count;
                         for (int p = 0; p < planes; ++p) {
                             const double zLo = zNear + p * dz;
                             if (zLo >= zMaxHere) break;
-                            // The slab that holds the deepest surface is seen only in
-                            // front of it: sample the middle of that part, not a
-                            // point behind the surface (inside or under it, where
-                            // the object's own OOF makes L_in ≈ 0).
-                            const double zHi = std::min(zLo + dz, zMaxHere);
+                            // The slabs that hold the nearest and the deepest surface
+                            // among the pixels this ray serves are sampled in front
+                            // of them, not behind a surface (inside or under it,
+                            // where the object's own OOF makes L_in ≈ 0).
+                            double zHi = std::min(zLo + dz, zMaxHere);
+                            if (zMinHere > zLo) zHi = std::min(zHi, zMinHere);
                             points[std::size_t(count)] = origin + d * ((0.5 * (zLo + zHi)) / cosAxis);
                             std::copy(rho, rho + nCoeff, kernels.data() + std::size_t(count) * std::size_t(nCoeff));
                             ++count;
@@ -413,12 +432,8 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
     float* depth = image.find("depth")->pixels.data();
     const double pi = 3.14159265358979323846;
     // Per image column: its lattice and node taps (the same for every row).
-    latticeColumns.resize(std::size_t(width));
     nodeColumns.resize(std::size_t(width));
-    for (int px = 0; px < width; ++px) {
-        latticeColumns[std::size_t(px)] = latticeTap(px, width, lw);
-        nodeColumns[std::size_t(px)] = nodeTap(px, width, spacingX);
-    }
+    for (int px = 0; px < width; ++px) nodeColumns[std::size_t(px)] = nodeTap(px, width, spacingX);
     std::atomic<std::int64_t> fallbackCount{0};
     const double sigmaT = medium.sigmaT;
     detail::parallelFor(
