@@ -173,6 +173,9 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
     const std::size_t pixelCount = std::size_t(width) * std::size_t(height);
     const int workers = detail::resolveThreadCount(settings.threads);
     while (scratch.size() < std::size_t(workers)) scratch.emplace_back(fields);
+    // About eight chunks per worker: enough to balance the load, few enough
+    // that each chunk's row buffers are allocated a handful of times a frame.
+    auto grainFor = [&](int rows) { return std::size_t(std::max(1, rows / (8 * workers))); };
     const Vec3 origin = camera.origin(), forward = camera.forward();
     const int lw = std::min(settings.latticeWidth, width), lh = std::min(settings.latticeHeight, height);
     const std::size_t latticeCount = std::size_t(lw) * std::size_t(lh);
@@ -189,7 +192,7 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
     latticeColumns.resize(std::size_t(width));
     for (int px = 0; px < width; ++px) latticeColumns[std::size_t(px)] = latticeTap(px, width, lw);
     detail::parallelFor(
-        std::size_t(height), 1, settings.threads,
+        std::size_t(height), grainFor(height), settings.threads,
         [&](std::size_t begin, std::size_t end, int) {
             // One row per batch: the tracer's 16-wide packets of coherent rays.
             std::vector<scene::Ray> rayRow(static_cast<std::size_t>(width));
@@ -275,7 +278,7 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
     if (anyAirlight) {
         rays.resize(latticeCount * rayStride);
         detail::parallelFor(
-            std::size_t(lh), 1, settings.threads,
+            std::size_t(lh), grainFor(lh), settings.threads,
             [&](std::size_t begin, std::size_t end, int worker) {
                 // One integrateMany() call per lattice row, every plane of every
                 // ray of the row packed into full 16-point passes, each point
@@ -386,7 +389,7 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
     };
 
     detail::parallelFor(
-        std::size_t(nodesY), 1, settings.threads,
+        std::size_t(nodesY), grainFor(nodesY), settings.threads,
         [&](std::size_t begin, std::size_t end, int worker) {
             SurfaceBatch batch(std::size_t(nodesX), n);
             for (std::size_t j = begin; j < end; ++j) {
@@ -437,7 +440,7 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
     std::atomic<std::int64_t> fallbackCount{0};
     const double sigmaT = medium.sigmaT;
     detail::parallelFor(
-        std::size_t(height), 1, settings.threads,
+        std::size_t(height), grainFor(height), settings.threads,
         [&](std::size_t begin, std::size_t end, int worker) {
             SurfaceBatch fallback(static_cast<std::size_t>(width), n);
             std::vector<Vec3> irradiance(static_cast<std::size_t>(width)), directions(static_cast<std::size_t>(width));
