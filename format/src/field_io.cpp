@@ -484,6 +484,15 @@ private:
                 mGridHash = text(where);
             } else if (type == "__delayedload") {
                 delayedLoad(where + " entry \"" + key + "\"");
+            } else if (type == "bool") {
+                // OpenVDB loads the byte as a C++ bool: anything but 0 or 1 is
+                // undefined behaviour (found by the field_reader fuzzer).
+                skip(4);
+                unsigned char value = 0;
+                read(&value, 1, where);
+                if (value > 1)
+                    throw Error(mPath + ": corrupted: " + where + " entry \"" + key + "\" of type bool holds " +
+                                std::to_string(value));
             } else {
                 string(where); // the value: a byte count and the bytes
             }
