@@ -21,6 +21,7 @@
 #include <set>
 
 #include "bad_input_corpus.h"
+#include "format/field_fixtures.h"
 #include "fuzz/field_reader_target.h"
 #include "haze/format/error.h"
 #include "haze/format/field_io.h"
@@ -57,20 +58,6 @@ Field smallField(FieldKind kind, int order = 2, int nShells = 2, int nTheta = 2,
     return f;
 }
 
-/// Number of grids named sh_00, sh_01, … in order from the first one (what
-/// sealGridHashes() can hash).
-int leadingCoefficientGrids(const openvdb::GridPtrVec& grids) {
-    int n = 0;
-    for (; n < int(grids.size()); ++n) {
-        char name[16];
-        std::snprintf(name, sizeof name, "sh_%02d", n);
-        bool found = false;
-        for (const auto& g : grids) found |= g->getName() == name;
-        if (!found) break;
-    }
-    return n;
-}
-
 /// Reads `in` with OpenVDB, lets `edit` change the metadata and grids, writes
 /// `out` (zip, to stay small). With `dropHashes` the content hashes go too, so
 /// the defect the file is about, not a hash mismatch, is what a reader finds.
@@ -85,7 +72,7 @@ void rewrite(const fs::path& in, const fs::path& out,
     edit(*meta, *grids);
     // The grid hashes are rewritten, as any writer must (SPEC §6.3), so that
     // the defect the file is about is what a reader finds.
-    const int sealed = dropHashes ? leadingCoefficientGrids(*grids) : 0;
+    const int sealed = dropHashes ? haze::testing::leadingCoefficientGrids(*grids) : 0;
     if (dropHashes) {
         meta->removeMeta("haze:coefficient_sha256");
         meta->removeMeta("haze:grid_sha256");

@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include "test_util.h"
+
 #include <openvdb/io/File.h>
 #include <openvdb/openvdb.h>
 
@@ -26,19 +28,9 @@ namespace fs = std::filesystem;
 using testing::makeField;
 using testing::wiggle;
 
-fs::path freshDir(const std::string& name) {
-    const fs::path dir = fs::path(HAZE_BINARY_DIR) / "test-tmp" / "field_io" / name;
-    fs::remove_all(dir);
-    fs::create_directories(dir);
-    return dir;
-}
+fs::path freshDir(const std::string& name) { return haze::test::freshDir("field_io", name); }
 
-std::string slurp(const fs::path& p) {
-    std::ifstream in(p, std::ios::binary);
-    std::ostringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
+std::string slurp(const fs::path& p) { return haze::test::slurp(p); }
 
 void spit(const fs::path& p, const std::string& bytes) {
     std::ofstream out(p, std::ios::binary | std::ios::trunc);
@@ -56,20 +48,6 @@ std::string errorOf(const std::function<void()>& f) {
     return "(no error)";
 }
 
-/// Number of grids named sh_00, sh_01, … in order from the first one (what
-/// sealGridHashes() can hash).
-int leadingCoefficientGrids(const openvdb::GridPtrVec& grids) {
-    int n = 0;
-    for (; n < int(grids.size()); ++n) {
-        char name[16];
-        std::snprintf(name, sizeof name, "sh_%02d", n);
-        bool found = false;
-        for (const auto& g : grids) found |= g->getName() == name;
-        if (!found) break;
-    }
-    return n;
-}
-
 /// Test-only OpenVDB rewrite: read `in`, let `edit` change the file metadata
 /// and grids, write `out` (a "future" or damaged asset the writer would refuse).
 void rewrite(const fs::path& in, const fs::path& out,
@@ -84,7 +62,7 @@ void rewrite(const fs::path& in, const fs::path& out,
     // it wrote, so that the reader's finer checks are reached (the
     // "kept-grid-hash" case keeps the stale ones).
     edit(*meta, *grids);
-    const int sealed = dropGridHash ? leadingCoefficientGrids(*grids) : 0;
+    const int sealed = dropGridHash ? haze::testing::leadingCoefficientGrids(*grids) : 0;
     if (dropGridHash) {
         meta->removeMeta("haze:grid_sha256");
         meta->insertMeta("haze:grid_sha256", openvdb::StringMetadata(haze::gridHashPlaceholder(sealed)));

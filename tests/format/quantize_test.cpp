@@ -2,6 +2,8 @@
 // writer option that applies it (FieldWriteOptions::relativeTolerance).
 #include <gtest/gtest.h>
 
+#include "test_util.h"
+
 #include <openvdb/Types.h>
 
 #include <cmath>
@@ -24,19 +26,9 @@ using testing::makeField;
 
 constexpr double kTolerance = 1e-3;
 
-fs::path freshDir(const std::string& name) {
-    const fs::path dir = fs::path(HAZE_BINARY_DIR) / "test-tmp" / "quantize" / name;
-    fs::remove_all(dir);
-    fs::create_directories(dir);
-    return dir;
-}
+fs::path freshDir(const std::string& name) { return haze::test::freshDir("quantize", name); }
 
-std::string slurp(const fs::path& p) {
-    std::ifstream in(p, std::ios::binary);
-    std::ostringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
+std::string slurp(const fs::path& p) { return haze::test::slurp(p); }
 
 std::uint32_t bitsOf(float v) {
     std::uint32_t bits = 0;
