@@ -15,6 +15,7 @@
 #include <fstream>
 #include <mutex>
 #include <set>
+#include <map>
 #include <sstream>
 
 #include "haze/format/atomic_file.h"
@@ -386,8 +387,8 @@ public:
         for (std::int32_t g = 0; g < grids; ++g) {
             const std::string where = "grid descriptor " + std::to_string(g);
             const std::string descriptorName = text(where);
-            string(where);
-            string(where);
+            string(where); // grid type
+            const std::string instanceParent = text(where);
             const std::int64_t gridPos = i64(where), blockPos = i64(where), endPos = i64(where);
             if (!(std::int64_t(mPos) <= gridPos && gridPos <= blockPos && blockPos <= endPos))
                 throw Error(mPath + ": corrupted: " + where + " has inconsistent offsets");
@@ -398,6 +399,16 @@ public:
             seek(std::uint64_t(gridPos));
             skip(4); // compression flags
             metaMap("grid " + std::to_string(g) + " metadata", false);
+            // Then its transform (unless it is an instance): a map type name
+            // whose length OpenVDB allocates unchecked (the field_reader
+            // fuzzer made it ask for 2 GB), then fixed-size map data.
+            if (instanceParent.empty()) {
+                const std::string transformWhere = "grid " + std::to_string(g) + " transform";
+                const std::string mapType = text(transformWhere);
+                if (mapType.empty() || mapType.size() > 64)
+                    throw Error(mPath + ": corrupted: " + transformWhere + " has a map type name of " +
+                                std::to_string(mapType.size()) + " bytes");
+            }
             if (mPos > std::uint64_t(blockPos))
                 throw Error(mPath + ": corrupted: grid " + std::to_string(g) + " metadata overruns its data");
             seek(std::uint64_t(endPos));
@@ -589,19 +600,32 @@ public:
     }
 
     /// Checks every grid section against `haze:grid_sha256` before OpenVDB
-    /// parses it: OpenVDB does not survive arbitrary damage inside a tree
-    /// (heap corruption was seen for single flipped bits in Blosc streams).
-    void verifyGridHashes(int nCoeff) {
-        // Without the hashes nothing stands between damaged tree data and
-        // OpenVDB's tree reader (the field_reader fuzzer renamed the key and
-        // OpenVDB allocated 2 GB of nodes from a damaged root), so an asset
-        // without them is not parsed.
+    /// parses any of it (grid metadata, transform or tree): OpenVDB does not
+    /// survive arbitrary damage there (heap corruption for single flipped
+    /// bits in Blosc streams; 2 GB allocations from damaged roots, delayed-
+    /// load metadata and transform names, all found by the field_reader
+    /// fuzzer). Every section must be listed and match; listed grids that
+    /// are missing are left to the grid-count check, which names them.
+    void verifyGridHashes() {
         if (mGridHashOffset == 0)
             throw Error(mPath + ": no " + std::string(kKeyGridSha256) +
                         ": its grids cannot be verified before they are parsed (format/SPEC.md §6.3); "
                         "rewrite the asset with haze-bake");
-        if (gridHashes(nCoeff, false) != mGridHash)
-            throw Error(mPath + ": corrupted: grid data do not match " + kKeyGridSha256);
+        std::map<std::string, std::string> listed;
+        std::istringstream entries(mGridHash);
+        for (std::string entry; entries >> entry;) {
+            const std::size_t colon = entry.find(':');
+            if (colon == std::string::npos)
+                throw Error(mPath + ": corrupted: " + kKeyGridSha256 + " entry \"" + entry + "\" has no ':'");
+            listed[entry.substr(0, colon)] = entry.substr(colon + 1);
+        }
+        for (const Section& section : mSections) {
+            const auto it = listed.find(section.name);
+            if (it == listed.end())
+                throw Error(mPath + ": corrupted: grid " + section.name + " is not covered by " + kKeyGridSha256);
+            if (hashSection(section) != it->second)
+                throw Error(mPath + ": corrupted: grid data do not match " + kKeyGridSha256);
+        }
     }
 
 private:
@@ -643,25 +667,48 @@ template <class GridT> void checkGridShape(const openvdb::GridBase& grid, const 
 
 /// The grids in coefficient order sh_00 … sh_{N−1}. OpenVDB hands grids back
 /// sorted by name, not in file order, so they are matched by name.
-std::vector<openvdb::GridBase::Ptr> gridsInOrder(const openvdb::GridPtrVecPtr& grids, const Field& f,
-                                                 const std::string& path) {
+/// Coefficient index of each grid name, in the given order; throws for a
+/// wrong count, an unexpected or a repeated name. Works on the descriptors'
+/// names alone, so it runs before any grid is parsed.
+std::vector<int> coefficientIndices(const std::vector<std::string>& names, const Field& f, const std::string& path) {
     const int nCoeff = f.coefficientCount();
-    if (!grids || int(grids->size()) != nCoeff)
-        throw Error(path + ": holds " + std::to_string(grids ? grids->size() : 0) + " grids, SH order " +
+    if (int(names.size()) != nCoeff)
+        throw Error(path + ": holds " + std::to_string(names.size()) + " grids, SH order " +
                     std::to_string(f.shOrder) + " needs " + std::to_string(nCoeff));
-    std::vector<openvdb::GridBase::Ptr> ordered(static_cast<std::size_t>(nCoeff));
-    for (const auto& grid : *grids) {
-        const std::string& name = grid->getName();
+    std::vector<int> indices;
+    std::vector<bool> seen(static_cast<std::size_t>(nCoeff), false);
+    for (const std::string& name : names) {
         int n = -1;
         for (int m = 0; m < nCoeff; ++m)
             if (name == gridName(m)) n = m;
         if (n < 0)
             throw Error(path + ": unexpected grid \"" + name + "\" (an order-" + std::to_string(f.shOrder) +
                         " field has grids sh_00 … " + gridName(nCoeff - 1) + ")");
-        if (ordered[std::size_t(n)]) throw Error(path + ": grid " + name + " appears twice");
-        ordered[std::size_t(n)] = grid;
+        if (seen[std::size_t(n)]) throw Error(path + ": grid " + name + " appears twice");
+        seen[std::size_t(n)] = true;
+        indices.push_back(n);
     }
+    return indices;
+}
+
+std::vector<openvdb::GridBase::Ptr> gridsInOrder(const openvdb::GridPtrVecPtr& grids, const Field& f,
+                                                 const std::string& path) {
+    std::vector<std::string> names;
+    if (grids)
+        for (const auto& grid : *grids) names.push_back(grid->getName());
+    const std::vector<int> indices = coefficientIndices(names, f, path);
+    std::vector<openvdb::GridBase::Ptr> ordered(static_cast<std::size_t>(f.coefficientCount()));
+    for (std::size_t g = 0; g < indices.size(); ++g) ordered[std::size_t(indices[g])] = (*grids)[g];
     return ordered;
+}
+
+/// The grid names and count from the container's descriptors, then the
+/// grids' hashes: both before OpenVDB parses any grid.
+void checkGridsBeforeParsing(ContainerScan& scan, const Field& f, const std::string& path) {
+    std::vector<std::string> names;
+    for (const ContainerScan::Section& section : scan.sections()) names.push_back(section.name);
+    coefficientIndices(names, f, path);
+    scan.verifyGridHashes();
 }
 
 } // namespace
@@ -896,7 +943,8 @@ FieldFileInfo readFieldInfo(const std::string& path) {
     FieldFileInfo info;
     info.path = path;
     info.fileSizeBytes = checkFile(path);
-    ContainerScan(path, std::uint64_t(info.fileSizeBytes)).run();
+    ContainerScan scan(path, std::uint64_t(info.fileSizeBytes));
+    scan.run();
     initializeOpenVdb();
     guarded(path, "cannot read", [&] {
         openvdb::io::File file(path);
@@ -908,6 +956,16 @@ FieldFileInfo readFieldInfo(const std::string& path) {
         info.header = std::move(header.header);
         const Field& f = info.header;
         const ShellLayout& g = f.layout;
+        // Grid metadata and transforms are parsed below: checked first. A
+        // damaged or unverifiable file still shows its file metadata; what
+        // is wrong is reported by readField() (haze-view info's validation).
+        try {
+            checkGridsBeforeParsing(scan, f, path);
+        } catch (const Error& e) {
+            info.gridsUnread = e.what();
+            file.close();
+            return;
+        }
         openvdb::GridPtrVecPtr grids = file.readAllGridMetadata();
         file.close();
         const int nCoeff = f.coefficientCount();
@@ -954,10 +1012,7 @@ Field readField(const std::string& path) {
         file.open(false);
         VersionedHeader header = parseHeader(*file.getMetadata(), path);
         field = std::move(header.header);
-        // Grid names and count from the descriptors alone (no tree is parsed)
-        // come first, so that a wrong count is reported as such.
-        gridsInOrder(file.readAllGridMetadata(), field, path);
-        scan.verifyGridHashes(field.coefficientCount());
+        checkGridsBeforeParsing(scan, field, path);
         const ShellLayout& g = field.layout;
         const int nCoeff = field.coefficientCount();
         const bool rgb = field.kind == FieldKind::SourceRadiance;

@@ -17,9 +17,11 @@ namespace haze::fuzz {
 inline void checkFieldFile(const std::string& path) {
     try {
         const FieldFileInfo info = readFieldInfo(path);
-        require(int(info.grids.size()) == info.header.coefficientCount(),
+        // Grids are listed unless they failed the checks made before parsing.
+        require(info.gridsUnread.empty() ? int(info.grids.size()) == info.header.coefficientCount()
+                                         : info.grids.empty() && info.gridsUnread.find(path) != std::string::npos,
                 path + ": readFieldInfo returned " + std::to_string(info.grids.size()) + " grids for SH order " +
-                    std::to_string(info.header.shOrder));
+                    std::to_string(info.header.shOrder) + (info.gridsUnread.empty() ? "" : " (" + info.gridsUnread + ")"));
     } catch (const Error& e) {
         requireNamesFile(e, path);
     }

@@ -125,6 +125,7 @@ Json toJson(const FieldFileInfo& info, const Statistics* stats, bool valid, cons
                          {"bbox_max", {gi.bboxMax[0], gi.bboxMax[1], gi.bboxMax[2]}},
                          {"saved_as_half", gi.savedAsHalf}});
     j["grids"] = grids;
+    if (!info.gridsUnread.empty()) j["grids_unread"] = info.gridsUnread;
     if (stats) {
         Json range = Json::array();
         for (std::size_t i = 0; i < stats->minimum.size(); ++i)
@@ -205,6 +206,7 @@ std::string toText(const FieldFileInfo& info, const Statistics* stats, bool vali
         o << "\n";
     }
     o << "grids:\n";
+    if (!info.gridsUnread.empty()) o << "  (not read: " << info.gridsUnread << ")\n";
     for (std::size_t i = 0; i < info.grids.size(); ++i) {
         const GridInfo& gi = info.grids[i];
         o << "  " << gi.name << "  " << gi.valueType << "  " << gi.activeVoxels << " voxels  [" << gi.bboxMin[0] << ","

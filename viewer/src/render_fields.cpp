@@ -224,11 +224,14 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
                     const double z = double(out.t) * cosAxis[std::size_t(px)];
                     pixelDepth[i] = z;
                     rowMax = std::max(rowMax, z);
+                    // Only the lattice rays this pixel reads with a non-zero weight.
                     const Tap& a = latticeColumns[std::size_t(px)];
                     columns[a.i0] = std::max(columns[a.i0], z);
-                    columns[a.i1] = std::max(columns[a.i1], z);
                     nearColumns[a.i0] = std::min(nearColumns[a.i0], z);
-                    nearColumns[a.i1] = std::min(nearColumns[a.i1], z);
+                    if (a.f > 0) {
+                        columns[a.i1] = std::max(columns[a.i1], z);
+                        nearColumns[a.i1] = std::min(nearColumns[a.i1], z);
+                    }
                 }
                 rowDepthMax[py] = rowMax;
             }
@@ -262,7 +265,7 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
         const Tap b = latticeTap(py, height, lh);
         const double* columns = rowLatticeDepth.data() + std::size_t(py) * std::size_t(lw);
         const double* nearColumns = rowLatticeNear.data() + std::size_t(py) * std::size_t(lw);
-        for (int row : {b.i0, b.i1}) {
+        for (int row : {b.i0, b.f > 0 ? b.i1 : b.i0}) {
             double* d = latticeDepth.data() + std::size_t(row) * std::size_t(lw);
             double* e = latticeNear.data() + std::size_t(row) * std::size_t(lw);
             for (int a = 0; a < lw; ++a) {

@@ -81,8 +81,15 @@ struct FieldFileInfo {
     std::string compression;  ///< "blosc", "zip" or "none"
     Field header;             ///< kind, order, layout, metadata; no coefficients
     std::vector<GridInfo> grids;
+    /// Non-empty when `grids` was not read: the grid names, count or
+    /// `haze:grid_sha256` failed the checks made before OpenVDB may parse a
+    /// grid (readField() throws this message).
+    std::string gridsUnread;
 };
-/// Reads the metadata and grid descriptors only (fast). Throws like readField().
+/// Reads the file metadata and, when the grids pass the checks made before
+/// parsing (names, count, haze:grid_sha256), their metadata; no coefficient
+/// is read. Throws like readField() for a file that is not a readable haze
+/// asset at all (truncated container, foreign file, unknown major, bad layout).
 FieldFileInfo readFieldInfo(const std::string& path);
 
 } // namespace haze
