@@ -754,24 +754,28 @@ void FieldSet::integrateMany(const Vec3* points, int count, const float* kernels
                                                        : 0.f;
         }
 
-        // Product of the relevant non-light OOFs (truncated after each
+        // Multiplies the OOF of object o into `product` (truncated after each
         // factor). The first factor is used in place: lanes where it is not
-        // relevant are not `valid` and never read.
+        // relevant are not `valid` and never read. Products alternate between
+        // bufferA and bufferB.
+        auto multiplyFactor = [&](const float*& product, std::uint8_t* valid, int o, float* bufferA, float* bufferB) {
+            const float* factor = s.occlusion.data() + std::size_t(o) * block;
+            const std::uint8_t* relevant = s.relevant.data() + std::size_t(o) * kLanes;
+            if (!product) {
+                product = factor;
+                std::copy(relevant, relevant + kLanes, valid);
+                return;
+            }
+            float* next = product == bufferA ? bufferB : bufferA;
+            multiplyLanes(plan, n, product, factor, relevant, valid, s.prodC.data(), next);
+            product = next;
+        };
+
+        // Product of the relevant non-light OOFs.
         std::uint8_t baseValid[kLanes] = {};
         const float* base = nullptr;
-        for (int o : impl.nonLights) {
-            if (!s.anyRelevant[std::size_t(o)]) continue;
-            const float* occlusion = s.occlusion.data() + std::size_t(o) * block;
-            const std::uint8_t* relevant = s.relevant.data() + std::size_t(o) * kLanes;
-            if (!base) {
-                base = occlusion;
-                std::copy(relevant, relevant + kLanes, baseValid);
-                continue;
-            }
-            float* product = base == s.prodA.data() ? s.prodB.data() : s.prodA.data();
-            multiplyLanes(plan, n, base, occlusion, relevant, baseValid, s.prodC.data(), product);
-            base = product;
-        }
+        for (int o : impl.nonLights)
+            if (s.anyRelevant[std::size_t(o)]) multiplyFactor(base, baseValid, o, s.prodA.data(), s.prodB.data());
 
         double result[3][kLanes] = {};
         for (int l : impl.lights) {
@@ -783,21 +787,11 @@ void FieldSet::integrateMany(const Vec3* points, int count, const float* kernels
             // lights' OOFs (never its own: its self-occlusion is in its SRF).
             std::uint8_t valid[kLanes];
             std::copy(baseValid, baseValid + kLanes, valid);
+            // Its chain alternates between two buffers that never hold `base`.
             const float* occlusion = base;
-            for (int o : impl.lights) {
-                if (o == l || !s.anyRelevant[std::size_t(o)]) continue;
-                const float* factor = s.occlusion.data() + std::size_t(o) * block;
-                const std::uint8_t* relevant = s.relevant.data() + std::size_t(o) * kLanes;
-                if (!occlusion) {
-                    occlusion = factor;
-                    std::copy(relevant, relevant + kLanes, valid);
-                    continue;
-                }
-                // Alternate between two buffers that never hold `base`.
-                float* chain = occlusion == s.chainA.data() ? s.chainB.data() : s.chainA.data();
-                multiplyLanes(plan, n, occlusion, factor, relevant, valid, s.prodC.data(), chain);
-                occlusion = chain;
-            }
+            for (int o : impl.lights)
+                if (o != l && s.anyRelevant[std::size_t(o)])
+                    multiplyFactor(occlusion, valid, o, s.chainA.data(), s.chainB.data());
             // Triple product Σ Γ_ijk S_i O_j k_k = S · (O·k)_N, exact because S
             // is band-limited to N (Zhou et al. 2005); k alone where no OOF applies.
             bool anyValid = false;

@@ -437,7 +437,7 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
     float* combined = image.find("combined")->pixels.data();
     float* depth = image.find("depth")->pixels.data();
     const double pi = 3.14159265358979323846;
-    // Per image column: its lattice and node taps (the same for every row).
+    // Per image column: its node taps (the same for every row).
     nodeColumns.resize(std::size_t(width));
     for (int px = 0; px < width; ++px) nodeColumns[std::size_t(px)] = nodeTap(px, width, spacingX);
     std::atomic<std::int64_t> fallbackCount{0};
