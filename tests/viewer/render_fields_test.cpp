@@ -398,5 +398,45 @@ TEST(RenderFields, OccluderOutsideTheConeToTheLightIsSkipped) {
     EXPECT_LT(a.inScattering(shadow, v, medium).x, 0.8 * b.inScattering(shadow, v, medium).x);
 }
 
+// Two lights: each light's SRF is multiplied by the other light's OOF (never
+// its own). Below both, the lower lamp hides the upper one (at L = 4 the
+// band-limited shadow takes only a fifth of it here;
+// without the other light's OOF the two would simply add); beside them,
+// where neither can lie between a point and the other, the two simply add.
+TEST(RenderFields, OneLightOccludesAnother) {
+    auto scene = [](bool upper, bool lower) {
+        scene::Scene s = test::baseScene({5, 4, 3});
+        if (upper) s.objects.push_back(test::uvSphere("Lamp", kLampRadius, 48, 96, 1, test::translation(kLampCentre)));
+        if (lower) s.objects.push_back(test::uvSphere("Low", kLampRadius, 48, 96, 1, test::translation({0, 1.2, 0})));
+        s.medium.sigmaT = kSigmaT;
+        s.medium.sigmaS = kSigmaS;
+        return s;
+    };
+    auto fieldsOf = [](const scene::Scene& s) {
+        std::vector<NamedField> out;
+        for (std::size_t o = 0; o < s.objects.size(); ++o) {
+            test::LayoutSpec srf;
+            srf.rMax = 16;
+            test::LayoutSpec oof;
+            oof.rMax = 8;
+            const std::string& name = s.objects[o].name;
+            out.push_back({name + ".srf.vdb",
+                           test::makeSphereField(FieldKind::SourceRadiance, s, o, kLampRadius, kSigmaT, 4, srf)});
+            out.push_back({name + ".oof.vdb", test::makeSphereField(FieldKind::ObjectOcclusion, s, o, kLampRadius, 0, 4, oof)});
+        }
+        return fieldSet(s, std::move(out));
+    };
+    const scene::Scene both = scene(true, true), upper = scene(true, false), lower = scene(false, true);
+    const FieldSet fb = fieldsOf(both), fu = fieldsOf(upper), fl = fieldsOf(lower);
+    const Medium medium{kSigmaT, kSigmaS, 0.3};
+    const Vec3 v = normalize(Vec3(0.1, 0.2, -1));
+    const Vec3 below(0, -0.6, 0), beside(2.5, 1.85, 0);
+    const double sumBelow = fu.inScattering(below, v, medium).x + fl.inScattering(below, v, medium).x;
+    EXPECT_LT(fb.inScattering(below, v, medium).x, fl.inScattering(below, v, medium).x + 0.9 * fu.inScattering(below, v, medium).x);
+    EXPECT_LT(fb.inScattering(below, v, medium).x, sumBelow);
+    const double sumBeside = fu.inScattering(beside, v, medium).x + fl.inScattering(beside, v, medium).x;
+    EXPECT_NEAR(fb.inScattering(beside, v, medium).x, sumBeside, 1e-6 * sumBeside);
+}
+
 } // namespace
 } // namespace haze::view
