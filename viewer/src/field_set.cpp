@@ -52,6 +52,10 @@ struct Asset {
     bool monochrome = false;
     float colour[3] = {1, 1, 1};
     std::vector<float> scalar;
+    // SRF samples whose coefficients are all 0 (behind a one-sided emitter,
+    // shadowed by the light itself): a point whose 8 corners are all such
+    // samples gets exactly 0 from this light, so nothing else is evaluated there.
+    std::vector<std::uint8_t> zeroSample;
     Vec3 centreRender;               // layout centre, render frame
 
     // Interpolation constants in single precision (the batched path).
@@ -178,7 +182,16 @@ void computeMotion(Asset& asset, const scene::Object& object) {
         asset.phiScale = float(g.nPhi / (2 * M_PI));
     }
     asset.alwaysEvaluate = asset.field.kind == FieldKind::ObjectOcclusion && asset.field.metadata.farField != FarField::None;
-    if (asset.field.kind == FieldKind::SourceRadiance) detectMonochrome(asset);
+    if (asset.field.kind == FieldKind::SourceRadiance) {
+        detectMonochrome(asset);
+        const Field& f = asset.field;
+        const std::size_t stride = std::size_t(f.sampleStride());
+        asset.zeroSample.assign(f.layout.sampleCount(), 0);
+        for (std::size_t s = 0; s < asset.zeroSample.size(); ++s) {
+            const float* v = f.coefficients.data() + s * stride;
+            asset.zeroSample[s] = std::all_of(v, v + stride, [](float x) { return x == 0.f; });
+        }
+    }
     if (asset.moved) {
         // Exact inverse of a rigid motion: Rᵀ, −Rᵀ·t.
         asset.bakeFromRender.linear = r.transposed();
@@ -326,6 +339,33 @@ HAZE_SIMD_CLONES void blendLane(const float* data, const LaneCoordinates& c, int
     }
 }
 
+// out[e·16 + p] = in[p·inStride + e] for 16 lanes p and 16 elements e, by
+// swapping the off-diagonal blocks of 8, 4, 2, 1 (64 two-vector shuffles
+// instead of 256 scalar moves).
+HAZE_SIMD_CLONES void transpose16(const float* in, int inStride, float* out) {
+    typedef std::int32_t MaskI __attribute__((vector_size(64)));
+    VecF row[16];
+    for (int p = 0; p < 16; ++p) std::memcpy(&row[p], in + std::size_t(p) * std::size_t(inStride), sizeof(VecF));
+    auto stage = [&](auto b, MaskI top, MaskI bottom) {
+        for (int i = 0; i < 16; ++i) {
+            if (i & decltype(b)::value) continue;
+            const VecF upper = row[i], lower = row[i + decltype(b)::value];
+            row[i] = __builtin_shuffle(upper, lower, top);
+            row[i + decltype(b)::value] = __builtin_shuffle(upper, lower, bottom);
+        }
+    };
+    // top[e] = e & b ? lower[e − b] : upper[e]; bottom[e] = e & b ? lower[e] : upper[e + b].
+    stage(std::integral_constant<int, 8>{}, MaskI{0, 1, 2, 3, 4, 5, 6, 7, 16, 17, 18, 19, 20, 21, 22, 23},
+          MaskI{8, 9, 10, 11, 12, 13, 14, 15, 24, 25, 26, 27, 28, 29, 30, 31});
+    stage(std::integral_constant<int, 4>{}, MaskI{0, 1, 2, 3, 16, 17, 18, 19, 8, 9, 10, 11, 24, 25, 26, 27},
+          MaskI{4, 5, 6, 7, 20, 21, 22, 23, 12, 13, 14, 15, 28, 29, 30, 31});
+    stage(std::integral_constant<int, 2>{}, MaskI{0, 1, 16, 17, 4, 5, 20, 21, 8, 9, 24, 25, 12, 13, 28, 29},
+          MaskI{2, 3, 18, 19, 6, 7, 22, 23, 10, 11, 26, 27, 14, 15, 30, 31});
+    stage(std::integral_constant<int, 1>{}, MaskI{0, 16, 2, 18, 4, 20, 6, 22, 8, 24, 10, 26, 12, 28, 14, 30},
+          MaskI{1, 17, 3, 19, 5, 21, 7, 23, 9, 25, 11, 27, 13, 29, 15, 31});
+    for (int e = 0; e < 16; ++e) std::memcpy(out + std::size_t(e) * 16, &row[e], sizeof(VecF));
+}
+
 // dst = lanes where `relevant`: (valid ? cur ⊗ occ : occ), elsewhere cur;
 // then valid |= relevant. dst may alias cur; tmp is scratch.
 void multiplyLanes(const sh::ProductPlan& plan, int n, const float* cur, const float* occ, const std::uint8_t* relevant,
@@ -408,7 +448,8 @@ struct FieldSet::Scratch::Data {
     std::vector<std::uint8_t> relevant;      // objects × lanes: the OOF is not ≡ 1 there
     std::vector<std::uint8_t> anyRelevant;   // objects
     std::vector<std::uint8_t> lightActive;   // objects: the SRF reaches some lane
-    std::vector<std::uint8_t> inSupport;     // objects × lanes: the lane lies within that light's SRF
+    std::vector<std::uint8_t> inSupport;     // objects × lanes: that light's SRF may be non-zero at the lane
+    std::vector<LaneCoordinates> srfCoordinates; // objects: the lanes' corners in that light's SRF
     std::vector<float> srf;        // 3 × N × lanes
     std::vector<float> kernel;     // N × lanes
     std::vector<float> prodA, prodB, prodC, chainA, chainB; // N × lanes each
@@ -593,6 +634,7 @@ FieldSet::Scratch::Scratch(const FieldSet& set) : mData(std::make_unique<Data>()
     mData->anyRelevant.assign(objects, 0);
     mData->lightActive.assign(objects, 0);
     mData->inSupport.assign(objects * kLanes, 0);
+    mData->srfCoordinates.resize(objects);
     mData->srf.assign(3 * n * kLanes, 0.f);
     mData->kernel.assign(n * kLanes, 0.f);
     mData->prodA.assign(n * kLanes, 0.f);
@@ -628,10 +670,8 @@ LayoutConstants layoutConstants(const Asset& a) {
 // rotated into the render frame. Lanes beyond rMax: an SRF is 0 there
 // (inside = 0); an OOF follows its far-field model (Field::evaluate) when it
 // has one, else it is ≡ 1 there and `inside` says so.
-void interpolateLanes(const Asset& a, const double* X, const double* Y, const double* Z, int lanes, float* aos,
-                      float* tmp, float* tmp2, std::uint8_t* inside, float* soa) {
-    const int n = a.field.coefficientCount();
-    const int stride = a.monochrome ? n : a.field.sampleStride();
+void coordinatesOfLanes(const Asset& a, const double* X, const double* Y, const double* Z, int lanes,
+                        LaneCoordinates& c) {
     float dx[kLanes], dy[kLanes], dz[kLanes];
     for (int p = 0; p < kLanes; ++p) {
         const int q = p < lanes ? p : 0;
@@ -639,13 +679,37 @@ void interpolateLanes(const Asset& a, const double* X, const double* Y, const do
         if (a.moved) v = a.bakeFromRender.applyPoint(v);
         dx[p] = float(v.x - a.centre.x), dy[p] = float(v.y - a.centre.y), dz[p] = float(v.z - a.centre.z);
     }
-    LaneCoordinates c;
     laneCoordinates(layoutConstants(a), dx, dy, dz, c);
+}
+
+// Whether the lane's 8 corners are all zero samples of an SRF (then its value is exactly 0).
+bool cornersAllZero(const Asset& a, const LaneCoordinates& c, int p) {
+    const std::int32_t stride = a.monochrome ? a.field.coefficientCount() : a.field.sampleStride();
+    for (int k = 0; k < 8; ++k)
+        if (!a.zeroSample[std::size_t(c.offset[k][p] / stride)]) return false;
+    return true;
+}
+
+// Lanes where `wanted` is 0 (when given) are skipped: zero, and `inside` 0.
+// `coordinates` are the lanes' corners when the caller computed them already.
+void interpolateLanes(const Asset& a, const double* X, const double* Y, const double* Z, int lanes,
+                      const std::uint8_t* wanted, const LaneCoordinates* coordinates, float* aos, float* tmp,
+                      float* tmp2, std::uint8_t* inside, float* soa) {
+    const int n = a.field.coefficientCount();
+    const int stride = a.monochrome ? n : a.field.sampleStride();
+    LaneCoordinates computed;
+    if (!coordinates) coordinatesOfLanes(a, X, Y, Z, lanes, computed);
+    const LaneCoordinates& c = coordinates ? *coordinates : computed;
     const float* data = a.monochrome ? a.scalar.data() : a.field.coefficients.data();
     const bool oof = a.field.kind == FieldKind::ObjectOcclusion;
     for (int p = 0; p < lanes; ++p) {
         float* row = aos + std::size_t(p) * std::size_t(stride);
         inside[p] = c.inside[p];
+        if (wanted && !wanted[p]) {
+            std::fill(row, row + stride, 0.f);
+            inside[p] = 0;
+            continue;
+        }
         if (c.inside[p]) {
             blendLane(data, c, p, stride, row);
         } else if (oof && a.alwaysEvaluate) {
@@ -663,10 +727,16 @@ void interpolateLanes(const Asset& a, const double* X, const double* Y, const do
                 std::copy(tmp2, tmp2 + n, row + ch * n);
             }
     }
-    for (int e = 0; e < stride; ++e) {
-        float* dst = soa + std::size_t(e) * kLanes;
-        for (int p = 0; p < lanes; ++p) dst[p] = aos[std::size_t(p) * std::size_t(stride) + std::size_t(e)];
-        for (int p = lanes; p < kLanes; ++p) dst[p] = 0.f;
+    static_assert(kLanes == 16);
+    if (stride % 16 == 0) {
+        std::fill(aos + std::size_t(lanes) * std::size_t(stride), aos + std::size_t(kLanes) * std::size_t(stride), 0.f);
+        for (int e = 0; e < stride; e += 16) transpose16(aos + e, stride, soa + std::size_t(e) * kLanes);
+    } else {
+        for (int e = 0; e < stride; ++e) {
+            float* dst = soa + std::size_t(e) * kLanes;
+            for (int p = 0; p < lanes; ++p) dst[p] = aos[std::size_t(p) * std::size_t(stride) + std::size_t(e)];
+            for (int p = lanes; p < kLanes; ++p) dst[p] = 0.f;
+        }
     }
     for (int p = lanes; p < kLanes; ++p) inside[p] = 0;
 }
@@ -696,9 +766,11 @@ void FieldSet::integrateMany(const Vec3* points, int count, const float* kernels
             std::fill(support, support + kLanes, std::uint8_t(0));
             if (l == excludeObject) continue;
             const Asset& a = *impl.objects[std::size_t(l)].srf;
+            LaneCoordinates& c = s.srfCoordinates[std::size_t(l)];
+            coordinatesOfLanes(a, X, Y, Z, lanes, c);
             for (int p = 0; p < lanes; ++p) {
                 const Vec3 d = a.toField(Vec3(X[p], Y[p], Z[p])) - a.centre;
-                support[p] = dot(d, d) <= a.rMax2;
+                support[p] = dot(d, d) <= a.rMax2 && !(c.inside[p] && cornersAllZero(a, c, p));
                 lightActive[l] |= support[p];
             }
             activeLights += lightActive[l];
@@ -736,8 +808,8 @@ void FieldSet::integrateMany(const Vec3* points, int count, const float* kernels
             }
             if (!anyBetween) continue;
             std::uint8_t* relevant = s.relevant.data() + o * kLanes;
-            interpolateLanes(*occluder.oof, X, Y, Z, lanes, s.aos.data(), s.tmp.data(), s.tmp2.data(), relevant,
-                             s.occlusion.data() + o * block);
+            interpolateLanes(*occluder.oof, X, Y, Z, lanes, between, nullptr, s.aos.data(), s.tmp.data(),
+                             s.tmp2.data(), relevant, s.occlusion.data() + o * block);
             for (int p = 0; p < lanes; ++p) {
                 relevant[p] &= between[p];
                 s.anyRelevant[o] |= relevant[p];
@@ -782,7 +854,9 @@ void FieldSet::integrateMany(const Vec3* points, int count, const float* kernels
             if (!lightActive[l]) continue;
             const Asset& a = *impl.objects[std::size_t(l)].srf;
             std::uint8_t srfInside[kLanes];
-            interpolateLanes(a, X, Y, Z, lanes, s.aos.data(), s.tmp.data(), s.tmp2.data(), srfInside, s.srf.data());
+            interpolateLanes(a, X, Y, Z, lanes, s.inSupport.data() + std::size_t(l) * kLanes,
+                             &s.srfCoordinates[std::size_t(l)], s.aos.data(), s.tmp.data(), s.tmp2.data(), srfInside,
+                             s.srf.data());
             // Occlusion seen by this light: the base product times the other
             // lights' OOFs (never its own: its self-occlusion is in its SRF).
             std::uint8_t valid[kLanes];

@@ -285,46 +285,58 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
             [&](std::size_t begin, std::size_t end, int worker) {
                 // One integrateMany() call per lattice row, every plane of every
                 // ray of the row packed into full 16-point passes, each point
-                // with its ray's phase coefficients.
+                // with its ray's phase coefficients. Plane-major: neighbouring
+                // lanes are neighbouring rays at one depth, which share the
+                // fields' interpolation corners (cache), where a ray's own
+                // planes mostly do not.
                 const int nCoeff = fields.coefficientCount();
                 const std::size_t rowPoints = std::size_t(lw) * std::size_t(planes);
-                std::vector<Vec3> points(rowPoints), values(rowPoints);
+                std::vector<Vec3> points(rowPoints), values(rowPoints), directions(static_cast<std::size_t>(lw));
                 std::vector<float> kernels(rowPoints * std::size_t(nCoeff));
-                std::vector<int> first(std::size_t(lw) + 1);
+                std::vector<float> rhos(std::size_t(lw) * std::size_t(nCoeff));
+                std::vector<int> pointsOfRay(static_cast<std::size_t>(lw)), slot(rowPoints);
                 std::vector<double> cosines(static_cast<std::size_t>(lw));
-                float rho[sh::kMaxOrder * sh::kMaxOrder];
                 for (std::size_t b = begin; b < end; ++b) {
-                    int count = 0;
+                    int deepest = 0;
                     for (int a = 0; a < lw; ++a) {
                         const Vec3 d = camera.direction((a + 0.5) * width / lw, (b + 0.5) * height / lh);
-                        const double cosAxis = dot(d, forward);
-                        cosines[std::size_t(a)] = cosAxis;
-                        fields.phaseCoefficients(d, medium.g, rho);
+                        directions[std::size_t(a)] = d;
+                        cosines[std::size_t(a)] = dot(d, forward);
+                        fields.phaseCoefficients(d, medium.g, rhos.data() + std::size_t(a) * std::size_t(nCoeff));
                         const double zMaxHere = latticeDepth[b * std::size_t(lw) + std::size_t(a)];
-                        const double zMinHere = latticeNear[b * std::size_t(lw) + std::size_t(a)];
-                        first[std::size_t(a)] = count;
-                        for (int p = 0; p < planes; ++p) {
-                            const double zLo = zNear + p * dz;
-                            if (zLo >= zMaxHere) break;
+                        int count = 0;
+                        while (count < planes && zNear + count * dz < zMaxHere) ++count;
+                        pointsOfRay[std::size_t(a)] = count;
+                        deepest = std::max(deepest, count);
+                    }
+                    int count = 0;
+                    for (int p = 0; p < deepest; ++p) {
+                        const double zLo = zNear + p * dz;
+                        for (int a = 0; a < lw; ++a) {
+                            if (p >= pointsOfRay[std::size_t(a)]) continue;
+                            const double zMaxHere = latticeDepth[b * std::size_t(lw) + std::size_t(a)];
+                            const double zMinHere = latticeNear[b * std::size_t(lw) + std::size_t(a)];
                             // The slabs that hold the nearest and the deepest surface
                             // among the pixels this ray serves are sampled in front
                             // of them, not behind a surface (inside or under it,
                             // where the object's own OOF makes L_in ≈ 0).
                             double zHi = std::min(zLo + dz, zMaxHere);
                             if (zMinHere > zLo) zHi = std::min(zHi, zMinHere);
-                            points[std::size_t(count)] = origin + d * ((0.5 * (zLo + zHi)) / cosAxis);
-                            std::copy(rho, rho + nCoeff, kernels.data() + std::size_t(count) * std::size_t(nCoeff));
+                            points[std::size_t(count)] =
+                                origin + directions[std::size_t(a)] * ((0.5 * (zLo + zHi)) / cosines[std::size_t(a)]);
+                            std::copy_n(rhos.data() + std::size_t(a) * std::size_t(nCoeff), nCoeff,
+                                        kernels.data() + std::size_t(count) * std::size_t(nCoeff));
+                            slot[std::size_t(a) * std::size_t(planes) + std::size_t(p)] = count;
                             ++count;
                         }
                     }
-                    first[std::size_t(lw)] = count;
                     fields.integrateMany(points.data(), count, kernels.data(), nCoeff, -1, scratch[std::size_t(worker)],
                                          values.data());
                     pointCount.fetch_add(count, std::memory_order_relaxed);
                     for (int a = 0; a < lw; ++a) {
                         // The prefix sums A_p of this ray (planes past its points add 0).
-                        const Vec3* l0 = values.data() + first[std::size_t(a)];
-                        const int rayPoints = first[std::size_t(a) + 1] - first[std::size_t(a)];
+                        const int* slotOfPlane = slot.data() + std::size_t(a) * std::size_t(planes);
+                        const int rayPoints = pointsOfRay[std::size_t(a)];
                         const double dt = dz / cosines[std::size_t(a)];
                         const double attenuation = std::exp(-medium.sigmaT * dt), w = slabWeight(medium.sigmaT, dt);
                         float* out = rays.data() + (b * std::size_t(lw) + std::size_t(a)) * rayStride;
@@ -332,7 +344,7 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
                         double ar = 0, ag = 0, ab = 0;
                         double transmittance = std::exp(-medium.sigmaT * zNear / cosines[std::size_t(a)]);
                         for (int p = 0; p < rayPoints; ++p) {
-                            const Vec3 l = clampPositive(l0[p]) * (medium.sigmaS * transmittance);
+                            const Vec3 l = clampPositive(values[std::size_t(slotOfPlane[p])]) * (medium.sigmaS * transmittance);
                             float* slab = out + std::size_t(p) * 6;
                             slab[0] = float(ar), slab[1] = float(ag), slab[2] = float(ab);
                             slab[3] = float(l.x), slab[4] = float(l.y), slab[5] = float(l.z);
