@@ -817,7 +817,10 @@ void FieldSet::integrateMany(const Vec3* points, int count, const float* kernels
         }
 
         // The kernel, structure-of-arrays (once per call when it is shared).
-        if (kernelStride != 0 || first == 0) {
+        if (kernelStride != 0 && lanes == kLanes && n % 16 == 0) {
+            const float* kernelBase = kernels + std::size_t(first) * std::size_t(kernelStride);
+            for (int e = 0; e < n; e += 16) transpose16(kernelBase + e, kernelStride, s.kernel.data() + std::size_t(e) * kLanes);
+        } else if (kernelStride != 0 || first == 0) {
             const float* kernelBase = kernels + (kernelStride ? std::size_t(first) * std::size_t(kernelStride) : 0);
             for (int k = 0; k < n; ++k)
                 for (int p = 0; p < kLanes; ++p)
