@@ -125,6 +125,12 @@ int main(int argc, char** argv) {
         ->check(CLI::Range(1e-6, 1e-2));
     bool half = false;
     app.add_flag("--half", half, "Same as --storage float16");
+    std::string format = "2.0";
+    app.add_option("--format", format,
+                   "Asset format: 2.0 stores the SRF of a light of one emission colour as colour x scalar field (a "
+                   "third of the size); 1.0 writes RGB SRFs that 1.x readers can read. OOFs are 1.0 files either way")
+        ->default_val("2.0")
+        ->check(CLI::IsMember({"1.0", "2.0"}));
     app.add_option("--only", parameters.only, "Bake only these objects (names as in the manifest)");
     app.add_flag("--no-repair", noRepair, "Bake the meshes as they are (no CGAL repair)");
     app.add_option("--threads", run.threads, "Worker threads in all (0: all cores)")->default_val(0)->check(CLI::Range(0, 1024));
@@ -163,6 +169,7 @@ int main(int argc, char** argv) {
     if (half) storage = "float16";
     if (storage != "quantized") parameters.storageTolerance = 0;
     parameters.halfStorage = storage == "float16";
+    parameters.scalarSrf = format == "2.0";
     if (sigmaT >= 0) parameters.sigmaT = sigmaT;
     if (rMin > 0) parameters.rMin = rMin;
     if (rMax > 0) parameters.rMax = rMax;

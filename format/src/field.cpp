@@ -256,6 +256,34 @@ std::vector<ValidationIssue> validate(const Field& field) {
     } else if (!std::isfinite(m.farFieldRadius) || m.farFieldRadius < 0) {
         add("metadata haze:far_field_radius", "not a finite number ≥ 0");
     }
+    if (m.srfColour) {
+        const std::array<float, 3>& colour = *m.srfColour;
+        const float largest = std::max({colour[0], colour[1], colour[2]});
+        const bool finite = std::all_of(colour.begin(), colour.end(), [](float c) { return std::isfinite(c) && c >= 0; });
+        if (field.kind != FieldKind::SourceRadiance)
+            add("metadata haze:srf_colour", "applies to SRFs only");
+        else if (!finite || largest != 1.f)
+        {
+            std::ostringstream message; // (not string concatenation: GCC 12's -Wrestrict false positive)
+            message << "(" << colour[0] << ", " << colour[1] << ", " << colour[2]
+                    << ") must be finite and ≥ 0 with its largest component exactly 1";
+            add("metadata haze:srf_colour", message.str());
+        }
+        else if (field.coefficients.size() == std::size_t(field.layout.sampleCount()) * std::size_t(field.sampleStride())) {
+            const int reference = int(std::find(colour.begin(), colour.end(), 1.f) - colour.begin());
+            const std::size_t n = std::size_t(field.coefficientCount()), samples = field.layout.sampleCount();
+            std::size_t mismatches = 0;
+            for (std::size_t s = 0; s < samples; ++s) {
+                const float* v = field.coefficients.data() + s * 3 * n;
+                for (std::size_t k = 0; k < n; ++k)
+                    for (int c = 0; c < 3; ++c) mismatches += v[std::size_t(c) * n + k] != colour[std::size_t(c)] * v[std::size_t(reference) * n + k];
+            }
+            if (mismatches > 0)
+                add("metadata haze:srf_colour", std::to_string(mismatches) +
+                                                    " coefficients are not the colour times the scalar field (channel " +
+                                                    std::to_string(reference) + ")");
+        }
+    }
     return issues;
 }
 

@@ -63,6 +63,7 @@ constexpr const char* kKeyCompression = "haze:compression";
 constexpr const char* kKeyCoefficientSha256 = "haze:coefficient_sha256";
 constexpr const char* kKeyGridSha256 = "haze:grid_sha256";
 constexpr const char* kKeyQuantizationTolerance = "haze:quantization_tolerance";
+constexpr const char* kKeySrfColour = "haze:srf_colour";
 
 constexpr const char* kShBasisName = "real-orthonormal-condon-shortley-zpolar";
 constexpr const char* kRadialSpacingGeometric = "geometric";
@@ -77,7 +78,7 @@ const std::set<std::string>& reservedKeys() {
         kKeyPolarAxis, kKeyAzimuthZero, kKeySigmaT, kKeyWorldFromObject, kKeySourceFile, kKeyNodeName,
         kKeySourceMeshHash, kKeyBakeParametersHash, kKeyBakeParameters, kKeyGenerator, kKeyRaysPerSample,
         kKeyProjectionNoise, kKeyFarField, kKeyFarFieldRadius, kKeyStorage, kKeyCompression,
-        kKeyCoefficientSha256, kKeyGridSha256, kKeyQuantizationTolerance};
+        kKeyCoefficientSha256, kKeyGridSha256, kKeyQuantizationTolerance, kKeySrfColour};
     return keys;
 }
 
@@ -234,13 +235,13 @@ bool fromOpenVdb(const openvdb::Metadata& meta, MetadataValue& out) {
 
 // ---- Versioning ------------------------------------------------------------
 
-/// The one place where files of older minor versions are brought up to the
-/// current in-memory model (SPEC §8). v1.0 is the first release, so there is
-/// nothing to convert yet; a v1.1 feature adds a `minor < kFieldFormatMinor…`
-/// branch here that fills in its keys. Libraries do not log: callers that
-/// care see the version in FieldFileInfo.
+/// The one place where files of older versions are brought up to the
+/// current in-memory model (SPEC §8). 1.0 needs nothing: 2.0 only adds a
+/// way to store an SRF (no haze:srf_colour: RGB grids, as in 1.0); a later
+/// minor adds a `minor < …` branch here that fills in its keys. Libraries do
+/// not log: callers that care see the version in FieldFileInfo.
 void upgradeMetadata(openvdb::MetaMap& /*meta*/, int major, int minor, const std::string& path) {
-    if (major != kFieldFormatMajor || minor < kFieldFormatMinorInitial)
+    if (major < kFieldFormatMajorInitial || major > kFieldFormatMajor || minor < kFieldFormatMinorInitial)
         throw Error(path + ": cannot upgrade format version " + std::to_string(major) + "." + std::to_string(minor));
 }
 
@@ -267,7 +268,7 @@ VersionedHeader parseHeader(openvdb::MetaMap meta, const std::string& path) {
     const std::string found = std::to_string(out.major) + "." + std::to_string(out.minor);
     if (out.major > kFieldFormatMajor)
         throw Error(path + ": format version " + found + " is newer than this reader supports (" + supported + ")");
-    if (out.major < kFieldFormatMajor || out.minor < 0)
+    if (out.major < kFieldFormatMajorInitial || out.minor < 0)
         throw Error(path + ": format version " + found + " is not supported by this reader (" + supported + ")");
     upgradeMetadata(meta, out.major, out.minor, path);
 
@@ -313,6 +314,21 @@ VersionedHeader parseHeader(openvdb::MetaMap meta, const std::string& path) {
                     "\" is not supported (expected \"none\" or \"cap\")");
     m.farFieldRadius = optionalMeta<double>(meta, kKeyFarFieldRadius, path, 0.0);
     m.quantizationTolerance = optionalMeta<double>(meta, kKeyQuantizationTolerance, path, 0.0);
+    if (meta[kKeySrfColour]) {
+        if (out.major < kFieldFormatMajorScalarSrf)
+            throw Error(path + ": metadata " + kKeySrfColour + " needs format version 2.0 or later (the file says " +
+                        found + ")");
+        const openvdb::Vec3d c = requiredMeta<openvdb::Vec3d>(meta, kKeySrfColour, path);
+        std::array<float, 3> colour{};
+        for (int a = 0; a < 3; ++a) {
+            colour[std::size_t(a)] = float(c[a]);
+            // float32 values exactly, so the channels are one float multiply (SPEC §6.8)
+            if (!(double(colour[std::size_t(a)]) == c[a]))
+                throw Error(path + ": metadata " + kKeySrfColour + " component " + std::to_string(a) + " = " +
+                            std::to_string(c[a]) + " is not a float32 value");
+        }
+        m.srfColour = colour; // the rest is checked by validate()
+    }
 
     const std::string storage = requiredMeta<std::string>(meta, kKeyStorage, path);
     if (storage != "float32" && storage != "float16")
@@ -786,6 +802,46 @@ std::string gridHashPlaceholder(int gridCount) {
 
 void sealGridHashes(const std::string& path, int gridCount) { patchGridHashes(path, path, gridCount); }
 
+namespace {
+
+/// The scalar field s of an SRF with srfColour: its channel whose colour is
+/// 1, as a one-channel field (kind OOF only so that Field's channel count is
+/// 1; it is never written as an OOF).
+Field scalarOfSrf(const Field& srf) {
+    const std::array<float, 3>& colour = *srf.metadata.srfColour;
+    const std::size_t reference = std::size_t(std::find(colour.begin(), colour.end(), 1.f) - colour.begin());
+    Field scalar;
+    scalar.kind = FieldKind::ObjectOcclusion;
+    scalar.shOrder = srf.shOrder;
+    scalar.layout = srf.layout;
+    scalar.metadata = srf.metadata;
+    scalar.allocate();
+    const std::size_t n = std::size_t(srf.coefficientCount()), samples = srf.layout.sampleCount();
+    for (std::size_t s = 0; s < samples; ++s)
+        std::copy_n(srf.coefficients.data() + (s * 3 + reference) * n, n, scalar.coefficients.data() + s * n);
+    return scalar;
+}
+
+} // namespace
+
+Field expandScalarSrf(const Field& srf, const Field& scalar, const std::vector<bool>& roundToHalf) {
+    Field out;
+    out.kind = FieldKind::SourceRadiance;
+    out.shOrder = srf.shOrder;
+    out.layout = srf.layout;
+    out.metadata = srf.metadata;
+    out.allocate();
+    const std::array<float, 3>& colour = *srf.metadata.srfColour;
+    const std::size_t n = std::size_t(srf.coefficientCount()), samples = srf.layout.sampleCount();
+    for (std::size_t s = 0; s < samples; ++s)
+        for (std::size_t k = 0; k < n; ++k) {
+            float v = scalar.coefficients[s * n + k];
+            if (!roundToHalf.empty() && roundToHalf[k]) v = float(openvdb::math::half(v));
+            for (std::size_t c = 0; c < 3; ++c) out.coefficients[(s * 3 + c) * n + k] = colour[c] * v;
+        }
+    return out;
+}
+
 FieldWriteResult writeField(const Field& input, const std::string& path, const FieldWriteOptions& options) {
     const auto issues = validate(input);
     if (!issues.empty()) {
@@ -804,30 +860,47 @@ FieldWriteResult writeField(const Field& input, const std::string& path, const F
     const bool wantHalf = options.precision == StoragePrecision::Float16;
     FieldWriteResult result;
     result.quantizationTolerance = input.metadata.quantizationTolerance;
+    // An SRF of one colour is stored as its scalar field (format 2.0, SPEC
+    // §6.8): quantisation and the grids below see it as a one-channel field.
+    const bool scalarSrf = input.kind == FieldKind::SourceRadiance && input.metadata.srfColour && options.scalarSrf;
+    result.scalarSrf = scalarSrf;
+    Field scalar;
+    if (scalarSrf) scalar = scalarOfSrf(input);
+    const Field& source = scalarSrf ? scalar : input;
     // Precision per grid (SPEC §6.5): OpenVDB records half storage per grid.
     std::vector<bool> halfGrids(std::size_t(input.coefficientCount()), wantHalf);
 
     // Error-bounded quantisation (SPEC §6.7) works on a copy; the caller's
     // field stays as baked.
     Field quantized;
-    const Field* toWrite = &input;
+    const Field* toWrite = &source;
     if (epsilon > 0) {
-        quantized = input;
-        // A grid where half rounding alone breaks the bound in some shell is
-        // stored as float32 (the bound wins); the others as half.
-        if (wantHalf) halfGrids = halfMeetsBound(input, epsilon);
-        const QuantizationResult q = quantizeCoefficients(quantized, epsilon, halfGrids);
-        if (!q.fits) throw Error(path + ": internal error: quantisation missed the bound of a float16 grid");
-        result.quantizationChangedValues = q.changed;
+        // A scalar SRF's bound must hold for the channels a reader rebuilds
+        // (colour · s, rounded once): checked, and the scalar quantised again
+        // with a slightly smaller ε where that rounding tips a value over it.
+        double epsilonUsed = epsilon;
+        for (int attempt = 0;; ++attempt) {
+            quantized = source;
+            // A grid where half rounding alone breaks the bound in some shell is
+            // stored as float32 (the bound wins); the others as half.
+            if (wantHalf) halfGrids = halfMeetsBound(source, epsilonUsed);
+            const QuantizationResult q = quantizeCoefficients(quantized, epsilonUsed, halfGrids);
+            if (!q.fits) throw Error(path + ": internal error: quantisation missed the bound of a float16 grid");
+            result.quantizationChangedValues = q.changed;
+            if (!scalarSrf || measureShellError(input, expandScalarSrf(input, quantized, halfGrids)).maxOverDc <= epsilon)
+                break;
+            if (attempt == 8) throw Error(path + ": internal error: quantisation of the scalar SRF missed the bound");
+            epsilonUsed *= 1 - 1.0 / 256;
+        }
         // Second rounding of an already quantised field: the errors add, and
         // its D moved by at most ε₀·D, hence ε₀ + ε + ε₀·ε.
         const double before = input.metadata.quantizationTolerance;
-        if (q.changed) result.quantizationTolerance = before + epsilon + before * epsilon;
+        if (result.quantizationChangedValues) result.quantizationTolerance = before + epsilon + before * epsilon;
         toWrite = &quantized;
     } else if (wantHalf && result.quantizationTolerance > 0) {
         // Plain half rounding on top of a quantised field voids its bound,
         // unless every value is already a half.
-        for (const float v : input.coefficients)
+        for (const float v : source.coefficients)
             if (float(openvdb::math::half(v)) != v) {
                 result.quantizationTolerance = 0;
                 break;
@@ -880,9 +953,13 @@ FieldWriteResult writeField(const Field& input, const std::string& path, const F
         const FieldMetadata& m = field.metadata;
         openvdb::MetaMap meta;
         meta.insertMeta(kKeyFormat, openvdb::StringMetadata(kFieldFormatName));
-        meta.insertMeta(kKeyVersionMajor, openvdb::Int32Metadata(kFieldFormatMajor));
-        meta.insertMeta(kKeyVersionMinor, openvdb::Int32Metadata(kFieldFormatMinor));
-        meta.insertMeta(kKeyKind, openvdb::StringMetadata(std::string(toString(field.kind))));
+        // The oldest version that holds the field (SPEC §8), so 1.x readers
+        // keep reading every OOF and every SRF of several colours.
+        meta.insertMeta(kKeyVersionMajor,
+                        openvdb::Int32Metadata(scalarSrf ? kFieldFormatMajorScalarSrf : kFieldFormatMajorInitial));
+        meta.insertMeta(kKeyVersionMinor,
+                        openvdb::Int32Metadata(scalarSrf ? kFieldFormatMinor : kFieldFormatMinorInitial));
+        meta.insertMeta(kKeyKind, openvdb::StringMetadata(std::string(toString(input.kind))));
         meta.insertMeta(kKeyShOrder, openvdb::Int32Metadata(field.shOrder));
         meta.insertMeta(kKeyShBasis, openvdb::StringMetadata(kShBasisName));
         meta.insertMeta(kKeyCentre, openvdb::Vec3DMetadata(openvdb::Vec3d(g.centre.x, g.centre.y, g.centre.z)));
@@ -909,7 +986,15 @@ FieldWriteResult writeField(const Field& input, const std::string& path, const F
         meta.insertMeta(kKeyFarFieldRadius, openvdb::DoubleMetadata(m.farFieldRadius));
         meta.insertMeta(kKeyStorage, openvdb::StringMetadata(half ? "float16" : "float32"));
         meta.insertMeta(kKeyCompression, openvdb::StringMetadata(compressionName(options.compression)));
-        meta.insertMeta(kKeyCoefficientSha256, openvdb::StringMetadata(coefficientHash(field.coefficients, halfGrids)));
+        meta.insertMeta(kKeyCoefficientSha256,
+                        openvdb::StringMetadata(
+                            scalarSrf ? coefficientHash(expandScalarSrf(input, field, halfGrids).coefficients,
+                                                        std::vector<bool>(halfGrids.size(), false))
+                                      : coefficientHash(field.coefficients, halfGrids)));
+        if (scalarSrf) {
+            const std::array<float, 3>& c = *input.metadata.srfColour;
+            meta.insertMeta(kKeySrfColour, openvdb::Vec3DMetadata(openvdb::Vec3d(c[0], c[1], c[2])));
+        }
         // Only when quantised, so lossless files keep the bytes of earlier builds.
         if (result.quantizationTolerance > 0)
             meta.insertMeta(kKeyQuantizationTolerance, openvdb::DoubleMetadata(result.quantizationTolerance));
@@ -970,7 +1055,7 @@ FieldFileInfo readFieldInfo(const std::string& path) {
         file.close();
         const int nCoeff = f.coefficientCount();
         const auto ordered = gridsInOrder(grids, f, path);
-        const char* expectedType = f.kind == FieldKind::SourceRadiance ? "vec3s" : "float";
+        const char* expectedType = f.kind == FieldKind::SourceRadiance && !f.metadata.srfColour ? "vec3s" : "float";
         for (int n = 0; n < nCoeff; ++n) {
             const auto& grid = ordered[std::size_t(n)];
             GridInfo gi;
@@ -1015,7 +1100,9 @@ Field readField(const std::string& path) {
         checkGridsBeforeParsing(scan, field, path);
         const ShellLayout& g = field.layout;
         const int nCoeff = field.coefficientCount();
-        const bool rgb = field.kind == FieldKind::SourceRadiance;
+        const bool rgb = field.kind == FieldKind::SourceRadiance && !field.metadata.srfColour;
+        const bool scalarSrf = field.kind == FieldKind::SourceRadiance && field.metadata.srfColour;
+        const std::array<float, 3> colour = scalarSrf ? *field.metadata.srfColour : std::array<float, 3>{1, 1, 1};
         const std::uint64_t floats = std::uint64_t(g.sampleCount()) * field.sampleStride();
         if (floats > kMaxFieldFloats)
             throw Error(path + ": " + std::to_string(floats) + " coefficients exceed the limit of " +
@@ -1044,13 +1131,18 @@ Field readField(const std::string& path) {
                 const auto typed = openvdb::GridBase::grid<openvdb::FloatGrid>(grid);
                 if (!typed)
                     throw Error(path + ": grid " + grid->getName() + " has value type " + grid->valueType() +
-                                ", an oof needs float");
+                                (scalarSrf ? ", a scalar srf needs float" : ", an oof needs float"));
                 checkGridShape<openvdb::FloatGrid>(*typed, g, path);
                 auto accessor = typed->getConstAccessor();
                 for (int i = 0; i < g.nShells; ++i)
                     for (int j = 0; j < g.nTheta; ++j)
-                        for (int k = 0; k < g.nPhi; ++k)
-                            field.sample(i, j, k)[n] = accessor.getValue(openvdb::Coord(i, j, k));
+                        for (int k = 0; k < g.nPhi; ++k) {
+                            const float v = accessor.getValue(openvdb::Coord(i, j, k));
+                            float* s = field.sample(i, j, k);
+                            if (!scalarSrf) s[n] = v;
+                            else // SPEC §6.8: channel c is colour[c] · s, one float32 rounding
+                                for (int c = 0; c < 3; ++c) s[c * nCoeff + n] = colour[std::size_t(c)] * v;
+                        }
             }
         }
         if (!header.coefficientSha256.empty() &&

@@ -18,6 +18,7 @@
 #include <nlohmann/json.hpp>
 
 #include "bake_fixtures.h"
+#include "haze/format/version.h"
 
 namespace {
 
@@ -237,7 +238,8 @@ TEST(BakeCli, UsageErrorsExitTwoAndHelpExitsZero) {
     EXPECT_NE(help.out.find("--sigma-t"), std::string::npos);
     const RunResult version = run("--version");
     EXPECT_EQ(version.exitCode, 0);
-    EXPECT_NE(version.out.find("haze-field 1."), std::string::npos) << version.out;
+    EXPECT_NE(version.out.find("haze-field " + std::to_string(haze::kFieldFormatMajor) + "."), std::string::npos)
+        << version.out;
 }
 
 } // namespace

@@ -176,7 +176,7 @@ void generateBadAssets(const fs::path& dir) {
     // a future major version
     rewrite(good, dir / "vdb-newer-major.oof.vdb", [](openvdb::MetaMap& meta, openvdb::GridPtrVec&) {
         meta.removeMeta("haze:format_version_major");
-        meta.insertMeta("haze:format_version_major", openvdb::Int32Metadata(2));
+        meta.insertMeta("haze:format_version_major", openvdb::Int32Metadata(3));
     });
     fs::remove(good);
     fs::remove(goodSrf);

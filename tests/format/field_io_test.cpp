@@ -5,6 +5,7 @@
 #include <openvdb/io/File.h>
 #include <openvdb/openvdb.h>
 
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -19,6 +20,7 @@
 #include "haze/format/error.h"
 #include "haze/format/field_io.h"
 #include "haze/format/hash.h"
+#include "haze/format/quantize.h"
 #include "haze/format/version.h"
 
 namespace haze {
@@ -195,8 +197,9 @@ TEST(FieldIo, InfoReadsDescriptorsWithoutData) {
     const FieldFileInfo info = readFieldInfo(path.string());
     EXPECT_EQ(info.path, path.string());
     EXPECT_EQ(info.fileSizeBytes, std::int64_t(fs::file_size(path)));
-    EXPECT_EQ(info.versionMajor, kFieldFormatMajor);
-    EXPECT_EQ(info.versionMinor, kFieldFormatMinor);
+    // An RGB SRF: the oldest version that holds it (SPEC §8).
+    EXPECT_EQ(info.versionMajor, kFieldFormatMajorInitial);
+    EXPECT_EQ(info.versionMinor, kFieldFormatMinorInitial);
     EXPECT_EQ(info.compression, "zip");
     EXPECT_TRUE(info.header.coefficients.empty());
     expectSameMetadata(f, info.header);
@@ -240,9 +243,10 @@ TEST(FieldIo, UnknownMajorVersionIsRefusedNamingBothVersions) {
     writeField(makeField(FieldKind::ObjectOcclusion, 2, 2, 2, 2, wiggle), good.string());
     rewrite(good, future, [](openvdb::MetaMap& meta, openvdb::GridPtrVec&) {
         meta.removeMeta("haze:format_version_major");
-        meta.insertMeta("haze:format_version_major", openvdb::Int32Metadata(2));
+        meta.insertMeta("haze:format_version_major", openvdb::Int32Metadata(kFieldFormatMajor + 1));
     });
-    const std::string expected = future.string() + ": format version 2.0 is newer than this reader supports (" +
+    const std::string expected = future.string() + ": format version " + std::to_string(kFieldFormatMajor + 1) +
+                                 ".0 is newer than this reader supports (" +
                                  std::to_string(kFieldFormatMajor) + "." + std::to_string(kFieldFormatMinor) + ")";
     EXPECT_EQ(errorOf([&] { readField(future.string()); }), expected);
     EXPECT_EQ(errorOf([&] { readFieldInfo(future.string()); }), expected);
@@ -564,6 +568,157 @@ TEST(FieldIoGolden, V1FilesStillLoad) {
         EXPECT_EQ(info.compression, kind == FieldKind::ObjectOcclusion ? "blosc" : "zip");
         for (const GridInfo& g : info.grids) EXPECT_EQ(g.savedAsHalf, kind == FieldKind::SourceRadiance);
     }
+}
+
+// ---- Scalar SRFs (format 2.0, SPEC §6.8) ------------------------------------
+
+/// An SRF of one colour: channel c = colour[c] · s exactly (float32), as the baker makes it.
+Field monochromeSrf(std::array<float, 3> colour, int shells = 3, int theta = 4, int phi = 6, int order = 3) {
+    Field f = makeField(FieldKind::SourceRadiance, order, shells, theta, phi, wiggle);
+    const int reference = int(std::find(colour.begin(), colour.end(), 1.f) - colour.begin());
+    const std::size_t n = std::size_t(f.coefficientCount());
+    for (std::size_t s = 0; s < f.layout.sampleCount(); ++s)
+        for (std::size_t k = 0; k < n; ++k)
+            for (int c = 0; c < 3; ++c)
+                f.coefficients[(s * 3 + std::size_t(c)) * n + k] =
+                    colour[std::size_t(c)] * f.coefficients[(s * 3 + std::size_t(reference)) * n + k];
+    f.metadata.srfColour = colour;
+    return f;
+}
+
+TEST(ScalarSrf, RoundTripsBitExactAsFormat2WithFloatGrids) {
+    const fs::path dir = freshDir("scalar-srf");
+    const Field f = monochromeSrf({0.8f, 1.f, 0.3f});
+    const FieldWriteResult written = writeField(f, (dir / "a.srf.vdb").string());
+    EXPECT_TRUE(written.scalarSrf);
+    const Field back = readField((dir / "a.srf.vdb").string());
+    ASSERT_TRUE(back.metadata.srfColour);
+    EXPECT_EQ(*back.metadata.srfColour, *f.metadata.srfColour);
+    ASSERT_EQ(back.coefficients.size(), f.coefficients.size());
+    for (std::size_t i = 0; i < f.coefficients.size(); ++i) ASSERT_EQ(back.coefficients[i], f.coefficients[i]) << i;
+    const FieldFileInfo info = readFieldInfo((dir / "a.srf.vdb").string());
+    EXPECT_EQ(info.versionMajor, kFieldFormatMajorScalarSrf);
+    EXPECT_EQ(info.versionMinor, 0);
+    ASSERT_EQ(info.grids.size(), std::size_t(f.coefficientCount()));
+    for (const GridInfo& g : info.grids) EXPECT_EQ(g.valueType, "float");
+    // Writing it again gives the same bytes (determinism through the read path).
+    writeField(back, (dir / "b.srf.vdb").string());
+    EXPECT_EQ(slurp(dir / "a.srf.vdb"), slurp(dir / "b.srf.vdb"));
+}
+
+TEST(ScalarSrf, RgbOptionWritesFormat1ThatReadsTheSameValues) {
+    const fs::path dir = freshDir("scalar-srf-rgb");
+    const Field f = monochromeSrf({1.f, 0.95f, 0.85f}, 16, 16, 32, 4);
+    FieldWriteOptions rgb;
+    rgb.scalarSrf = false;
+    EXPECT_FALSE(writeField(f, (dir / "rgb.srf.vdb").string(), rgb).scalarSrf);
+    writeField(f, (dir / "scalar.srf.vdb").string());
+    const FieldFileInfo info = readFieldInfo((dir / "rgb.srf.vdb").string());
+    EXPECT_EQ(info.versionMajor, kFieldFormatMajorInitial);
+    for (const GridInfo& g : info.grids) EXPECT_EQ(g.valueType, "vec3s");
+    const Field a = readField((dir / "rgb.srf.vdb").string()), b = readField((dir / "scalar.srf.vdb").string());
+    EXPECT_FALSE(a.metadata.srfColour); // 1.0 cannot say it
+    EXPECT_EQ(a.coefficients, b.coefficients);
+    // One channel stored instead of three (float32, Blosc: the values do not compress).
+    const double ratio = double(fs::file_size(dir / "scalar.srf.vdb")) / double(fs::file_size(dir / "rgb.srf.vdb"));
+    EXPECT_LT(ratio, 0.45) << ratio;
+}
+
+TEST(ScalarSrf, QuantisedChannelsKeepTheBoundAgainstTheBake) {
+    const fs::path dir = freshDir("scalar-srf-quantized");
+    // A colour whose products round: the bound must hold for the channels as rebuilt.
+    const Field f = monochromeSrf({0.7f, 1.f, 0.123456f}, 6, 8, 8, 4);
+    FieldWriteOptions options;
+    options.precision = StoragePrecision::Float16;
+    options.relativeTolerance = 1e-3;
+    const FieldWriteResult written = writeField(f, (dir / "q.srf.vdb").string(), options);
+    EXPECT_TRUE(written.scalarSrf);
+    EXPECT_EQ(written.quantizationTolerance, 1e-3);
+    const Field back = readField((dir / "q.srf.vdb").string());
+    const ShellError error = measureShellError(f, back);
+    EXPECT_LE(error.maxOverDc, 1e-3);
+    EXPECT_GT(error.maxOverDc, 1e-5); // it did quantise
+    EXPECT_TRUE(validate(back).empty());
+}
+
+TEST(ScalarSrf, ChannelsThatAreNotColourTimesScalarAreRefused) {
+    const fs::path dir = freshDir("scalar-srf-bad");
+    Field f = monochromeSrf({1.f, 0.5f, 0.25f});
+    f.coefficients[9 + 5] = std::nextafter(f.coefficients[9 + 5], 10.f); // channel 1, coefficient 5 of sample 0
+    EXPECT_NE(errorOf([&] { writeField(f, (dir / "x.srf.vdb").string()); })
+                  .find("haze:srf_colour: 1 coefficients are not the colour times the scalar field"),
+              std::string::npos);
+    Field g = monochromeSrf({1.f, 0.5f, 0.25f});
+    g.metadata.srfColour = std::array<float, 3>{0.5f, 0.5f, 0.25f};
+    EXPECT_NE(errorOf([&] { writeField(g, (dir / "y.srf.vdb").string()); })
+                  .find("with its largest component exactly 1"),
+              std::string::npos);
+    Field oof = makeField(FieldKind::ObjectOcclusion, 2, 2, 2, 2, wiggle);
+    oof.metadata.srfColour = std::array<float, 3>{1.f, 1.f, 1.f};
+    EXPECT_NE(errorOf([&] { writeField(oof, (dir / "z.oof.vdb").string()); }).find("applies to SRFs only"),
+              std::string::npos);
+    EXPECT_FALSE(fs::exists(dir / "x.srf.vdb") || fs::exists(dir / "y.srf.vdb") || fs::exists(dir / "z.oof.vdb"));
+}
+
+TEST(ScalarSrf, ReaderRefusesAColourInAVersion1FileAndAColourThatIsNotFloat) {
+    const fs::path dir = freshDir("scalar-srf-reader");
+    writeField(monochromeSrf({1.f, 0.5f, 0.25f}), (dir / "good.srf.vdb").string());
+    rewrite(dir / "good.srf.vdb", dir / "v1.srf.vdb", [](openvdb::MetaMap& meta, openvdb::GridPtrVec&) {
+        meta.removeMeta("haze:format_version_major");
+        meta.insertMeta("haze:format_version_major", openvdb::Int32Metadata(1));
+    });
+    EXPECT_EQ(errorOf([&] { readField((dir / "v1.srf.vdb").string()); }),
+              (dir / "v1.srf.vdb").string() +
+                  ": metadata haze:srf_colour needs format version 2.0 or later (the file says 1.0)");
+    rewrite(dir / "good.srf.vdb", dir / "double.srf.vdb", [](openvdb::MetaMap& meta, openvdb::GridPtrVec&) {
+        meta.removeMeta("haze:srf_colour");
+        meta.insertMeta("haze:srf_colour", openvdb::Vec3DMetadata(openvdb::Vec3d(1, 0.1, 0.25)));
+    });
+    EXPECT_EQ(errorOf([&] { readField((dir / "double.srf.vdb").string()); }),
+              (dir / "double.srf.vdb").string() + ": metadata haze:srf_colour component 1 = 0.100000 is not a float32 value");
+    // Without the colour the float grids are not an RGB SRF.
+    rewrite(dir / "good.srf.vdb", dir / "nocolour.srf.vdb", [](openvdb::MetaMap& meta, openvdb::GridPtrVec&) {
+        meta.removeMeta("haze:srf_colour");
+    });
+    EXPECT_NE(errorOf([&] { readField((dir / "nocolour.srf.vdb").string()); }).find("has value type float, an srf needs vec3s"),
+              std::string::npos);
+}
+
+TEST(FieldIoGolden, DISABLED_WriteGoldenV2Files) {
+    // Run by hand only, then copy into tests/data/golden/v2.0 for a NEW version.
+    const fs::path dir = fs::path(HAZE_BINARY_DIR) / "golden-new-v2";
+    fs::create_directories(dir);
+    Field f = goldenField(FieldKind::SourceRadiance);
+    const std::array<float, 3> colour = {0.5f, 1.f, 0.25f};
+    for (std::size_t s = 0; s < f.layout.sampleCount(); ++s)
+        for (int c = 0; c < 3; ++c)
+            for (int n = 0; n < 4; ++n)
+                f.coefficients[(s * 3 + std::size_t(c)) * 4 + std::size_t(n)] =
+                    colour[std::size_t(c)] * f.coefficients[(s * 3 + 1) * 4 + std::size_t(n)];
+    f.metadata.srfColour = colour;
+    writeField(f, (dir / "golden.srf.vdb").string(), {StoragePrecision::Float16, Compression::Zip});
+}
+
+TEST(FieldIoGolden, V2ScalarSrfStillLoads) {
+    const fs::path path = fs::path(HAZE_TEST_DATA_DIR) / "golden" / "v2.0" / "golden.srf.vdb";
+    const Field f = readField(path.string());
+    expectSameMetadata(goldenField(FieldKind::SourceRadiance), f);
+    ASSERT_TRUE(f.metadata.srfColour);
+    const std::array<float, 3> colour = {0.5f, 1.f, 0.25f};
+    EXPECT_EQ(*f.metadata.srfColour, colour);
+    // Channel 1 of the v1 golden values, times the colour: all exact (multiples of 1/64).
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 2; ++j)
+            for (int k = 0; k < 4; ++k)
+                for (int c = 0; c < 3; ++c)
+                    for (int n = 0; n < 4; ++n)
+                        EXPECT_EQ(f.sample(i, j, k)[c * 4 + n], colour[std::size_t(c)] * goldenValue(i, j, k, 1, n))
+                            << "(" << i << "," << j << "," << k << ") c" << c << " n" << n;
+    const FieldFileInfo info = readFieldInfo(path.string());
+    EXPECT_EQ(info.versionMajor, 2);
+    EXPECT_EQ(info.versionMinor, 0);
+    EXPECT_EQ(info.compression, "zip");
+    for (const GridInfo& g : info.grids) EXPECT_TRUE(g.savedAsHalf);
 }
 
 } // namespace

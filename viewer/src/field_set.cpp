@@ -118,6 +118,17 @@ void detectMonochrome(Asset& asset) {
     const Field& f = asset.field;
     const int n = f.coefficientCount();
     const std::size_t samples = f.layout.sampleCount();
+    if (f.metadata.srfColour) { // exactly colour × scalar (validated on read)
+        const std::array<float, 3>& colour = *f.metadata.srfColour;
+        const std::size_t reference = std::size_t(std::find(colour.begin(), colour.end(), 1.f) - colour.begin());
+        asset.scalar.resize(samples * std::size_t(n));
+        for (std::size_t s = 0; s < samples; ++s)
+            std::copy_n(f.coefficients.data() + (s * 3 + reference) * std::size_t(n), n,
+                        asset.scalar.data() + s * std::size_t(n));
+        asset.monochrome = true;
+        std::copy(colour.begin(), colour.end(), asset.colour);
+        return;
+    }
     double sum[3] = {};
     float largest = 0;
     for (std::size_t s = 0; s < samples; ++s)

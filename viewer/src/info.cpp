@@ -89,6 +89,10 @@ Json toJson(const FieldFileInfo& info, const Statistics* stats, bool valid, cons
     j["storage"] = storageOf(info);
     j["quantization_tolerance"] = f.metadata.quantizationTolerance;
     j["compression"] = info.compression;
+    if (f.metadata.srfColour) {
+        const std::array<float, 3>& c = *f.metadata.srfColour;
+        j["srf_colour"] = {c[0], c[1], c[2]};
+    }
     j["layout"] = {{"centre", {g.centre.x, g.centre.y, g.centre.z}},
                    {"bounding_radius", g.boundingRadius},
                    {"n_shells", g.nShells},
@@ -170,7 +174,11 @@ std::string toText(const FieldFileInfo& info, const Statistics* stats, bool vali
                                        : std::string())
       << ", " << (info.compression.empty() ? "unknown" : info.compression) << " compression\n";
     o << "kind:              " << toString(f.kind)
-      << (f.kind == FieldKind::SourceRadiance ? " (source radiance, RGB)" : " (object occlusion, 1 channel)")
+      << (f.kind == FieldKind::ObjectOcclusion ? std::string(" (object occlusion, 1 channel)")
+          : f.metadata.srfColour
+              ? " (source radiance, RGB stored as colour (" + number((*f.metadata.srfColour)[0]) + ", " +
+                    number((*f.metadata.srfColour)[1]) + ", " + number((*f.metadata.srfColour)[2]) + ") x scalar)"
+              : std::string(" (source radiance, RGB)"))
       << ", SH order " << f.shOrder << " (" << f.coefficientCount() << " coefficients)\n";
     o << "layout:            " << g.nShells << " shells x " << g.nTheta << " theta x " << g.nPhi << " phi = "
       << g.sampleCount() << " samples; r " << number(g.rMin) << " .. " << number(g.rMax)

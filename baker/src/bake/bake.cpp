@@ -137,7 +137,11 @@ int effectiveRays(const BakeParameters& p) {
 /// numbers are included so the record is complete.
 Json parametersJson(FieldKind kind, const BakeParameters& p, const ShellLayout& layout, double sigmaT, int rays) {
     Json j;
-    j["format_version"] = std::to_string(kFieldFormatMajor) + "." + std::to_string(kFieldFormatMinor);
+    // The newest format the asset may be written in (an SRF of one colour is
+    // 2.0 unless scalar_srf is off), so both settings have their own cache key.
+    j["format_version"] = p.scalarSrf ? std::to_string(kFieldFormatMajor) + "." + std::to_string(kFieldFormatMinor)
+                                      : std::to_string(kFieldFormatMajorInitial) + "." +
+                                            std::to_string(kFieldFormatMinorInitial);
     j["kind"] = std::string(toString(kind));
     j["sh_order"] = p.shOrder;
     j["n_shells"] = layout.nShells;
@@ -157,6 +161,36 @@ Json parametersJson(FieldKind kind, const BakeParameters& p, const ShellLayout& 
         j["srf_cutoff"] = p.srfCutoff;
     }
     return j;
+}
+
+/// A light whose emitting triangles all have one emission e has an SRF that
+/// is e times one scalar field (paper eq. 1: L_e is constant over the
+/// emitter). The projection sums each channel separately, so its channels
+/// agree with that only to float rounding; they are made exactly colour[c] ·
+/// s (s: the channel of e's largest component, colour = e / that component
+/// in float32, SPEC §6.8), a change of one rounding (~6e-8 relative), and
+/// the colour recorded, so the writer can store s once.
+void makeMonochrome(Field& field, const ProjectionTarget& target) {
+    const Vec3* emission = nullptr;
+    for (const Vec3& e : target.triangleEmission) {
+        if (e == Vec3{}) continue;
+        if (emission && !(e == *emission)) return; // several colours: RGB
+        emission = &e;
+    }
+    if (!emission) return;
+    const double components[3] = {emission->x, emission->y, emission->z};
+    const int reference = components[0] >= components[1] && components[0] >= components[2] ? 0 : (components[1] >= components[2] ? 1 : 2);
+    if (!(components[reference] > 0) || !std::isfinite(components[reference])) return;
+    std::array<float, 3> colour{};
+    for (int c = 0; c < 3; ++c) colour[std::size_t(c)] = c == reference ? 1.f : float(components[c] / components[reference]);
+    const std::size_t n = std::size_t(field.coefficientCount()), samples = field.layout.sampleCount();
+    for (std::size_t s = 0; s < samples; ++s) {
+        float* v = field.coefficients.data() + s * 3 * n;
+        for (std::size_t k = 0; k < n; ++k)
+            for (int c = 0; c < 3; ++c)
+                if (c != reference) v[std::size_t(c) * n + k] = colour[std::size_t(c)] * v[std::size_t(reference) * n + k];
+    }
+    field.metadata.srfColour = colour;
 }
 
 /// The cache key of an asset (format/SPEC.md, `haze:cache_key`): everything
@@ -187,6 +221,7 @@ std::string cacheKey(FieldKind kind, const std::string& meshHash, const Affine& 
     if (kind == FieldKind::SourceRadiance) {
         j["sigma_t"] = sigmaT;
         j["srf_cutoff"] = p.srfCutoff;
+        j["scalar_srf"] = p.scalarSrf;
     } else {
         // OOFs baked before the cone-only estimator (projection.h
         // OofEstimator) have other bytes: a new key rebakes them.
@@ -609,6 +644,7 @@ private:
                           statistics))
             throw Error(where + ": bake cancelled before " + t.path + " was written");
         onProgress(std::int64_t(samples));
+        if (srf) makeMonochrome(field, target);
         const double bakeSeconds = secondsSince(assetStart);
 
         FieldMetadata& meta = field.metadata;
@@ -646,6 +682,7 @@ private:
         options.precision = p.halfStorage || p.storageTolerance > 0 ? StoragePrecision::Float16
                                                                     : StoragePrecision::Float32;
         options.relativeTolerance = p.storageTolerance;
+        options.scalarSrf = p.scalarSrf;
         writeField(field, t.path, options);
 
         AssetRecord& record = t.record;

@@ -45,6 +45,7 @@ const std::vector<ParameterSpec>& parameterSpecs() {
         {"repair", T::Boolean, 0, 1, nullptr, nullptr, &BakeParameters::repair},
         {"half", T::Boolean, 0, 1, nullptr, nullptr, &BakeParameters::halfStorage},
         {"storage_tolerance", T::Number, 0, 0.01, nullptr, &BakeParameters::storageTolerance},
+        {"scalar_srf", T::Boolean, 0, 1, nullptr, nullptr, &BakeParameters::scalarSrf},
     };
     return specs;
 }

@@ -47,6 +47,11 @@ struct BakeParameters {
     /// every shell, else float32; Blosc. 0: lossless float32, or plain float16 with halfStorage.
     double storageTolerance = 1e-3;
     bool halfStorage = false;       ///< half: with storage_tolerance 0, plain float16 (|error| ≤ 2⁻¹¹·|x|)
+    /// scalar_srf: the SRF of a light of one emission colour is written as
+    /// its colour and one scalar field (format 2.0, format/SPEC.md §6.8: a
+    /// third of the values); false: RGB grids, format 1.0, for 1.x readers.
+    /// OOFs and SRFs of several colours are 1.0 files either way.
+    bool scalarSrf = true;
     std::vector<std::string> only;  ///< only: object names to bake; empty: all
 };
 

@@ -4,9 +4,11 @@
 /// Object Occlusion Field (OOF, one channel), SH coefficients sampled on
 /// concentric shells (format/SPEC.md §4, DESIGN.md §4).
 
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <map>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <variant>
@@ -89,6 +91,12 @@ struct FieldMetadata {
     /// unquantised bake, D = mean |DC| of its shell and channel. 0: the
     /// values are as baked (float32) or only half-rounded (float16).
     double quantizationTolerance = 0;
+    /// An SRF of one emission colour (`haze:srf_colour`, format 2.0, SPEC
+    /// §6.8): every coefficient of channel c is exactly colour[c] · s in float32
+    /// (one rounding) for one scalar field s, the channel whose colour is 1;
+    /// colour components are finite, ≥ 0, the largest exactly 1. The writer
+    /// then stores s once instead of three channels. validate() checks it.
+    std::optional<std::array<float, 3>> srfColour;
     std::map<std::string, MetadataValue> extra; ///< unknown keys, kept verbatim
 };
 

@@ -28,10 +28,17 @@ struct FieldWriteOptions {
     /// (the bound wins), the others as half (halfMeetsBound in quantize.h; the
     /// result says which). 1e-3 is what haze-bake uses.
     double relativeTolerance = 0;
+    /// An SRF with FieldMetadata::srfColour is stored as its scalar field,
+    /// one float grid per coefficient, and the colour (format 2.0, SPEC
+    /// §6.8): a third of the values. false: RGB grids, format 1.0, for
+    /// readers of 1.x.
+    bool scalarSrf = true;
 };
 
 /// What writeField() did.
 struct FieldWriteResult {
+    /// The SRF was stored as colour × scalar field (format 2.0).
+    bool scalarSrf = false;
     /// `haze:storage` as written: Float16 when at least one grid is saved as half.
     StoragePrecision precision = StoragePrecision::Float32;
     /// Per coefficient grid sh_NN: saved as half (OpenVDB's is_saved_as_half_float).
@@ -56,6 +63,12 @@ FieldWriteResult writeField(const Field& field, const std::string& path, const F
 /// major version (naming both versions), wrong grid names, types or shapes,
 /// or non-finite coefficients.
 Field readField(const std::string& path);
+
+/// The RGB SRF a reader rebuilds from a scalar SRF (SPEC §6.8): layout,
+/// order and metadata of `srf` (which has srfColour), coefficient k of
+/// channel c = colour[c] · s_k in float32, s_k from the one-channel `scalar`
+/// (rounded to float16 first where roundToHalf[k], as stored).
+Field expandScalarSrf(const Field& srf, const Field& scalar, const std::vector<bool>& roundToHalf);
 
 /// For writers that build a haze asset with OpenVDB directly (format/SPEC.md
 /// §6.3): the `haze:grid_sha256` placeholder for grids sh_00 … sh_{count−1}

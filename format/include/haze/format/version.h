@@ -10,13 +10,21 @@ constexpr const char* kHazeVersion = "0.1.0";
 
 /// Value of the `haze:format` metadata key of every field asset.
 constexpr const char* kFieldFormatName = "haze-field";
-/// Major version: a reader refuses any major version it does not know.
-constexpr int kFieldFormatMajor = 1;
-/// Minor version written by this build; a reader reads every minor ≤ this and
-/// any newer minor of a known major (unknown keys are kept, not interpreted).
+/// Newest major version this build reads and writes: a reader refuses any
+/// major version it does not know.
+constexpr int kFieldFormatMajor = 2;
+/// Minor version of kFieldFormatMajor written by this build; a reader reads
+/// every minor ≤ this and any newer minor of a known major (unknown keys are
+/// kept, not interpreted).
 constexpr int kFieldFormatMinor = 0;
-/// v1.0: the first layout (format/SPEC.md).
+/// v1.0: the first layout (format/SPEC.md), SRFs as RGB grids. Writers still
+/// write 1.0 for every field 1.0 can hold (OOFs, SRFs of several colours), so
+/// 1.x readers keep reading them.
+constexpr int kFieldFormatMajorInitial = 1;
 constexpr int kFieldFormatMinorInitial = 0;
+/// v2.0: an SRF of one colour stored as one scalar grid per coefficient and
+/// `haze:srf_colour` (SPEC §6.8); a 1.x reader cannot read it.
+constexpr int kFieldFormatMajorScalarSrf = 2;
 
 /// Schema version written into every JSON document a haze tool prints.
 constexpr int kJsonSchemaVersion = 1;
