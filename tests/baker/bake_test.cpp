@@ -1,6 +1,7 @@
 // The bake against closed forms and independent quadrature (issue 3).
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -12,6 +13,7 @@
 #include "haze/format/error.h"
 #include "haze/format/field_io.h"
 #include "haze/format/sh.h"
+#include "haze/format/version.h"
 
 namespace haze {
 namespace {
@@ -293,6 +295,75 @@ void checkQuadLight(bool doubleSided) {
 
 TEST(BakeSrf, OneSidedQuadLightIsDarkBehindAndMatchesQuadratureInFront) { checkQuadLight(false); }
 TEST(BakeSrf, DoubleSidedQuadLightEmitsBothWays) { checkQuadLight(true); }
+
+/// The SRF asset of one quad light whose two triangles have materials a and b.
+Field bakeQuadLight(const scene::Material& a, const scene::Material& b, bool scalarSrf, const std::string& name,
+                    FieldFileInfo& info) {
+    scene::Scene scene;
+    scene.sourcePath = "<quad light>";
+    scene.materials = {a, b};
+    scene.objects = {test::quad("Panel", 1.0, 0.0, true, 0)};
+    scene.objects[0].triangleMaterials = {0, 1};
+    bake::BakeParameters p = smallLayout(256);
+    p.sigmaT = 0.1;
+    p.scalarSrf = scalarSrf;
+    const std::string dir = test::freshDirectory(name);
+    const bake::BakeReport report = bake::bake(scene, p, dir);
+    for (const bake::AssetRecord& asset : report.jobs.at(0).assets)
+        if (asset.kind == FieldKind::SourceRadiance) {
+            info = readFieldInfo(asset.path);
+            return readField(asset.path);
+        }
+    ADD_FAILURE() << "no SRF";
+    return {};
+}
+
+TEST(BakeSrf, OneColourLightIsStoredAsColourTimesScalar) {
+    const scene::Material warm = test::emitter({2.0, 1.0, 0.5});
+    FieldFileInfo info;
+    const Field field = bakeQuadLight(warm, warm, true, "srf-one-colour", info);
+    EXPECT_EQ(info.versionMajor, kFieldFormatMajorScalarSrf);
+    ASSERT_TRUE(field.metadata.srfColour);
+    const std::array<float, 3> colour = {1.f, 0.5f, 0.25f};
+    EXPECT_EQ(*field.metadata.srfColour, colour);
+    for (const GridInfo& g : info.grids) EXPECT_EQ(g.valueType, "float");
+    const int n = field.coefficientCount();
+    double dc = 0;
+    for (std::size_t s = 0; s < field.layout.sampleCount(); ++s) {
+        const float* v = field.coefficients.data() + s * 3 * std::size_t(n);
+        for (int k = 0; k < n; ++k) {
+            ASSERT_EQ(v[n + k], 0.5f * v[k]);
+            ASSERT_EQ(v[2 * n + k], 0.25f * v[k]);
+        }
+        dc += v[0];
+    }
+    EXPECT_GT(dc, 0);
+    // The 1.0 layout holds the same values in RGB grids (lossless storage here).
+    FieldFileInfo rgbInfo;
+    const Field rgb = bakeQuadLight(warm, warm, false, "srf-one-colour-rgb", rgbInfo);
+    EXPECT_EQ(rgbInfo.versionMajor, kFieldFormatMajorInitial);
+    for (const GridInfo& g : rgbInfo.grids) EXPECT_EQ(g.valueType, "vec3s");
+    EXPECT_FALSE(rgb.metadata.srfColour);
+    EXPECT_EQ(rgb.coefficients, field.coefficients);
+}
+
+TEST(BakeSrf, LightOfTwoColoursStaysRgb) {
+    FieldFileInfo info;
+    const Field field =
+        bakeQuadLight(test::emitter({1.0, 1.0, 1.0}), test::emitter({1.0, 0.2, 0.2}), true, "srf-two-colours", info);
+    EXPECT_EQ(info.versionMajor, kFieldFormatMajorInitial);
+    EXPECT_FALSE(field.metadata.srfColour);
+    for (const GridInfo& g : info.grids) EXPECT_EQ(g.valueType, "vec3s");
+    // Green and blue see only the white triangle: not proportional to red.
+    const int n = field.coefficientCount();
+    double red = 0, green = 0;
+    for (std::size_t s = 0; s < field.layout.sampleCount(); ++s) {
+        red += field.coefficients[s * 3 * std::size_t(n)];
+        green += field.coefficients[(s * 3 + 1) * std::size_t(n)];
+    }
+    EXPECT_GT(red, 0);
+    EXPECT_NEAR(green / red, 0.6 / 1.0, 0.15);
+}
 
 TEST(BakeRepair, SoupBakesLikeTheCleanMeshAndCountsTheFixes) {
     scene::Scene clean;
