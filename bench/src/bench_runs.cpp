@@ -144,18 +144,20 @@ Section paperBake(const RunConfig& config) {
                ""};
     const bake::BakeParameters defaults;
     Table size{"File size and storage error",
-               {"asset", "float32", "float16", "default", "default, zip", "default stored as", "half max / DC",
+               {"asset", "float32", "float16", "default", "default, zip", "default, format 1.0", "default stored as", "half max / DC",
                 "half RMS / DC", "default max / DC", "default RMS / DC"},
                {},
                "Blosc unless marked zip. default: haze-bake's default storage, error-bounded quantisation with ε = " +
                    formatNumber(defaults.storageTolerance) +
                    " (format/SPEC.md §6.7; each coefficient grid float16 where half rounding keeps the bound in "
                    "every shell, else float32; 'stored as' counts the half grids). default, zip: the same values "
-                   "with Zip compression. Error: per "
+                   "with Zip compression. default, format 1.0: the same values with the SRF as RGB grids (haze-bake "
+                   "--format 1.0; the default stores a one-colour light's SRF as colour × scalar, format 2.0, "
+                   "SPEC §6.8). float32 and float16 are format 2.0 too. Error: per "
                    "shell and channel, the largest (and RMS) |stored − float32| over all coefficients of the shell, "
                    "divided by the shell's mean |DC|; the worst shell is shown (max and RMS maximised separately)."};
-    double floatBytes = 0, halfBytes = 0, quantizedBytes = 0, zipBytes = 0, worstHalf = 0, worstQuantized = 0;
-    double lightFloat = 0, lightHalf = 0, lightQuantized = 0, lightZip = 0; // SRF + OOF of the area light
+    double floatBytes = 0, halfBytes = 0, quantizedBytes = 0, zipBytes = 0, rgbBytes = 0, worstHalf = 0, worstQuantized = 0;
+    double lightFloat = 0, lightHalf = 0, lightQuantized = 0, lightZip = 0, lightRgb = 0; // SRF + OOF of the area light
     json assets = json::array();
     for (const bake::AssetRecord& a : report.jobs.at(0).assets) {
         const Field field = readField(a.path);
@@ -195,6 +197,12 @@ Section paperBake(const RunConfig& config) {
         const std::string zipPath = quantizedDir + "/zip-" + fileName;
         writeField(field, zipPath, zip);
         const double zipSize = double(fs::file_size(zipPath));
+        FieldWriteOptions rgb = quantized;
+        rgb.scalarSrf = false;
+        const std::string rgbPath = quantizedDir + "/v1-" + fileName;
+        writeField(field, rgbPath, rgb);
+        const double rgbSize = double(fs::file_size(rgbPath));
+        rgbBytes += rgbSize;
         const double worstMax = halfError.maxOverDc, worstRms = halfError.rmsOverDc;
         const double halfSize = double(fs::file_size(halfPath)), quantizedSize = double(fs::file_size(quantizedPath));
         const auto halfGrids = std::count(written.gridSavedAsHalf.begin(), written.gridSavedAsHalf.end(), true);
@@ -214,13 +222,14 @@ Section paperBake(const RunConfig& config) {
             lightHalf += halfSize;
             lightQuantized += quantizedSize;
             lightZip += zipSize;
+            lightRgb += rgbSize;
         }
         const std::string name = fs::path(a.path).filename().string();
         bake.rows.push_back({name, std::to_string(a.raysPerSample), formatNumber(double(a.raysTraced)),
                              formatNumber(a.bakeSeconds), formatNumber(rate * 1e-6),
                              formatNumber(ceiling.raysPerSecond * 1e-6), formatNumber(rate / ceiling.raysPerSecond),
                              formatNumber(a.projectionNoise)});
-        size.rows.push_back({name, mb(double(a.fileSizeBytes)), mb(halfSize), mb(quantizedSize), mb(zipSize), storedAs,
+        size.rows.push_back({name, mb(double(a.fileSizeBytes)), mb(halfSize), mb(quantizedSize), mb(zipSize), mb(rgbSize), storedAs,
                              formatNumber(worstMax), formatNumber(worstRms), formatNumber(quantizedError.maxOverDc),
                              formatNumber(quantizedError.rmsOverDc)});
         assets.push_back({{"asset", name},
@@ -241,6 +250,7 @@ Section paperBake(const RunConfig& config) {
                           {"default_storage", storedAs},
                           {"default_half_grids", halfGrids},
                           {"default_zip_bytes", zipSize},
+                          {"default_format1_bytes", rgbSize},
                           {"default_tolerance", defaults.storageTolerance},
                           {"default_max_error_over_dc", quantizedError.maxOverDc},
                           {"default_rms_error_over_dc", quantizedError.rmsOverDc}});
@@ -251,9 +261,9 @@ Section paperBake(const RunConfig& config) {
                 "and only the tracing timed: rtcOccluded16 (OOF) / rtcIntersect16 (SRF) in a bare loop on the same "
                 "threads (scene/embree_ceiling.h). The bake's rate includes everything else it does (ray generation, "
                 "SH projection, for the SRF also its MIS surface-point rays).";
-    size.rows.push_back({"SRF + OOF (one light: AreaLight)", mb(lightFloat), mb(lightHalf), mb(lightQuantized), mb(lightZip), "",
+    size.rows.push_back({"SRF + OOF (one light: AreaLight)", mb(lightFloat), mb(lightHalf), mb(lightQuantized), mb(lightZip), mb(lightRgb), "",
                          "", "", "", ""});
-    size.rows.push_back({"all assets", mb(floatBytes), mb(halfBytes), mb(quantizedBytes), mb(zipBytes), "",
+    size.rows.push_back({"all assets", mb(floatBytes), mb(halfBytes), mb(quantizedBytes), mb(zipBytes), mb(rgbBytes), "",
                          formatNumber(worstHalf), "", formatNumber(worstQuantized), ""});
     out.tables = {bake, size};
     out.json = {{"assets", assets},
@@ -263,11 +273,13 @@ Section paperBake(const RunConfig& config) {
                 {"half_worst_max_error_over_dc", worstHalf},
                 {"default_bytes", quantizedBytes},
                 {"default_zip_bytes", zipBytes},
+                {"default_format1_bytes", rgbBytes},
                 {"default_worst_max_error_over_dc", worstQuantized},
                 {"light_srf_plus_oof_float_bytes", lightFloat},
                 {"light_srf_plus_oof_half_bytes", lightHalf},
                 {"light_srf_plus_oof_default_bytes", lightQuantized},
-                {"light_srf_plus_oof_default_zip_bytes", lightZip}};
+                {"light_srf_plus_oof_default_zip_bytes", lightZip},
+                {"light_srf_plus_oof_default_format1_bytes", lightRgb}};
     return out;
 }
 

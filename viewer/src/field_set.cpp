@@ -340,13 +340,28 @@ HAZE_INLINE void blendCorners(const float* data, const LaneCoordinates& c, int p
                  ((w[4] * q[4][n] + w[5] * q[5][n]) + (w[6] * q[6][n] + w[7] * q[7][n]));
 }
 
-HAZE_SIMD_CLONES void blendLane(const float* data, const LaneCoordinates& c, int p, int stride, float* out) {
+template <int S>
+HAZE_INLINE void blendMarkedLanes(const float* data, const LaneCoordinates& c, const std::uint8_t* blend, int lanes,
+                                  int stride, float* aos) {
+    for (int p = 0; p < lanes; ++p) {
+        if (!blend[p]) continue;
+        // The corners of a later lane, while this one blends: they are
+        // scattered over the field (cache misses, not arithmetic, bound this).
+        if (p + 2 < lanes && blend[p + 2])
+            for (int k = 0; k < 8; ++k) __builtin_prefetch(data + c.offset[k][p + 2]);
+        blendCorners<S>(data, c, p, stride, aos + std::size_t(p) * std::size_t(stride));
+    }
+}
+
+// Blends every lane p < lanes with blend[p] into aos row p (stride floats).
+HAZE_SIMD_CLONES void blendLanes(const float* data, const LaneCoordinates& c, const std::uint8_t* blend, int lanes,
+                                 int stride, float* aos) {
     switch (stride) {
-    case 16: blendCorners<16>(data, c, p, stride, out); break;
-    case 48: blendCorners<48>(data, c, p, stride, out); break;
-    case 9: blendCorners<9>(data, c, p, stride, out); break;
-    case 27: blendCorners<27>(data, c, p, stride, out); break;
-    default: blendCorners<0>(data, c, p, stride, out); break;
+    case 16: blendMarkedLanes<16>(data, c, blend, lanes, stride, aos); break;
+    case 48: blendMarkedLanes<48>(data, c, blend, lanes, stride, aos); break;
+    case 9: blendMarkedLanes<9>(data, c, blend, lanes, stride, aos); break;
+    case 27: blendMarkedLanes<27>(data, c, blend, lanes, stride, aos); break;
+    default: blendMarkedLanes<0>(data, c, blend, lanes, stride, aos); break;
     }
 }
 
@@ -713,6 +728,9 @@ void interpolateLanes(const Asset& a, const double* X, const double* Y, const do
     const LaneCoordinates& c = coordinates ? *coordinates : computed;
     const float* data = a.monochrome ? a.scalar.data() : a.field.coefficients.data();
     const bool oof = a.field.kind == FieldKind::ObjectOcclusion;
+    std::uint8_t blend[kLanes];
+    for (int p = 0; p < lanes; ++p) blend[p] = (!wanted || wanted[p]) && c.inside[p];
+    blendLanes(data, c, blend, lanes, stride, aos);
     for (int p = 0; p < lanes; ++p) {
         float* row = aos + std::size_t(p) * std::size_t(stride);
         inside[p] = c.inside[p];
@@ -722,7 +740,7 @@ void interpolateLanes(const Asset& a, const double* X, const double* Y, const do
             continue;
         }
         if (c.inside[p]) {
-            blendLane(data, c, p, stride, row);
+            // blended above
         } else if (oof && a.alwaysEvaluate) {
             a.field.evaluate(a.toField(Vec3(X[p], Y[p], Z[p])), row);
             inside[p] = 1;
