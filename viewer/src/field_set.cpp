@@ -368,10 +368,10 @@ HAZE_SIMD_CLONES void blendLanes(const float* data, const LaneCoordinates& c, co
 // out[e·16 + p] = in[p·inStride + e] for 16 lanes p and 16 elements e, by
 // swapping the off-diagonal blocks of 8, 4, 2, 1 (64 two-vector shuffles
 // instead of 256 scalar moves).
-HAZE_SIMD_CLONES void transpose16(const float* in, int inStride, float* out) {
+HAZE_SIMD_CLONES void transpose16(const float* const* rows, float* out) {
     typedef std::int32_t MaskI __attribute__((vector_size(64)));
     VecF row[16];
-    for (int p = 0; p < 16; ++p) std::memcpy(&row[p], in + std::size_t(p) * std::size_t(inStride), sizeof(VecF));
+    for (int p = 0; p < 16; ++p) std::memcpy(&row[p], rows[p], sizeof(VecF));
     auto stage = [&](auto b, MaskI top, MaskI bottom) {
         for (int i = 0; i < 16; ++i) {
             if (i & decltype(b)::value) continue;
@@ -394,16 +394,29 @@ HAZE_SIMD_CLONES void transpose16(const float* in, int inStride, float* out) {
 
 // dst = lanes where `relevant`: (valid ? cur ⊗ occ : occ), elsewhere cur;
 // then valid |= relevant. dst may alias cur; tmp is scratch.
+HAZE_SIMD_CLONES void selectLanes(int n, const std::uint8_t* relevant, const std::uint8_t* valid, const float* product,
+                                  const float* occ, const float* cur, float* dst) {
+    VecF takeProduct = splat(0.f), takeOcc = splat(0.f);
+    for (int p = 0; p < kLanes; ++p) {
+        takeProduct[p] = relevant[p] && valid[p] ? 1.f : 0.f;
+        takeOcc[p] = relevant[p] && !valid[p] ? 1.f : 0.f;
+    }
+    for (int k = 0; k < n; ++k) {
+        VecF a, b, c;
+        std::memcpy(&a, product + std::size_t(k) * kLanes, sizeof a);
+        std::memcpy(&b, occ + std::size_t(k) * kLanes, sizeof b);
+        std::memcpy(&c, cur + std::size_t(k) * kLanes, sizeof c);
+        const VecF r = takeProduct > 0.f ? a : (takeOcc > 0.f ? b : c);
+        std::memcpy(dst + std::size_t(k) * kLanes, &r, sizeof r);
+    }
+}
+
 void multiplyLanes(const sh::ProductPlan& plan, int n, const float* cur, const float* occ, const std::uint8_t* relevant,
                    std::uint8_t* valid, float* tmp, float* dst) {
     bool anyProduct = false;
     for (int p = 0; p < kLanes; ++p) anyProduct |= relevant[p] && valid[p];
     if (anyProduct) plan.productLanes(cur, occ, tmp, kLanes);
-    for (int k = 0; k < n; ++k)
-        for (int p = 0; p < kLanes; ++p) {
-            const std::size_t at = std::size_t(k) * kLanes + std::size_t(p);
-            dst[at] = relevant[p] ? (valid[p] ? tmp[at] : occ[at]) : cur[at];
-        }
+    selectLanes(n, relevant, valid, tmp, occ, cur, dst);
     for (int p = 0; p < kLanes; ++p) valid[p] = valid[p] | relevant[p];
 }
 
@@ -759,7 +772,11 @@ void interpolateLanes(const Asset& a, const double* X, const double* Y, const do
     static_assert(kLanes == 16);
     if (stride % 16 == 0) {
         std::fill(aos + std::size_t(lanes) * std::size_t(stride), aos + std::size_t(kLanes) * std::size_t(stride), 0.f);
-        for (int e = 0; e < stride; e += 16) transpose16(aos + e, stride, soa + std::size_t(e) * kLanes);
+        for (int e = 0; e < stride; e += 16) {
+            const float* rows[16];
+            for (int p = 0; p < 16; ++p) rows[p] = aos + std::size_t(p) * std::size_t(stride) + std::size_t(e);
+            transpose16(rows, soa + std::size_t(e) * kLanes);
+        }
     } else {
         for (int e = 0; e < stride; ++e) {
             float* dst = soa + std::size_t(e) * kLanes;
@@ -773,7 +790,7 @@ void interpolateLanes(const Asset& a, const double* X, const double* Y, const do
 } // namespace
 
 void FieldSet::integrateMany(const Vec3* points, int count, const float* kernels, int kernelStride, int excludeObject,
-                             Scratch& scratch, Vec3* out) const {
+                             Scratch& scratch, Vec3* out, const int* kernelOf) const {
     const Impl& impl = *mImpl;
     Scratch::Data& s = *scratch.mData;
     const int n = impl.order * impl.order;
@@ -846,10 +863,20 @@ void FieldSet::integrateMany(const Vec3* points, int count, const float* kernels
         }
 
         // The kernel, structure-of-arrays (once per call when it is shared).
+        auto kernelRow = [&](int point) {
+            return kernels + std::size_t(kernelOf ? kernelOf[point] : point) * std::size_t(kernelStride);
+        };
         if (kernelStride != 0 && lanes == kLanes && n % 16 == 0) {
-            const float* kernelBase = kernels + std::size_t(first) * std::size_t(kernelStride);
-            for (int e = 0; e < n; e += 16) transpose16(kernelBase + e, kernelStride, s.kernel.data() + std::size_t(e) * kLanes);
-        } else if (kernelStride != 0 || first == 0) {
+            for (int e = 0; e < n; e += 16) {
+                const float* rows[16];
+                for (int p = 0; p < 16; ++p) rows[p] = kernelRow(first + p) + e;
+                transpose16(rows, s.kernel.data() + std::size_t(e) * kLanes);
+            }
+        } else if (kernelStride != 0) {
+            for (int k = 0; k < n; ++k)
+                for (int p = 0; p < kLanes; ++p)
+                    s.kernel[std::size_t(k) * kLanes + std::size_t(p)] = p < lanes ? kernelRow(first + p)[k] : 0.f;
+        } else if (first == 0) {
             const float* kernelBase = kernels + (kernelStride ? std::size_t(first) * std::size_t(kernelStride) : 0);
             for (int k = 0; k < n; ++k)
                 for (int p = 0; p < kLanes; ++p)

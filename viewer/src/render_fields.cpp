@@ -292,9 +292,8 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
                 const int nCoeff = fields.coefficientCount();
                 const std::size_t rowPoints = std::size_t(lw) * std::size_t(planes);
                 std::vector<Vec3> points(rowPoints), values(rowPoints), directions(static_cast<std::size_t>(lw));
-                std::vector<float> kernels(rowPoints * std::size_t(nCoeff));
-                std::vector<float> rhos(std::size_t(lw) * std::size_t(nCoeff));
-                std::vector<int> pointsOfRay(static_cast<std::size_t>(lw)), slot(rowPoints);
+                std::vector<float> rhos(std::size_t(lw) * std::size_t(nCoeff)); // each ray's phase coefficients
+                std::vector<int> pointsOfRay(static_cast<std::size_t>(lw)), slot(rowPoints), rayOf(rowPoints);
                 std::vector<double> cosines(static_cast<std::size_t>(lw));
                 for (std::size_t b = begin; b < end; ++b) {
                     int deepest = 0;
@@ -324,14 +323,13 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
                             if (zMinHere > zLo) zHi = std::min(zHi, zMinHere);
                             points[std::size_t(count)] =
                                 origin + directions[std::size_t(a)] * ((0.5 * (zLo + zHi)) / cosines[std::size_t(a)]);
-                            std::copy_n(rhos.data() + std::size_t(a) * std::size_t(nCoeff), nCoeff,
-                                        kernels.data() + std::size_t(count) * std::size_t(nCoeff));
+                            rayOf[std::size_t(count)] = a;
                             slot[std::size_t(a) * std::size_t(planes) + std::size_t(p)] = count;
                             ++count;
                         }
                     }
-                    fields.integrateMany(points.data(), count, kernels.data(), nCoeff, -1, scratch[std::size_t(worker)],
-                                         values.data());
+                    fields.integrateMany(points.data(), count, rhos.data(), nCoeff, -1, scratch[std::size_t(worker)],
+                                         values.data(), rayOf.data());
                     pointCount.fetch_add(count, std::memory_order_relaxed);
                     for (int a = 0; a < lw; ++a) {
                         // The prefix sums A_p of this ray (planes past its points add 0).

@@ -220,9 +220,11 @@ public:
     /// single precision, 16 points per SIMD pass (sparse Gaunt plan,
     /// sh_plan.h), without allocating; integrate() is this with count 1, so
     /// the two agree exactly and a point's result never depends on the
-    /// other points of the call.
+    /// other points of the call. With `kernelOf`, point p's kernel is
+    /// kernels + kernelOf[p]·kernelStride instead (points sharing kernels,
+    /// e.g. the planes of one ray, need not copy them).
     void integrateMany(const Vec3* points, int count, const float* kernels, int kernelStride, int excludeObject,
-                       Scratch& scratch, Vec3* out) const;
+                       Scratch& scratch, Vec3* out, const int* kernelOf = nullptr) const;
 
     /// Henyey–Greenstein phase coefficients for view direction v (unit,
     /// camera → x): ρ_lm = g^l · y_lm(v) (DESIGN.md §3), N floats.
