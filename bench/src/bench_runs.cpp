@@ -172,10 +172,16 @@ Section paperBake(const RunConfig& config) {
         const std::size_t samples = field.layout.sampleCount();
         const std::size_t stride = std::max<std::size_t>(1, samples * std::size_t(rays) / 4'000'000);
         const bool srf = a.kind == FieldKind::SourceRadiance;
-        const scene::CeilingResult ceiling = scene::bareEmbreeThroughput(
-            world, object->triangles, (samples + stride - 1) / stride,
-            [&](std::size_t batch, std::vector<scene::Ray>& out) { coneRays(field.layout, batch * stride, rays, out); },
-            config.threads, srf ? scene::CeilingQuery::Intersect : scene::CeilingQuery::Occluded, 2);
+        // Best of three: a ceiling is what the machine can do, and a short
+        // loop on a shared machine is easily slowed (it read 2x the bake once).
+        scene::CeilingResult ceiling;
+        for (int attempt = 0; attempt < 3; ++attempt) {
+            const scene::CeilingResult r = scene::bareEmbreeThroughput(
+                world, object->triangles, (samples + stride - 1) / stride,
+                [&](std::size_t batch, std::vector<scene::Ray>& out) { coneRays(field.layout, batch * stride, rays, out); },
+                config.threads, srf ? scene::CeilingQuery::Intersect : scene::CeilingQuery::Occluded, 2);
+            if (r.raysPerSecond > ceiling.raysPerSecond) ceiling = r;
+        }
         const double rate = double(a.raysTraced) / std::max(a.bakeSeconds, 1e-9);
 
         // Plain half and the default (quantised) storage: write, read back,
@@ -257,7 +263,7 @@ Section paperBake(const RunConfig& config) {
     }
     bake.note = "Bake wall time in all: " + formatNumber(total) +
                 " s. Ceiling: the same sample points and cone-stratified directions (every k-th sample, ~4 M rays "
-                "per asset, twice), each sample's rays built in cache just before they are traced, as in the bake, "
+                "per asset, twice; the best of three such runs), each sample's rays built in cache just before they are traced, as in the bake, "
                 "and only the tracing timed: rtcOccluded16 (OOF) / rtcIntersect16 (SRF) in a bare loop on the same "
                 "threads (scene/embree_ceiling.h). The bake's rate includes everything else it does (ray generation, "
                 "SH projection, for the SRF also its MIS surface-point rays).";
