@@ -362,9 +362,14 @@ Section paperRender(const RunConfig& config) {
     ref = settings;
     ref.method = view::RenderMethod::Reference;
     ref.spp = 4;
-    t0 = nowSeconds();
-    view::renderReference(scene, ref);
-    const double perSpp512 = (nowSeconds() - t0) / 4;
+    // The fastest of three (in the reference's favour): its time is one short
+    // render, which a busy neighbour on a shared machine easily slows.
+    double perSpp512 = 1e300;
+    for (int attempt = 0; attempt < 3; ++attempt) {
+        t0 = nowSeconds();
+        view::renderReference(scene, ref);
+        perSpp512 = std::min(perSpp512, (nowSeconds() - t0) / 4);
+    }
     const double referenceSeconds = perSpp512 * sppEqual;
 
     Table render{"Render (512 × 512, 32 planes, 128 × 128 lattice, " + std::to_string(config.threads) + " threads)",
@@ -378,7 +383,7 @@ Section paperRender(const RunConfig& config) {
     render.note = "Fields stages of one frame (median): " + timing.describe() + ". Lattice points per second on one core (1 light, 2 occluders, L = 4): " +
                   formatNumber(pointsPerSecond * 1e-6) + " M. Error measured at 128 × 128 against the reference at " +
                   std::to_string(truthSpp) + " spp; reference MC error fitted as c/√spp at 4, 16, 64 spp; reference " +
-                  "time at 512 × 512 = (measured seconds per spp at 4 spp) × spp" +
+                  "time at 512 × 512 = (measured seconds per spp at 4 spp, fastest of 3) × spp" +
                   (bounded ? "; the fields error is below the high-spp reference's own noise: the spp is a lower bound." : ".");
     out.tables = {render};
     out.json = {{"fields_seconds_per_frame", frame},
