@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <string>
@@ -12,6 +13,7 @@
 #include "analytic_fields.h"
 #include "haze/format/error.h"
 #include "haze/format/field_io.h"
+#include "haze/format/sh.h"
 #include "haze/view/render.h"
 #include "viewer_test_util.h"
 
@@ -338,6 +340,77 @@ TEST_F(RenderCommand, BadInputExitsOneWithTheReason) {
     r = run(test::shellQuote(scenePath) + " --bogus");
     EXPECT_EQ(r.exitCode, 2);
     EXPECT_NE(r.err.find("unknown option \"--bogus\""), std::string::npos) << r.err;
+}
+
+// FieldSet::integrate against the fields evaluated one by one (Field::evaluate)
+// and multiplied in double precision: S·(O·k) below the ball, where it lies
+// between the lamp and the point, S·k beside the lamp, where it cannot (no
+// OOF applies), and exactly 0 above the lamp, where its SRF is made zero as
+// behind a one-sided emitter: there every corner of the point is a zero
+// sample and the renderer skips the light; at the rows next to the zero ones
+// some corners are zero and it must not. The single-precision path differs by
+// float rounding: 1e-5 of Σ|terms|.
+TEST(FieldSet, IntegrateIsTheProductOfTheInterpolatedFields) {
+    const scene::Scene s = twoSpheres();
+    std::vector<NamedField> fields = fieldsFor(s);
+    Field& srf = fields[0].field;
+    const int n = srf.coefficientCount();
+    for (int i = 0; i < srf.layout.nShells; ++i)
+        for (int j = 0; j < srf.layout.nTheta / 2; ++j) // the hemisphere toward +Y
+            for (int k = 0; k < srf.layout.nPhi; ++k) std::fill_n(srf.sample(i, j, k), 3 * n, 0.f);
+    const Field srfCopy = srf, ballOof = fields[2].field;
+    const FieldSet set = FieldSet::fromFields(s, fields, options());
+    FieldSet::Scratch scratch(set);
+    std::vector<float> kernel(std::size_t(n) * 2);
+    set.phaseCoefficients(normalize(Vec3(0.3, -0.2, -1)), 0.3, kernel.data());
+    const std::vector<double> k(kernel.begin(), kernel.begin() + n);
+    std::vector<double> ok(static_cast<std::size_t>(n));
+
+    std::vector<Vec3> points;
+    std::vector<int> family; // 0: below the ball, 1: beside the lamp, 2: above the lamp
+    for (double x : {-0.15, 0.0, 0.2})
+        for (double z : {-0.1, 0.05}) {
+            for (double y : {-0.5, 0.2, 0.8}) points.push_back({x, y, z}), family.push_back(0);
+            for (double y : {3.4, 4.0, 5.0}) points.push_back({x, y, z}), family.push_back(2);
+        }
+    for (double phi = 0; phi < 6.28; phi += 0.7)
+        for (double dy : {-0.3, -0.1, 0.0, 0.1, 0.3}) // polar rows 3 and 4 of 8 about the lamp: zero and not
+            points.push_back({1.5 * std::sin(phi), 2.5 + dy, 1.5 * std::cos(phi)}), family.push_back(1);
+
+    int zeroSeen = 0, mixedSeen = 0;
+    std::vector<Vec3> one(points.size());
+    for (std::size_t p = 0; p < points.size(); ++p) {
+        one[p] = set.integrate(points[p], kernel.data(), -1, scratch);
+        std::vector<float> sf(static_cast<std::size_t>(3 * n)), of(static_cast<std::size_t>(n));
+        srfCopy.evaluate(points[p], sf.data());
+        ballOof.evaluate(points[p], of.data());
+        std::vector<double> o(of.begin(), of.end());
+        sh::product(srfCopy.shOrder, o.data(), k.data(), ok.data());
+        const std::vector<double>& factor = family[p] == 0 ? ok : k;
+        for (int c = 0; c < 3; ++c) {
+            double expected = 0, scale = 1e-30;
+            for (int m = 0; m < n; ++m) {
+                expected += double(sf[std::size_t(c * n + m)]) * factor[std::size_t(m)];
+                scale += std::abs(double(sf[std::size_t(c * n + m)]) * factor[std::size_t(m)]);
+            }
+            if (family[p] == 2) {
+                ASSERT_EQ(expected, 0.0) << "point " << p << " is not in the zero region";
+                EXPECT_EQ(one[p][c], 0.0) << "point " << p;
+            } else {
+                EXPECT_NEAR(one[p][c], expected, 1e-5 * scale) << "point " << p << " family " << family[p];
+            }
+            if (c == 0 && family[p] == 1) (expected == 0 ? zeroSeen : mixedSeen) += 1;
+        }
+    }
+    // The side ring crosses the edge of the zero region: both kinds occur.
+    EXPECT_GT(zeroSeen, 0);
+    EXPECT_GT(mixedSeen, 0);
+    // integrateMany over all of them at once (16-lane passes, a partial last
+    // one) equals the one-point calls exactly.
+    std::vector<Vec3> many(points.size());
+    set.integrateMany(points.data(), int(points.size()), kernel.data(), 0, -1, scratch, many.data());
+    for (std::size_t p = 0; p < points.size(); ++p)
+        for (int c = 0; c < 3; ++c) EXPECT_EQ(many[p][c], one[p][c]) << "point " << p;
 }
 
 } // namespace
