@@ -413,5 +413,66 @@ TEST(FieldSet, IntegrateIsTheProductOfTheInterpolatedFields) {
         for (int c = 0; c < 3; ++c) EXPECT_EQ(many[p][c], one[p][c]) << "point " << p;
 }
 
+// Four lamps in a row and a point beyond the last: lamps 2–4 lie between the
+// others and the point, lamp 1 between none. Each light sees the product of
+// the other lights' OOFs that apply, formed as prefix ⊗ suffix in scene order
+// (FieldSet's O(m) chains): lamp 1 sees (O₂ ⊗ O₃) ⊗ O₄, lamp 2 O₃ ⊗ O₄,
+// lamp 3 O₂ ⊗ O₄, lamp 4 O₂ ⊗ O₃. Checked against the fields evaluated one by
+// one and multiplied in double precision.
+TEST(FieldSet, EachLightSeesTheOtherLightsOofs) {
+    scene::Scene s = test::baseScene({5, 4, 3});
+    const double xs[4] = {-2.4, -1.2, 0.0, 1.2};
+    for (int i = 0; i < 4; ++i)
+        s.objects.push_back(test::uvSphere("Lamp" + std::to_string(i + 1), 0.3, 10, 20, 1, test::translation({xs[i], 2.5, 0})));
+    s.medium.sigmaT = 0.25;
+    std::vector<NamedField> fields;
+    test::LayoutSpec spec = smallLayout();
+    spec.nTheta = 16;
+    spec.nPhi = 16;
+    for (std::size_t i = 0; i < 4; ++i) {
+        const std::string name = "Lamp" + std::to_string(i + 1);
+        fields.push_back({name + ".srf.vdb", test::makeSphereField(FieldKind::SourceRadiance, s, i, 0.3, 0.25, 3, spec)});
+        fields.push_back({name + ".oof.vdb", test::makeSphereField(FieldKind::ObjectOcclusion, s, i, 0.3, 0, 3, spec)});
+    }
+    const std::vector<NamedField> copies = fields;
+    const FieldSet set = FieldSet::fromFields(s, fields, options());
+    FieldSet::Scratch scratch(set);
+    const int n = set.coefficientCount();
+    std::vector<float> kernel(static_cast<std::size_t>(n));
+    set.phaseCoefficients(normalize(Vec3(-1, 0.1, 0.2)), 0.3, kernel.data());
+    const std::vector<double> k(kernel.begin(), kernel.end());
+    const int order = set.order();
+    auto evaluate = [&](int field, const Vec3& x) {
+        const Field& f = copies[std::size_t(field)].field;
+        std::vector<float> v(static_cast<std::size_t>(f.sampleStride()));
+        f.evaluate(x, v.data());
+        return std::vector<double>(v.begin(), v.end());
+    };
+    auto times = [&](const std::vector<double>& a, const std::vector<double>& b) {
+        std::vector<double> c(static_cast<std::size_t>(n));
+        sh::product(order, a.data(), b.data(), c.data());
+        return c;
+    };
+    for (const Vec3& x : {Vec3(2.3, 2.5, 0.0), Vec3(2.6, 2.45, 0.05), Vec3(3.2, 2.55, -0.05)}) {
+        std::vector<double> o[4];
+        for (int i = 0; i < 4; ++i) o[i] = evaluate(2 * i + 1, x);
+        const std::vector<double> seen[4] = {times(times(o[1], o[2]), o[3]), times(o[2], o[3]), times(o[1], o[3]),
+                                             times(o[1], o[2])};
+        Vec3 expected;
+        double scale = 1e-30;
+        for (int l = 0; l < 4; ++l) {
+            const std::vector<double> srf = evaluate(2 * l, x), ok = times(seen[l], k);
+            for (int c = 0; c < 3; ++c)
+                for (int m = 0; m < n; ++m) {
+                    expected[c] += srf[std::size_t(c * n + m)] * ok[std::size_t(m)];
+                    scale += std::abs(srf[std::size_t(c * n + m)] * ok[std::size_t(m)]);
+                }
+        }
+        const Vec3 got = set.integrate(x, kernel.data(), -1, scratch);
+        for (int c = 0; c < 3; ++c) EXPECT_NEAR(got[c], expected[c], 2e-5 * scale) << "x = " << x.x << " channel " << c;
+        EXPECT_GT(expected[0], 0);
+    }
+}
+
 } // namespace
 } // namespace haze::view

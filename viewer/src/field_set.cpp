@@ -492,6 +492,12 @@ struct FieldSet::Scratch::Data {
     std::vector<float> srf;        // 3 × N × lanes
     std::vector<float> kernel;     // N × lanes
     std::vector<float> prodA, prodB, prodC, chainA, chainB; // N × lanes each
+    // The lights' OOF chains (integrateMany): the lights in them, prefix and
+    // suffix products (pointers into the buffers or to an OOF) and their lanes.
+    std::vector<int> chainLights;
+    std::vector<const float*> prefix, suffix;
+    std::vector<float> prefixBuffer, suffixBuffer; // (lights + 2) × N × lanes
+    std::vector<std::uint8_t> prefixValid, suffixValid; // (lights + 2) × lanes
     std::vector<float> tmp, tmp2;  // maxStride: scalar evaluate() and rotation
     std::vector<float> aos;        // lanes × maxStride: interpolated samples before the transpose
 };
@@ -681,6 +687,14 @@ FieldSet::Scratch::Scratch(const FieldSet& set) : mData(std::make_unique<Data>()
     mData->prodC.assign(n * kLanes, 0.f);
     mData->chainA.assign(n * kLanes, 0.f);
     mData->chainB.assign(n * kLanes, 0.f);
+    const std::size_t lights = set.mImpl->lights.size();
+    mData->chainLights.assign(lights, -1);
+    mData->prefix.assign(lights + 2, nullptr);
+    mData->suffix.assign(lights + 2, nullptr);
+    mData->prefixBuffer.assign((lights + 2) * n * kLanes, 0.f);
+    mData->suffixBuffer.assign((lights + 2) * n * kLanes, 0.f);
+    mData->prefixValid.assign((lights + 2) * kLanes, 0);
+    mData->suffixValid.assign((lights + 2) * kLanes, 0);
     mData->tmp.assign(stride, 0.f);
     mData->tmp2.assign(stride, 0.f);
     mData->aos.assign(stride * kLanes, 0.f);
@@ -908,6 +922,54 @@ void FieldSet::integrateMany(const Vec3* points, int count, const float* kernels
         for (int o : impl.nonLights)
             if (s.anyRelevant[std::size_t(o)]) multiplyFactor(base, baseValid, o, s.prodA.data(), s.prodB.data());
 
+        // The lights' OOFs some lane needs, in scene order r_1 … r_m. Light r_t
+        // sees every other light's OOF: P_{t−1} ⊗ Q_{t+1}, with prefix products
+        // P_t = base ⊗ O_{r_1} ⊗ … ⊗ O_{r_t} and suffix products Q_t = O_{r_t} ⊗
+        // (… ⊗ O_{r_m}): O(m) products instead of O(m²) (a light whose OOF no
+        // lane needs sees P_m). Each carries the lanes where it is not ≡ 1.
+        int m = 0;
+        for (int o : impl.lights)
+            if (s.anyRelevant[std::size_t(o)]) s.chainLights[std::size_t(m++)] = o;
+        const float** prefix = s.prefix.data();
+        const float** suffix = s.suffix.data();
+        std::uint8_t* prefixValid = s.prefixValid.data();
+        std::uint8_t* suffixValid = s.suffixValid.data();
+        // Like multiplyFactor, into buffer `into` (kept: later lights read it).
+        auto multiplyInto = [&](const float* product, const std::uint8_t* productValid, const float* factor,
+                                const std::uint8_t* factorValid, float* into, std::uint8_t* valid) -> const float* {
+            std::copy(productValid, productValid + kLanes, valid);
+            if (!product) {
+                std::copy(factorValid, factorValid + kLanes, valid);
+                return factor;
+            }
+            if (!factor) return product;
+            multiplyLanes(plan, n, product, factor, factorValid, valid, s.prodC.data(), into);
+            return into;
+        };
+        prefix[0] = base;
+        std::copy(baseValid, baseValid + kLanes, prefixValid);
+        suffix[m + 1] = nullptr;
+        std::fill(suffixValid + std::size_t(m + 1) * kLanes, suffixValid + std::size_t(m + 2) * kLanes, std::uint8_t(0));
+        int prefixDone = 0, suffixDone = m + 1; // P_0 … P_prefixDone and Q_suffixDone … Q_{m+1} exist
+        auto prefixUpTo = [&](int t) {
+            for (; prefixDone < t; ++prefixDone) {
+                const int o = s.chainLights[std::size_t(prefixDone)];
+                prefix[prefixDone + 1] = multiplyInto(
+                    prefix[prefixDone], prefixValid + std::size_t(prefixDone) * kLanes,
+                    s.occlusion.data() + std::size_t(o) * block, s.relevant.data() + std::size_t(o) * kLanes,
+                    s.prefixBuffer.data() + std::size_t(prefixDone + 1) * block, prefixValid + std::size_t(prefixDone + 1) * kLanes);
+            }
+        };
+        auto suffixDownTo = [&](int t) {
+            for (; suffixDone > t; --suffixDone) {
+                const int o = s.chainLights[std::size_t(suffixDone - 2)];
+                suffix[suffixDone - 1] = multiplyInto(
+                    suffix[suffixDone], suffixValid + std::size_t(suffixDone) * kLanes,
+                    s.occlusion.data() + std::size_t(o) * block, s.relevant.data() + std::size_t(o) * kLanes,
+                    s.suffixBuffer.data() + std::size_t(suffixDone - 1) * block, suffixValid + std::size_t(suffixDone - 1) * kLanes);
+            }
+        };
+
         double result[3][kLanes] = {};
         for (int l : impl.lights) {
             if (!lightActive[l]) continue;
@@ -919,12 +981,18 @@ void FieldSet::integrateMany(const Vec3* points, int count, const float* kernels
             // Occlusion seen by this light: the base product times the other
             // lights' OOFs (never its own: its self-occlusion is in its SRF).
             std::uint8_t valid[kLanes];
-            std::copy(baseValid, baseValid + kLanes, valid);
-            // Its chain alternates between two buffers that never hold `base`.
-            const float* occlusion = base;
-            for (int o : impl.lights)
-                if (o != l && s.anyRelevant[std::size_t(o)])
-                    multiplyFactor(occlusion, valid, o, s.chainA.data(), s.chainB.data());
+            const float* occlusion = nullptr;
+            const int t = int(std::find(s.chainLights.begin(), s.chainLights.begin() + m, l) - s.chainLights.begin()) + 1;
+            if (t > m) { // its OOF is in no chain
+                prefixUpTo(m);
+                occlusion = prefix[m];
+                std::copy(prefixValid + std::size_t(m) * kLanes, prefixValid + std::size_t(m + 1) * kLanes, valid);
+            } else {
+                prefixUpTo(t - 1);
+                suffixDownTo(t + 1);
+                occlusion = multiplyInto(prefix[t - 1], prefixValid + std::size_t(t - 1) * kLanes, suffix[t + 1],
+                                         suffixValid + std::size_t(t + 1) * kLanes, s.chainA.data(), valid);
+            }
             // Triple product Σ Γ_ijk S_i O_j k_k = S · (O·k)_N, exact because S
             // is band-limited to N (Zhou et al. 2005); k alone where no OOF applies.
             bool anyValid = false;
