@@ -14,6 +14,7 @@
 #include <openvdb/io/File.h>
 #include <openvdb/openvdb.h>
 
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <functional>
@@ -191,6 +192,17 @@ void generateFieldReaderSeeds(const fs::path& dir) {
                      {haze::StoragePrecision::Float16, haze::Compression::Blosc});
     haze::writeField(smallField(FieldKind::SourceRadiance), (dir / "seed-srf-order2-zip-half.vdb").string(),
                      {haze::StoragePrecision::Float16, haze::Compression::Zip});
+    // A scalar SRF (format 2.0): channels 0.5 ×, 1 ×, 0.25 × channel 1.
+    Field scalar = smallField(FieldKind::SourceRadiance);
+    const std::size_t n = std::size_t(scalar.coefficientCount());
+    for (std::size_t sample = 0; sample < scalar.layout.sampleCount(); ++sample)
+        for (std::size_t k = 0; k < n; ++k) {
+            float* v = scalar.coefficients.data() + sample * 3 * n;
+            v[k] = 0.5f * v[n + k];
+            v[2 * n + k] = 0.25f * v[n + k];
+        }
+    scalar.metadata.srfColour = std::array<float, 3>{0.5f, 1.f, 0.25f};
+    haze::writeField(scalar, (dir / "seed-srf-order2-scalar-blosc.vdb").string());
 }
 
 fs::path seedDir() { return fs::path(HAZE_SOURCE_DIR) / "tests" / "fuzz" / "corpus" / "field_reader"; }
@@ -262,7 +274,7 @@ TEST(FieldReaderFuzzCorpus, Replays) {
     EXPECT_GE(n, 4);
     // The seeds themselves are valid assets.
     for (const char* seed : {"seed-oof-order1-plain.vdb", "seed-oof-order2-blosc.vdb", "seed-srf-order2-zip-half.vdb",
-                             "seed-srf-order1-blosc-half.vdb"})
+                             "seed-srf-order1-blosc-half.vdb", "seed-srf-order2-scalar-blosc.vdb"})
         EXPECT_NO_THROW(haze::readField((seedDir() / seed).string())) << seed;
 }
 
