@@ -270,7 +270,7 @@ std::vector<ValidationIssue> validate(const Field& field) {
             add("metadata haze:srf_colour", message.str());
         }
         else if (field.coefficients.size() == std::size_t(field.layout.sampleCount()) * std::size_t(field.sampleStride())) {
-            const int reference = int(std::find(colour.begin(), colour.end(), 1.f) - colour.begin());
+            const int reference = srfColourReference(colour);
             const std::size_t n = std::size_t(field.coefficientCount()), samples = field.layout.sampleCount();
             std::size_t mismatches = 0;
             for (std::size_t s = 0; s < samples; ++s) {

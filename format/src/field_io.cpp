@@ -807,15 +807,20 @@ namespace {
 /// The scalar field s of an SRF with srfColour: its channel whose colour is
 /// 1, as a one-channel field (kind OOF only so that Field's channel count is
 /// 1; it is never written as an OOF).
+/// A zeroed field of `kind` with the order, layout and metadata of `like`.
+Field allocatedLike(const Field& like, FieldKind kind) {
+    Field f;
+    f.kind = kind;
+    f.shOrder = like.shOrder;
+    f.layout = like.layout;
+    f.metadata = like.metadata;
+    f.allocate();
+    return f;
+}
+
 Field scalarOfSrf(const Field& srf) {
-    const std::array<float, 3>& colour = *srf.metadata.srfColour;
-    const std::size_t reference = std::size_t(std::find(colour.begin(), colour.end(), 1.f) - colour.begin());
-    Field scalar;
-    scalar.kind = FieldKind::ObjectOcclusion;
-    scalar.shOrder = srf.shOrder;
-    scalar.layout = srf.layout;
-    scalar.metadata = srf.metadata;
-    scalar.allocate();
+    const std::size_t reference = std::size_t(srfColourReference(*srf.metadata.srfColour));
+    Field scalar = allocatedLike(srf, FieldKind::ObjectOcclusion);
     const std::size_t n = std::size_t(srf.coefficientCount()), samples = srf.layout.sampleCount();
     for (std::size_t s = 0; s < samples; ++s)
         std::copy_n(srf.coefficients.data() + (s * 3 + reference) * n, n, scalar.coefficients.data() + s * n);
@@ -825,12 +830,7 @@ Field scalarOfSrf(const Field& srf) {
 } // namespace
 
 Field expandScalarSrf(const Field& srf, const Field& scalar, const std::vector<bool>& roundToHalf) {
-    Field out;
-    out.kind = FieldKind::SourceRadiance;
-    out.shOrder = srf.shOrder;
-    out.layout = srf.layout;
-    out.metadata = srf.metadata;
-    out.allocate();
+    Field out = allocatedLike(srf, FieldKind::SourceRadiance);
     const std::array<float, 3>& colour = *srf.metadata.srfColour;
     const std::size_t n = std::size_t(srf.coefficientCount()), samples = srf.layout.sampleCount();
     for (std::size_t s = 0; s < samples; ++s)

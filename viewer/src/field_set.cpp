@@ -120,7 +120,7 @@ void detectMonochrome(Asset& asset) {
     const std::size_t samples = f.layout.sampleCount();
     if (f.metadata.srfColour) { // exactly colour × scalar (validated on read)
         const std::array<float, 3>& colour = *f.metadata.srfColour;
-        const std::size_t reference = std::size_t(std::find(colour.begin(), colour.end(), 1.f) - colour.begin());
+        const std::size_t reference = std::size_t(srfColourReference(colour));
         asset.scalar.resize(samples * std::size_t(n));
         for (std::size_t s = 0; s < samples; ++s)
             std::copy_n(f.coefficients.data() + (s * 3 + reference) * std::size_t(n), n,

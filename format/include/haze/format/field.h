@@ -133,6 +133,12 @@ struct Field {
     Region evaluate(const Vec3& point, float* out) const;
 };
 
+/// The channel whose haze:srf_colour component is 1 (the stored scalar
+/// field of a scalar SRF, SPEC §6.8); 3 when none is (validate() refuses that).
+inline int srfColourReference(const std::array<float, 3>& colour) {
+    return colour[0] == 1.f ? 0 : colour[1] == 1.f ? 1 : colour[2] == 1.f ? 2 : 3;
+}
+
 /// One problem found by validate().
 struct ValidationIssue {
     std::string where;   ///< e.g. "metadata haze:r_min", "grid sh_03", "sample (3,4,5) channel 1"
