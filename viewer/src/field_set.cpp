@@ -12,6 +12,7 @@
 #include <limits>
 #include <map>
 #include <sstream>
+#include <utility>
 
 #include <unistd.h>
 
@@ -19,9 +20,6 @@
 #include "haze/format/field_io.h"
 #include "haze/format/sh_plan.h"
 #include "haze/view/render.h"
-
-#include <unistd.h>
-#include <cstdio>
 
 // The per-point loops run in clones for AVX-512, AVX2+FMA and the baseline,
 // picked once at load time (GCC ifunc); a machine always runs the same clone,
@@ -365,30 +363,33 @@ HAZE_SIMD_CLONES void blendLanes(const float* data, const LaneCoordinates& c, co
     }
 }
 
+// One stage of transpose16 on the rows (upper, lower) = (row i, row i + B):
+// top[e] = e & B ? lower[e − B] : upper[e]; bottom[e] = e & B ? lower[e] : upper[e + B].
+// __builtin_shufflevector (GCC ≥ 12 and Clang) takes the indices as constants,
+// so they are expanded from the element pack.
+template <int B, std::size_t... E>
+HAZE_INLINE void swapOffDiagonal(VecF& upper, VecF& lower, std::index_sequence<E...>) {
+    const VecF u = upper, l = lower;
+    upper = __builtin_shufflevector(u, l, ((E & B) ? int(E) - B + 16 : int(E))...);
+    lower = __builtin_shufflevector(u, l, ((E & B) ? int(E) + 16 : int(E) + B)...);
+}
+
+template <int B>
+HAZE_INLINE void transposeStage(VecF* row) {
+    for (int i = 0; i < 16; ++i)
+        if (!(i & B)) swapOffDiagonal<B>(row[i], row[i + B], std::make_index_sequence<16>{});
+}
+
 // out[e·16 + p] = in[p·inStride + e] for 16 lanes p and 16 elements e, by
 // swapping the off-diagonal blocks of 8, 4, 2, 1 (64 two-vector shuffles
 // instead of 256 scalar moves).
 HAZE_SIMD_CLONES void transpose16(const float* const* rows, float* out) {
-    typedef std::int32_t MaskI __attribute__((vector_size(64)));
     VecF row[16];
     for (int p = 0; p < 16; ++p) std::memcpy(&row[p], rows[p], sizeof(VecF));
-    auto stage = [&](auto b, MaskI top, MaskI bottom) {
-        for (int i = 0; i < 16; ++i) {
-            if (i & decltype(b)::value) continue;
-            const VecF upper = row[i], lower = row[i + decltype(b)::value];
-            row[i] = __builtin_shuffle(upper, lower, top);
-            row[i + decltype(b)::value] = __builtin_shuffle(upper, lower, bottom);
-        }
-    };
-    // top[e] = e & b ? lower[e − b] : upper[e]; bottom[e] = e & b ? lower[e] : upper[e + b].
-    stage(std::integral_constant<int, 8>{}, MaskI{0, 1, 2, 3, 4, 5, 6, 7, 16, 17, 18, 19, 20, 21, 22, 23},
-          MaskI{8, 9, 10, 11, 12, 13, 14, 15, 24, 25, 26, 27, 28, 29, 30, 31});
-    stage(std::integral_constant<int, 4>{}, MaskI{0, 1, 2, 3, 16, 17, 18, 19, 8, 9, 10, 11, 24, 25, 26, 27},
-          MaskI{4, 5, 6, 7, 20, 21, 22, 23, 12, 13, 14, 15, 28, 29, 30, 31});
-    stage(std::integral_constant<int, 2>{}, MaskI{0, 1, 16, 17, 4, 5, 20, 21, 8, 9, 24, 25, 12, 13, 28, 29},
-          MaskI{2, 3, 18, 19, 6, 7, 22, 23, 10, 11, 26, 27, 14, 15, 30, 31});
-    stage(std::integral_constant<int, 1>{}, MaskI{0, 16, 2, 18, 4, 20, 6, 22, 8, 24, 10, 26, 12, 28, 14, 30},
-          MaskI{1, 17, 3, 19, 5, 21, 7, 23, 9, 25, 11, 27, 13, 29, 15, 31});
+    transposeStage<8>(row);
+    transposeStage<4>(row);
+    transposeStage<2>(row);
+    transposeStage<1>(row);
     for (int e = 0; e < 16; ++e) std::memcpy(out + std::size_t(e) * 16, &row[e], sizeof(VecF));
 }
 
