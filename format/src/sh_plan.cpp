@@ -46,28 +46,37 @@ namespace {
 // The lane count as a compile-time constant where it is the common one, so
 // the inner loop compiles to whole vector registers without a remainder.
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_ADDRESS__)
-#define HAZE_SIMD_CLONES __attribute__((target_clones("avx512f", "avx2", "default"), optimize("no-trapping-math")))
+#define HAZE_SIMD_CLONES __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"), optimize("no-trapping-math")))
 #else
 #define HAZE_SIMD_CLONES
 #endif
 
+// Two accumulators per output (even and odd entries) halve the chain of
+// dependent additions, which bounds this loop (about 7 entries per output at L = 4).
 template <std::size_t W>
-inline void lanesImpl(int n, const std::uint32_t* begin, const std::uint8_t* first, const std::uint8_t* second,
-               const float* weight, const float* a, const float* b, float* c, std::size_t w) {
+[[gnu::always_inline]] inline void lanesImpl(int n, const std::uint32_t* begin, const std::uint8_t* first,
+                                             const std::uint8_t* second, const float* weight, const float* a,
+                                             const float* b, float* c, std::size_t w) {
     if constexpr (W != 0) w = W;
+    auto term = [&](std::uint32_t e, float* acc) {
+        const float g = weight[e];
+        const float* ai = a + first[e] * w;
+        const float* aj = a + second[e] * w;
+        const float* bi = b + first[e] * w;
+        const float* bj = b + second[e] * w;
+        for (std::size_t p = 0; p < w; ++p) acc[p] += g * (ai[p] * bj[p] + aj[p] * bi[p]);
+    };
     for (int k = 0; k < n; ++k) {
-        float acc[ProductPlan::kMaxLanes];
-        for (std::size_t p = 0; p < w; ++p) acc[p] = 0;
-        for (std::uint32_t e = begin[k]; e < begin[k + 1]; ++e) {
-            const float g = weight[e];
-            const float* ai = a + first[e] * w;
-            const float* aj = a + second[e] * w;
-            const float* bi = b + first[e] * w;
-            const float* bj = b + second[e] * w;
-            for (std::size_t p = 0; p < w; ++p) acc[p] += g * (ai[p] * bj[p] + aj[p] * bi[p]);
+        float even[ProductPlan::kMaxLanes], odd[ProductPlan::kMaxLanes];
+        for (std::size_t p = 0; p < w; ++p) even[p] = 0, odd[p] = 0;
+        std::uint32_t e = begin[k];
+        for (; e + 1 < begin[k + 1]; e += 2) {
+            term(e, even);
+            term(e + 1, odd);
         }
+        if (e < begin[k + 1]) term(e, even);
         float* ck = c + std::size_t(k) * w;
-        for (std::size_t p = 0; p < w; ++p) ck[p] = acc[p];
+        for (std::size_t p = 0; p < w; ++p) ck[p] = even[p] + odd[p];
     }
 }
 HAZE_SIMD_CLONES void lanes16(int n, const std::uint32_t* begin, const std::uint8_t* first, const std::uint8_t* second,

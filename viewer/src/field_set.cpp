@@ -21,11 +21,13 @@
 #include "haze/format/sh_plan.h"
 #include "haze/view/render.h"
 
-// The per-point loops run in clones for AVX-512, AVX2+FMA and the baseline,
+// The per-point loops run in clones for x86-64-v4 (AVX-512), x86-64-v3
+// (AVX2 + FMA: a bare "avx2" or "avx512f" clone has no FMA) and the baseline,
 // picked once at load time (GCC ifunc); a machine always runs the same clone,
 // so images stay identical for any thread count.
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_ADDRESS__)
-#define HAZE_SIMD_CLONES __attribute__((target_clones("avx512f", "avx2", "default"), optimize("no-trapping-math")))
+#define HAZE_SIMD_CLONES __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"), optimize("no-trapping-math")))
+#define HAZE_HAVE_SIMD_CLONES 1
 #else
 #define HAZE_SIMD_CLONES
 #endif
@@ -237,92 +239,127 @@ struct LayoutConstants {
     int nShells, nTheta, nPhi, stride;
 };
 
-// The lane loop in GCC vector types: one 16-float vector per quantity, so
-// every clone compiles it to straight-line SIMD (vector comparisons make
-// masks, ?: selects), whatever the floating-point trapping rules.
+// The lane loop in GCC vector types: one vector per quantity, so every
+// clone compiles it to straight-line SIMD (vector comparisons make masks, ?:
+// selects), whatever the floating-point trapping rules. The x86-64-v4 clone
+// holds the 16 lanes in one 64-byte vector; the others run them as two
+// 32-byte halves, because GCC compiles 64-byte comparisons, selects,
+// conversions and shuffles lane by lane where the target has no such
+// registers (the AVX2 clone of the 16-wide loop ran 2.3x slower per frame).
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic ignored "-Wpsabi" // the vector helpers are always inlined: no ABI crosses
 #endif
-typedef float VecF __attribute__((vector_size(64)));
-typedef std::int32_t VecI __attribute__((vector_size(64)));
-typedef std::uint32_t VecU __attribute__((vector_size(64)));
+typedef float VecF16 __attribute__((vector_size(64)));
+typedef float VecF8 __attribute__((vector_size(32)));
+template <class F> using IntVec = decltype(F{} < F{}); // the int32 vector of F's width
+template <class F> constexpr int kWidth = int(sizeof(F) / sizeof(float));
 
-HAZE_INLINE VecF vminf(VecF a, VecF b) { return b < a ? b : a; }
-HAZE_INLINE VecF vmaxf(VecF a, VecF b) { return a < b ? b : a; }
-HAZE_INLINE VecF splat(float v) { return VecF{} + v; }
-HAZE_INLINE VecI splati(std::int32_t v) { return VecI{} + v; }
+// True where the 16 lanes fit one vector register: exactly the machines
+// whose clone is the x86-64-v4 one (the same test as GCC's clone resolver),
+// so every clone runs the width it has registers for.
+HAZE_INLINE bool sixteenLanesInOneVector() {
+#ifdef HAZE_HAVE_SIMD_CLONES
+    static const bool wide = [] {
+        __builtin_cpu_init();
+        return __builtin_cpu_supports("x86-64-v4") != 0;
+    }();
+    return wide;
+#else
+    return false;
+#endif
+}
 
-HAZE_INLINE VecF vsqrt(VecF x) { // x ≥ 0; seed and two Newton steps (≈ 1 ulp)
-    VecF y = (VecF)(splati(0x5f3759df) - ((VecI)((VecU)x >> 1)));
+template <class F> HAZE_INLINE F vminf(F a, F b) { return b < a ? b : a; }
+template <class F> HAZE_INLINE F vmaxf(F a, F b) { return a < b ? b : a; }
+template <class F> HAZE_INLINE F splat(float v) { return F{} + v; }
+
+template <class F> HAZE_INLINE F vsqrt(F x) { // x ≥ 0; seed and two Newton steps (≈ 1 ulp)
+    using I = IntVec<F>;
+    F y = (F)((I{} + 0x5f3759df) - (((I)x >> 1) & 0x7fffffff));
     y = y * (1.5f - 0.5f * x * y * y);
     y = y * (1.5f - 0.5f * x * y * y);
     return x * y;
 }
 
-HAZE_INLINE VecF vatan2(VecF y, VecF x) { // atan2(0, 0) = 0, like std::atan2
-    const VecF ax = (VecF)((VecI)x & 0x7fffffff), ay = (VecF)((VecI)y & 0x7fffffff);
-    const VecF mx = vmaxf(ax, ay), mn = vminf(ax, ay);
-    const VecF a = mn / vmaxf(mx, splat(1e-30f));
-    const VecF one = a > 0.41421356237f ? splat(1.f) : splat(0.f);
-    const VecF t = (a - one) / (1.f + one * a);
-    const VecF z = t * t;
-    VecF r = (((8.05374449538e-2f * z - 1.38776856032e-1f) * z + 1.99777106478e-1f) * z - 3.33329491539e-1f) * z * t + t;
+template <class F> HAZE_INLINE F vatan2(F y, F x) { // atan2(0, 0) = 0, like std::atan2
+    using I = IntVec<F>;
+    const F ax = (F)((I)x & 0x7fffffff), ay = (F)((I)y & 0x7fffffff);
+    const F mx = vmaxf(ax, ay), mn = vminf(ax, ay);
+    const F a = mn / vmaxf(mx, splat<F>(1e-30f));
+    const F one = a > 0.41421356237f ? splat<F>(1.f) : splat<F>(0.f);
+    const F t = (a - one) / (1.f + one * a);
+    const F z = t * t;
+    F r = (((8.05374449538e-2f * z - 1.38776856032e-1f) * z + 1.99777106478e-1f) * z - 3.33329491539e-1f) * z * t + t;
     r += one * 0.78539816340f;
     r = ay > ax ? 1.57079632679f - r : r;
     r = x < 0.f ? 3.14159265359f - r : r;
     return y < 0.f ? -r : r;
 }
 
-HAZE_INLINE VecF vlog(VecF x) { // x ≥ 0; ln 0 is a large negative number (callers clamp)
-    const VecI bits = (VecI)x;
-    VecI e = ((bits >> 23) & 0xff) - 127;
-    VecF m = (VecF)((bits & 0x007fffff) | 0x3f800000);
-    const VecI high = m > 1.41421356237f;
+template <class F> HAZE_INLINE F vlog(F x) { // x ≥ 0; ln 0 is a large negative number (callers clamp)
+    using I = IntVec<F>;
+    const I bits = (I)x;
+    I e = ((bits >> 23) & 0xff) - 127;
+    F m = (F)((bits & 0x007fffff) | 0x3f800000);
+    const I high = m > 1.41421356237f;
     m = high ? 0.5f * m : m;
     e = high ? e + 1 : e;
-    const VecF t = (m - 1.f) / (m + 1.f), t2 = t * t;
-    const VecF lnm = 2.f * t * (1.f + t2 * (1.f / 3 + t2 * (1.f / 5 + t2 * (1.f / 7 + t2 * (1.f / 9)))));
-    return __builtin_convertvector(e, VecF) * 0.69314718056f + lnm;
+    const F t = (m - 1.f) / (m + 1.f), t2 = t * t;
+    const F lnm = 2.f * t * (1.f + t2 * (1.f / 3 + t2 * (1.f / 5 + t2 * (1.f / 7 + t2 * (1.f / 9)))));
+    return __builtin_convertvector(e, F) * 0.69314718056f + lnm;
+}
+
+// Lanes [first, first + width of F) of laneCoordinates.
+template <class F>
+HAZE_INLINE void laneCoordinatesOf(const LayoutConstants& g, const float* dxs, const float* dys, const float* dzs,
+                                   LaneCoordinates& c, int first) {
+    using I = IntVec<F>;
+    F dx, dy, dz;
+    std::memcpy(&dx, dxs + first, sizeof dx);
+    std::memcpy(&dy, dys + first, sizeof dy);
+    std::memcpy(&dz, dzs + first, sizeof dz);
+    const F rho2 = dx * dx + dz * dz, r2 = rho2 + dy * dy;
+    const I inside = r2 <= g.rMax2;
+    F sh = g.shellScale * (0.5f * vlog(r2) - g.logRMin);
+    sh = r2 <= g.rMin2 ? splat<F>(0.f) : sh;
+    sh = vminf(vmaxf(sh, splat<F>(0.f)), splat<F>(float(g.nShells - 1)));
+    const F theta = vatan2(vsqrt(rho2), dy);
+    F phi = vatan2(dx, dz);
+    phi = phi < 0.f ? phi + 6.28318530718f : phi;
+    const F u = vminf(vmaxf(theta * g.thetaScale - 0.5f, splat<F>(0.f)), splat<F>(float(g.nTheta - 1)));
+    const F v = phi * g.phiScale - 0.5f; // in [−½, nPhi − ½]
+    const I i0 = __builtin_convertvector(sh, I), j0 = __builtin_convertvector(u, I);
+    I k0 = __builtin_convertvector(v + 1.f, I) - 1; // floor for v > −1
+    const F fs = sh - __builtin_convertvector(i0, F), fu = u - __builtin_convertvector(j0, F);
+    const F fv = v - __builtin_convertvector(k0, F);
+    const I i1 = i0 + 1 < g.nShells ? i0 + 1 : i0, j1 = j0 + 1 < g.nTheta ? j0 + 1 : j0;
+    k0 = k0 < 0 ? k0 + g.nPhi : k0;
+    k0 = k0 >= g.nPhi ? k0 - g.nPhi : k0;
+    const I k1 = k0 + 1 >= g.nPhi ? I{} : k0 + 1;
+    const I r00 = (i0 * g.nTheta + j0) * g.nPhi, r01 = (i0 * g.nTheta + j1) * g.nPhi;
+    const I r10 = (i1 * g.nTheta + j0) * g.nPhi, r11 = (i1 * g.nTheta + j1) * g.nPhi;
+    const I offsets[8] = {(r00 + k0) * g.stride, (r00 + k1) * g.stride, (r01 + k0) * g.stride,
+                          (r01 + k1) * g.stride, (r10 + k0) * g.stride, (r10 + k1) * g.stride,
+                          (r11 + k0) * g.stride, (r11 + k1) * g.stride};
+    const F ws0 = 1.f - fs, wu0 = 1.f - fu, wv0 = 1.f - fv;
+    const F weights[8] = {ws0 * wu0 * wv0, ws0 * wu0 * fv, ws0 * fu * wv0, ws0 * fu * fv,
+                          fs * wu0 * wv0,  fs * wu0 * fv,  fs * fu * wv0,  fs * fu * fv};
+    for (int k = 0; k < 8; ++k) {
+        std::memcpy(c.offset[k] + first, &offsets[k], sizeof offsets[k]);
+        std::memcpy(c.weight[k] + first, &weights[k], sizeof weights[k]);
+    }
+    const I one = inside & 1;
+    std::memcpy(c.inside + first, &one, sizeof one);
 }
 
 HAZE_SIMD_CLONES void laneCoordinates(const LayoutConstants& g, const float* dxs, const float* dys, const float* dzs,
                                       LaneCoordinates& c) {
-    VecF dx, dy, dz;
-    std::memcpy(&dx, dxs, sizeof dx);
-    std::memcpy(&dy, dys, sizeof dy);
-    std::memcpy(&dz, dzs, sizeof dz);
-    const VecF rho2 = dx * dx + dz * dz, r2 = rho2 + dy * dy;
-    const VecI inside = r2 <= g.rMax2;
-    VecF sh = g.shellScale * (0.5f * vlog(r2) - g.logRMin);
-    sh = r2 <= g.rMin2 ? splat(0.f) : sh;
-    sh = vminf(vmaxf(sh, splat(0.f)), splat(float(g.nShells - 1)));
-    const VecF theta = vatan2(vsqrt(rho2), dy);
-    VecF phi = vatan2(dx, dz);
-    phi = phi < 0.f ? phi + 6.28318530718f : phi;
-    const VecF u = vminf(vmaxf(theta * g.thetaScale - 0.5f, splat(0.f)), splat(float(g.nTheta - 1)));
-    const VecF v = phi * g.phiScale - 0.5f; // in [−½, nPhi − ½]
-    const VecI i0 = __builtin_convertvector(sh, VecI), j0 = __builtin_convertvector(u, VecI);
-    VecI k0 = __builtin_convertvector(v + 1.f, VecI) - 1; // floor for v > −1
-    const VecF fs = sh - __builtin_convertvector(i0, VecF), fu = u - __builtin_convertvector(j0, VecF);
-    const VecF fv = v - __builtin_convertvector(k0, VecF);
-    const VecI i1 = i0 + 1 < g.nShells ? i0 + 1 : i0, j1 = j0 + 1 < g.nTheta ? j0 + 1 : j0;
-    k0 = k0 < 0 ? k0 + g.nPhi : k0;
-    k0 = k0 >= g.nPhi ? k0 - g.nPhi : k0;
-    const VecI k1 = k0 + 1 >= g.nPhi ? splati(0) : k0 + 1;
-    const VecI r00 = (i0 * g.nTheta + j0) * g.nPhi, r01 = (i0 * g.nTheta + j1) * g.nPhi;
-    const VecI r10 = (i1 * g.nTheta + j0) * g.nPhi, r11 = (i1 * g.nTheta + j1) * g.nPhi;
-    const VecI offsets[8] = {(r00 + k0) * g.stride, (r00 + k1) * g.stride, (r01 + k0) * g.stride,
-                             (r01 + k1) * g.stride, (r10 + k0) * g.stride, (r10 + k1) * g.stride,
-                             (r11 + k0) * g.stride, (r11 + k1) * g.stride};
-    const VecF ws0 = 1.f - fs, wu0 = 1.f - fu, wv0 = 1.f - fv;
-    const VecF weights[8] = {ws0 * wu0 * wv0, ws0 * wu0 * fv, ws0 * fu * wv0, ws0 * fu * fv,
-                             fs * wu0 * wv0,  fs * wu0 * fv,  fs * fu * wv0,  fs * fu * fv};
-    for (int k = 0; k < 8; ++k) {
-        std::memcpy(c.offset[k], &offsets[k], sizeof offsets[k]);
-        std::memcpy(c.weight[k], &weights[k], sizeof weights[k]);
+    if (sixteenLanesInOneVector()) {
+        laneCoordinatesOf<VecF16>(g, dxs, dys, dzs, c, 0);
+    } else {
+        laneCoordinatesOf<VecF8>(g, dxs, dys, dzs, c, 0);
+        laneCoordinatesOf<VecF8>(g, dxs, dys, dzs, c, 8);
     }
-    const VecI one = inside & 1;
-    std::memcpy(c.inside, &one, sizeof one);
 }
 
 // One lane's 8-corner blend into out[0..stride); the stride as a constant
@@ -363,55 +400,92 @@ HAZE_SIMD_CLONES void blendLanes(const float* data, const LaneCoordinates& c, co
     }
 }
 
-// One stage of transpose16 on the rows (upper, lower) = (row i, row i + B):
+// One stage of transpose16 on two rows (upper, lower) of W floats, B < W:
 // top[e] = e & B ? lower[e − B] : upper[e]; bottom[e] = e & B ? lower[e] : upper[e + B].
 // __builtin_shufflevector (GCC ≥ 12 and Clang) takes the indices as constants,
 // so they are expanded from the element pack.
-template <int B, std::size_t... E>
-HAZE_INLINE void swapOffDiagonal(VecF& upper, VecF& lower, std::index_sequence<E...>) {
-    const VecF u = upper, l = lower;
-    upper = __builtin_shufflevector(u, l, ((E & B) ? int(E) - B + 16 : int(E))...);
-    lower = __builtin_shufflevector(u, l, ((E & B) ? int(E) + 16 : int(E) + B)...);
+template <int B, class F, std::size_t... E>
+HAZE_INLINE void swapOffDiagonal(F& upper, F& lower, std::index_sequence<E...>) {
+    constexpr int W = kWidth<F>;
+    const F u = upper, l = lower;
+    upper = __builtin_shufflevector(u, l, ((E & B) ? int(E) - B + W : int(E))...);
+    lower = __builtin_shufflevector(u, l, ((E & B) ? int(E) + W : int(E) + B)...);
 }
 
-template <int B>
-HAZE_INLINE void transposeStage(VecF* row) {
-    for (int i = 0; i < 16; ++i)
-        if (!(i & B)) swapOffDiagonal<B>(row[i], row[i + B], std::make_index_sequence<16>{});
+template <int B, class F>
+HAZE_INLINE void transposeStage(F* row) {
+    for (int i = 0; i < kWidth<F>; ++i)
+        if (!(i & B)) swapOffDiagonal<B>(row[i], row[i + B], std::make_index_sequence<kWidth<F>>{});
+}
+
+HAZE_INLINE void transposeBlock8(VecF8* row) {
+    transposeStage<4>(row);
+    transposeStage<2>(row);
+    transposeStage<1>(row);
 }
 
 // out[e·16 + p] = in[p·inStride + e] for 16 lanes p and 16 elements e, by
 // swapping the off-diagonal blocks of 8, 4, 2, 1 (64 two-vector shuffles
 // instead of 256 scalar moves).
 HAZE_SIMD_CLONES void transpose16(const float* const* rows, float* out) {
-    VecF row[16];
-    for (int p = 0; p < 16; ++p) std::memcpy(&row[p], rows[p], sizeof(VecF));
-    transposeStage<8>(row);
-    transposeStage<4>(row);
-    transposeStage<2>(row);
-    transposeStage<1>(row);
-    for (int e = 0; e < 16; ++e) std::memcpy(out + std::size_t(e) * 16, &row[e], sizeof(VecF));
+    if (sixteenLanesInOneVector()) {
+        VecF16 row[16];
+        for (int p = 0; p < 16; ++p) std::memcpy(&row[p], rows[p], sizeof(VecF16));
+        transposeStage<8>(row);
+        transposeStage<4>(row);
+        transposeStage<2>(row);
+        transposeStage<1>(row);
+        for (int e = 0; e < 16; ++e) std::memcpy(out + std::size_t(e) * 16, &row[e], sizeof(VecF16));
+        return;
+    }
+    // As four 8 × 8 blocks, each transposed in registers (16 rows of two
+    // halves would not fit the 16 AVX2 registers): out block (r, c) is the
+    // transpose of in block (c, r).
+    for (int blockRow = 0; blockRow < 2; ++blockRow)
+        for (int blockColumn = 0; blockColumn < 2; ++blockColumn) {
+            VecF8 row[8];
+            for (int p = 0; p < 8; ++p) std::memcpy(&row[p], rows[8 * blockColumn + p] + 8 * blockRow, sizeof(VecF8));
+            transposeBlock8(row);
+            for (int e = 0; e < 8; ++e)
+                std::memcpy(out + std::size_t(8 * blockRow + e) * 16 + std::size_t(8 * blockColumn), &row[e],
+                            sizeof(VecF8));
+        }
+}
+
+// Lanes [first, first + width of F) of selectLanes.
+template <class F>
+HAZE_INLINE void selectLanesOf(int n, const std::uint8_t* relevant, const std::uint8_t* valid, const float* product,
+                               const float* occ, const float* cur, float* dst, int first) {
+    F takeProduct = splat<F>(0.f), takeOcc = splat<F>(0.f);
+    for (int p = 0; p < kWidth<F>; ++p) {
+        takeProduct[p] = relevant[first + p] && valid[first + p] ? 1.f : 0.f;
+        takeOcc[p] = relevant[first + p] && !valid[first + p] ? 1.f : 0.f;
+    }
+    for (int k = 0; k < n; ++k) {
+        const std::size_t at = std::size_t(k) * kLanes + std::size_t(first);
+        F a, b, c;
+        std::memcpy(&a, product + at, sizeof a);
+        std::memcpy(&b, occ + at, sizeof b);
+        std::memcpy(&c, cur + at, sizeof c);
+        const F r = takeProduct > 0.f ? a : (takeOcc > 0.f ? b : c);
+        std::memcpy(dst + at, &r, sizeof r);
+    }
+}
+
+// dst = lanes where `relevant`: (valid ? product : occ), elsewhere cur.
+// dst may alias cur.
+HAZE_SIMD_CLONES void selectLanes(int n, const std::uint8_t* relevant, const std::uint8_t* valid, const float* product,
+                                  const float* occ, const float* cur, float* dst) {
+    if (sixteenLanesInOneVector()) {
+        selectLanesOf<VecF16>(n, relevant, valid, product, occ, cur, dst, 0);
+    } else {
+        selectLanesOf<VecF8>(n, relevant, valid, product, occ, cur, dst, 0);
+        selectLanesOf<VecF8>(n, relevant, valid, product, occ, cur, dst, 8);
+    }
 }
 
 // dst = lanes where `relevant`: (valid ? cur ⊗ occ : occ), elsewhere cur;
 // then valid |= relevant. dst may alias cur; tmp is scratch.
-HAZE_SIMD_CLONES void selectLanes(int n, const std::uint8_t* relevant, const std::uint8_t* valid, const float* product,
-                                  const float* occ, const float* cur, float* dst) {
-    VecF takeProduct = splat(0.f), takeOcc = splat(0.f);
-    for (int p = 0; p < kLanes; ++p) {
-        takeProduct[p] = relevant[p] && valid[p] ? 1.f : 0.f;
-        takeOcc[p] = relevant[p] && !valid[p] ? 1.f : 0.f;
-    }
-    for (int k = 0; k < n; ++k) {
-        VecF a, b, c;
-        std::memcpy(&a, product + std::size_t(k) * kLanes, sizeof a);
-        std::memcpy(&b, occ + std::size_t(k) * kLanes, sizeof b);
-        std::memcpy(&c, cur + std::size_t(k) * kLanes, sizeof c);
-        const VecF r = takeProduct > 0.f ? a : (takeOcc > 0.f ? b : c);
-        std::memcpy(dst + std::size_t(k) * kLanes, &r, sizeof r);
-    }
-}
-
 void multiplyLanes(const sh::ProductPlan& plan, int n, const float* cur, const float* occ, const std::uint8_t* relevant,
                    std::uint8_t* valid, float* tmp, float* dst) {
     bool anyProduct = false;
@@ -446,27 +520,40 @@ bool mayLieBetween(const Vec3& x, const ObjectAssets& light, const ObjectAssets&
     return cosTheta >= cosAB - 1e-9;
 }
 
-// sums[c][p] = Σ_k S[c][k][p] · (valid[p] ? product[k][p] : kernel[k][p]):
-// the last step of the triple product for `channels` channels.
-HAZE_SIMD_CLONES void shadeLanes(const float* srf, int channels, int n, const float* product, const float* kernel,
-                                 const std::uint8_t* valid, bool anyValid, float* sums) {
-    VecF mask = splat(0.f);
+// Lanes [first, first + width of F) of shadeLanes.
+template <class F>
+HAZE_INLINE void shadeLanesOf(const float* srf, int channels, int n, const float* product, const float* kernel,
+                              const std::uint8_t* valid, bool anyValid, float* sums, int first) {
+    F mask = splat<F>(0.f);
     if (anyValid)
-        for (int p = 0; p < kLanes; ++p) mask[p] = valid[p] ? 1.f : 0.f;
+        for (int p = 0; p < kWidth<F>; ++p) mask[p] = valid[first + p] ? 1.f : 0.f;
     for (int ch = 0; ch < channels; ++ch) {
-        VecF sum = splat(0.f);
+        F sum = splat<F>(0.f);
         const float* sc = srf + std::size_t(ch) * std::size_t(n) * kLanes;
         for (int k = 0; k < n; ++k) {
-            VecF sv, pv, kv;
-            std::memcpy(&sv, sc + std::size_t(k) * kLanes, sizeof sv);
-            std::memcpy(&kv, kernel + std::size_t(k) * kLanes, sizeof kv);
+            const std::size_t at = std::size_t(k) * kLanes + std::size_t(first);
+            F sv, pv, kv;
+            std::memcpy(&sv, sc + at, sizeof sv);
+            std::memcpy(&kv, kernel + at, sizeof kv);
             if (anyValid) {
-                std::memcpy(&pv, product + std::size_t(k) * kLanes, sizeof pv);
+                std::memcpy(&pv, product + at, sizeof pv);
                 kv = mask > 0.f ? pv : kv;
             }
             sum += sv * kv;
         }
-        std::memcpy(sums + std::size_t(ch) * kLanes, &sum, sizeof sum);
+        std::memcpy(sums + std::size_t(ch) * kLanes + std::size_t(first), &sum, sizeof sum);
+    }
+}
+
+// sums[c][p] = Σ_k S[c][k][p] · (valid[p] ? product[k][p] : kernel[k][p]):
+// the last step of the triple product for `channels` channels.
+HAZE_SIMD_CLONES void shadeLanes(const float* srf, int channels, int n, const float* product, const float* kernel,
+                                 const std::uint8_t* valid, bool anyValid, float* sums) {
+    if (sixteenLanesInOneVector()) {
+        shadeLanesOf<VecF16>(srf, channels, n, product, kernel, valid, anyValid, sums, 0);
+    } else {
+        shadeLanesOf<VecF8>(srf, channels, n, product, kernel, valid, anyValid, sums, 0);
+        shadeLanesOf<VecF8>(srf, channels, n, product, kernel, valid, anyValid, sums, 8);
     }
 }
 
