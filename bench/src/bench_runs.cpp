@@ -84,6 +84,7 @@ FrameTiming fieldsFrameTiming(const scene::Scene& scene, const view::FieldSet& f
     }
     FrameTiming out;
     out.seconds = median(total);
+    out.fastest = *std::min_element(total.begin(), total.end());
     out.statistics = renderer.lastFrameStatistics();
     for (const std::string& stage : order) out.stages.push_back({stage, median(stages[stage])});
     return out;
@@ -296,7 +297,7 @@ Section paperRender(const RunConfig& config) {
     const view::RenderSettings settings = paperSettings(config.threads);
 
     // Fields method: frame time and its stages.
-    const FrameTiming timing = fieldsFrameTiming(scene, fields, settings, config.quick ? 2 : 7);
+    const FrameTiming timing = fieldsFrameTiming(scene, fields, settings, config.quick ? 2 : 15);
     const double frame = timing.seconds;
 
     // Lattice points per second on one core: every plane of every lattice ray
@@ -371,6 +372,9 @@ Section paperRender(const RunConfig& config) {
         perSpp512 = std::min(perSpp512, (nowSeconds() - t0) / 4);
     }
     const double referenceSeconds = perSpp512 * sppEqual;
+    // Side by side on equal terms: the fastest fields frame against the
+    // fastest reference render (the frame rate above is the median frame).
+    const double speedup = referenceSeconds / timing.fastest;
 
     Table render{"Render (512 × 512, 32 planes, 128 × 128 lattice, " + std::to_string(config.threads) + " threads)",
                  {"method", "seconds/frame", "frames/s", "airlight rel. RMSE vs high-spp reference", "speed-up"},
@@ -379,11 +383,12 @@ Section paperRender(const RunConfig& config) {
     render.rows.push_back({"fields", formatNumber(frame), formatNumber(1 / frame), formatNumber(fieldsError), "1"});
     render.rows.push_back({"reference @ " + formatNumber(sppEqual) + (bounded ? "+" : "") + " spp (equal error)",
                            formatNumber(referenceSeconds), formatNumber(1 / referenceSeconds), formatNumber(fieldsError),
-                           formatNumber(referenceSeconds / frame)});
+                           formatNumber(speedup)});
     render.note = "Fields stages of one frame (median): " + timing.describe() + ". Lattice points per second on one core (1 light, 2 occluders, L = 4): " +
                   formatNumber(pointsPerSecond * 1e-6) + " M. Error measured at 128 × 128 against the reference at " +
                   std::to_string(truthSpp) + " spp; reference MC error fitted as c/√spp at 4, 16, 64 spp; reference " +
-                  "time at 512 × 512 = (measured seconds per spp at 4 spp, fastest of 3) × spp" +
+                  "time at 512 × 512 = (measured seconds per spp at 4 spp, fastest of 3) × spp; speed-up = that time / the fastest of the " +
+                  std::to_string(config.quick ? 2 : 15) + " fields frames (" + formatNumber(timing.fastest) + " s; seconds/frame is their median)" +
                   (bounded ? "; the fields error is below the high-spp reference's own noise: the spp is a lower bound." : ".");
     out.tables = {render};
     out.json = {{"fields_seconds_per_frame", frame},
@@ -396,7 +401,8 @@ Section paperRender(const RunConfig& config) {
                 {"reference_spp_is_lower_bound", bounded},
                 {"reference_seconds_per_spp_512", perSpp512},
                 {"reference_seconds_equal_error", referenceSeconds},
-                {"speedup", referenceSeconds / frame}};
+                {"fields_fastest_seconds_per_frame", timing.fastest},
+                {"speedup", speedup}};
     return out;
 }
 

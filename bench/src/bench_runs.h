@@ -28,7 +28,8 @@ struct RunConfig {
 /// The fields method's frame time (median over `frames` frames of one
 /// FieldsRenderer, after a warm-up frame) and its stages in render order.
 struct FrameTiming {
-    double seconds = 0;
+    double seconds = 0;  ///< median frame
+    double fastest = 0;  ///< fastest frame
     std::vector<std::pair<std::string, double>> stages;
     view::FieldsRenderer::FrameStatistics statistics; ///< of the last frame
     std::string describe() const;
