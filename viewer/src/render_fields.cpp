@@ -124,6 +124,7 @@ struct FieldsRenderer::Impl {
     std::vector<FieldSet::Scratch> scratch; // one per worker
     std::vector<PrimaryHit> hits;
     std::vector<double> pixelDepth;      // view depth of each pixel's surface (∞: none)
+    std::vector<Vec3> pixelDirections;   // unit direction of each pixel's primary ray
     std::vector<double> rowLatticeDepth; // [py][a]: deepest pixel of row py that reads lattice column a
     std::vector<double> rowLatticeNear;  // [py][a]: nearest such pixel
     std::vector<double> rowDepthMax;     // per pixel row
@@ -185,6 +186,7 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
     // Every buffer below is written in full each frame: resize, no clearing.
     hits.resize(pixelCount);
     pixelDepth.resize(pixelCount);
+    pixelDirections.resize(pixelCount);
     rowLatticeDepth.resize(std::size_t(height) * std::size_t(lw));
     rowLatticeNear.resize(std::size_t(height) * std::size_t(lw));
     rowDepthMax.resize(std::size_t(height));
@@ -199,8 +201,10 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
             std::vector<scene::Hit> rowHits(static_cast<std::size_t>(width));
             std::vector<double> cosAxis(static_cast<std::size_t>(width));
             for (std::size_t py = begin; py < end; ++py) {
+                Vec3* rowDirections = pixelDirections.data() + py * std::size_t(width);
                 for (int px = 0; px < width; ++px) {
                     const Vec3 d = camera.pixelDirection(px, int(py));
+                    rowDirections[px] = d;
                     cosAxis[std::size_t(px)] = dot(d, forward);
                     rayRow[std::size_t(px)] = detail::makeRay(origin, d, 0.f, detail::kInfinity);
                 }
@@ -294,13 +298,14 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
                 std::vector<Vec3> points(rowPoints), values(rowPoints), directions(static_cast<std::size_t>(lw));
                 std::vector<float> rhos(std::size_t(lw) * std::size_t(nCoeff)); // each ray's phase coefficients
                 std::vector<int> pointsOfRay(static_cast<std::size_t>(lw)), slot(rowPoints), rayOf(rowPoints);
-                std::vector<double> cosines(static_cast<std::size_t>(lw));
+                std::vector<double> cosines(static_cast<std::size_t>(lw)), inverseCosines(static_cast<std::size_t>(lw));
                 for (std::size_t b = begin; b < end; ++b) {
                     int deepest = 0;
                     for (int a = 0; a < lw; ++a) {
                         const Vec3 d = camera.direction((a + 0.5) * width / lw, (b + 0.5) * height / lh);
                         directions[std::size_t(a)] = d;
                         cosines[std::size_t(a)] = dot(d, forward);
+                        inverseCosines[std::size_t(a)] = 1.0 / cosines[std::size_t(a)];
                         fields.phaseCoefficients(d, medium.g, rhos.data() + std::size_t(a) * std::size_t(nCoeff));
                         const double zMaxHere = latticeDepth[b * std::size_t(lw) + std::size_t(a)];
                         int count = 0;
@@ -322,7 +327,7 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
                             double zHi = std::min(zLo + dz, zMaxHere);
                             if (zMinHere > zLo) zHi = std::min(zHi, zMinHere);
                             points[std::size_t(count)] =
-                                origin + directions[std::size_t(a)] * ((0.5 * (zLo + zHi)) / cosines[std::size_t(a)]);
+                                origin + directions[std::size_t(a)] * ((0.5 * (zLo + zHi)) * inverseCosines[std::size_t(a)]);
                             rayOf[std::size_t(count)] = a;
                             slot[std::size_t(a) * std::size_t(planes) + std::size_t(p)] = count;
                             ++count;
@@ -414,7 +419,7 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
                     SurfaceNode& node = nodes[j * std::size_t(nodesX) + std::size_t(i)];
                     node = SurfaceNode{};
                     if (hit.object == scene::Hit::kInvalidId) continue;
-                    const Vec3 d = camera.pixelDirection(px, py);
+                    const Vec3& d = pixelDirections[std::size_t(py) * std::size_t(width) + std::size_t(px)];
                     node.object = hit.object;
                     node.position = origin + d * double(hit.t);
                     node.normal = detail::shadingNormal(geometry, hit, d);
@@ -456,10 +461,10 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
         std::size_t(height), grainFor(height), settings.threads,
         [&](std::size_t begin, std::size_t end, int worker) {
             SurfaceBatch fallback(static_cast<std::size_t>(width), n);
-            std::vector<Vec3> irradiance(static_cast<std::size_t>(width)), directions(static_cast<std::size_t>(width));
+            std::vector<Vec3> irradiance(static_cast<std::size_t>(width));
             std::int64_t fallbacks = 0;
             for (std::size_t py = begin; py < end; ++py) {
-                for (int px = 0; px < width; ++px) directions[std::size_t(px)] = camera.pixelDirection(px, int(py));
+                const Vec3* directions = pixelDirections.data() + py * std::size_t(width);
                 // Irradiance: interpolated from the nodes, or evaluated here.
                 const Tap ny = nodeTap(int(py), height, spacingY);
                 const SurfaceNode* row0 = nodes.data() + std::size_t(ny.i0) * std::size_t(nodesX);
