@@ -245,7 +245,8 @@ struct LayoutConstants {
 // holds the 16 lanes in one 64-byte vector; the others run them as two
 // 32-byte halves, because GCC compiles 64-byte comparisons, selects,
 // conversions and shuffles lane by lane where the target has no such
-// registers (the AVX2 clone of the 16-wide loop ran 2.3x slower per frame).
+// registers (with the 16-wide loop, a frame on an AVX2-only EPYC took
+// 0.084 s instead of 0.050 s).
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic ignored "-Wpsabi" // the vector helpers are always inlined: no ABI crosses
 #endif
