@@ -85,6 +85,59 @@ TEST(ExrReader, HugeDataWindowIsRefusedBeforeAllocating) {
     EXPECT_NE(message.find(expected), std::string::npos) << "expected: " << expected << "\n  actual:   " << message;
 }
 
+/// Reads `bytes` (a whole EXR file) at `path` and returns readExr's error.
+std::string readErrorOf(const std::string& path, const std::string& bytes) {
+    std::ofstream(path, std::ios::binary | std::ios::trunc).write(bytes.data(), std::streamsize(bytes.size()));
+    try {
+        haze::view::readExr(path);
+    } catch (const haze::Error& e) {
+        return e.what();
+    }
+    return "(no error)";
+}
+
+/// OpenEXR reads a known type's value by its own layout, not by the size the
+/// header declares, and then carries on from where that left it; a value
+/// that does not fill its declared size is refused by name, because past it
+/// OpenEXR and the size checks above would read different attributes (the
+/// fuzzer's 386-byte input, a channel list one byte longer than declared,
+/// made OpenEXR allocate 1.9 GB for a "value" read out of the next
+/// attribute's bytes).
+TEST(ExrReader, ValueThatDoesNotFillItsDeclaredSizeIsRefused) {
+    const fs::path dir = fs::path(HAZE_BINARY_DIR) / "test-tmp" / "exr-value-size";
+    fs::create_directories(dir);
+    const std::string path = (dir / "value.exr").string();
+    haze::view::writeExr(smallImage(3, 2, false, "combined"), path);
+    const std::string good = haze::test::corpus::slurp(path);
+    ASSERT_NO_THROW(haze::view::readExr(path));
+
+    // The channel list one byte shorter than its channels and terminator.
+    {
+        std::string bytes = good;
+        const std::string key = std::string("channels") + '\0' + "chlist" + '\0';
+        const std::size_t at = bytes.find(key);
+        ASSERT_NE(at, std::string::npos);
+        std::int32_t size = 0;
+        std::memcpy(&size, &bytes[at + key.size()], sizeof size);
+        const std::int32_t shorter = size - 1;
+        std::memcpy(&bytes[at + key.size()], &shorter, sizeof shorter);
+        EXPECT_EQ(readErrorOf(path, bytes), path + ": cannot read EXR: header attribute \"channels\" (chlist) holds a "
+                                                   "channel list that does not end within its " +
+                                                   std::to_string(shorter) + " bytes");
+    }
+    // A box2i (always 16 bytes to OpenEXR) declared as 12 bytes.
+    {
+        std::string bytes = good;
+        const std::string key = std::string("dataWindow") + '\0' + "box2i" + '\0';
+        const std::size_t at = bytes.find(key);
+        ASSERT_NE(at, std::string::npos);
+        const std::int32_t twelve = 12;
+        std::memcpy(&bytes[at + key.size()], &twelve, sizeof twelve);
+        EXPECT_EQ(readErrorOf(path, bytes), path + ": cannot read EXR: header attribute \"dataWindow\" (box2i) declares "
+                                                   "12 bytes for a value of 16");
+    }
+}
+
 /// An attribute whose declared size runs past the end of the file is refused
 /// by name before OpenEXR reads it (OpenEXR 3.1 allocates the declared size
 /// for attributes of unknown type: the fuzzer's 412-byte input asked for

@@ -246,11 +246,84 @@ void writeExr(const Image& image, const std::string& path, bool half) {
 
 namespace {
 
+// Bytes OpenEXR 3.1 reads for the value of an attribute of a fixed-size
+// type, whatever size the header declares for it; 0 for other types.
+std::size_t fixedValueBytes(const std::string& type) {
+    static const std::map<std::string, std::size_t> sizes = {
+        {"box2i", 16},   {"box2f", 16}, {"chromaticities", 32}, {"compression", 1}, {"deepImageState", 1},
+        {"double", 8},   {"envmap", 1}, {"float", 4},           {"int", 4},         {"keycode", 28},
+        {"lineOrder", 1}, {"m33f", 36}, {"m33d", 72},           {"m44f", 64},       {"m44d", 128},
+        {"rational", 8}, {"tiledesc", 9}, {"timecode", 8},      {"v2i", 8},         {"v2f", 8},
+        {"v2d", 16},     {"v3i", 12},   {"v3f", 12},            {"v3d", 24}};
+    const auto found = sizes.find(type);
+    return found == sizes.end() ? 0 : found->second;
+}
+
+std::uint32_t littleEndian32(const unsigned char* bytes) {
+    return std::uint32_t(bytes[0]) | std::uint32_t(bytes[1]) << 8 | std::uint32_t(bytes[2]) << 16 |
+           std::uint32_t(bytes[3]) << 24;
+}
+
+// Why an attribute's value does not fill exactly the bytes its header
+// declares, as OpenEXR 3.1 would read it; empty when it does. OpenEXR reads
+// a known type's value by its own layout and then carries on from wherever
+// that left the stream, so a value shorter or longer than its declared size
+// puts OpenEXR's reading of the rest of the header out of step with the
+// declared sizes checked here (a fuzzed channel list made it read a 1.9 GB
+// "attribute" out of the middle of another one). Requiring agreement keeps
+// every later size check valid.
+std::string valueDisagreement(const std::string& type, const std::vector<unsigned char>& value) {
+    const std::size_t size = value.size();
+    auto declares = [&](std::size_t expected) {
+        return "declares " + std::to_string(size) + " bytes for a value of " + std::to_string(expected);
+    };
+    if (const std::size_t fixed = fixedValueBytes(type)) return size == fixed ? "" : declares(fixed);
+    if (type == "chlist") {
+        // Channels: a NUL-terminated name (at most 255 bytes) and 16 bytes of
+        // type, linearity and sampling each; an empty name ends the list.
+        std::size_t at = 0;
+        for (;;) {
+            const std::size_t nameStart = at;
+            while (at < size && value[at] != 0 && at - nameStart < 255) ++at;
+            if (at >= size || value[at] != 0) return "holds a channel list that does not end within its " + std::to_string(size) + " bytes";
+            const bool last = at == nameStart;
+            at += last ? 1 : 17;
+            if (last) return at == size ? "" : "holds a channel list of " + std::to_string(at) + " bytes but declares " + std::to_string(size);
+            if (at > size) return "holds a channel list that does not end within its " + std::to_string(size) + " bytes";
+        }
+    }
+    if (type == "preview") {
+        if (size < 8) return declares(8);
+        const std::uint64_t expected = 8 + std::uint64_t(littleEndian32(&value[0])) * littleEndian32(&value[4]) * 4;
+        return expected == size ? "" : "declares " + std::to_string(size) + " bytes for a preview image of " + std::to_string(expected);
+    }
+    if (type == "stringvector") {
+        // Each string: an int32 length and that many bytes, up to the size.
+        std::size_t at = 0;
+        while (at < size) {
+            if (size - at < 4) return "holds a string vector whose last length does not fit its " + std::to_string(size) + " bytes";
+            const std::uint32_t length = littleEndian32(&value[at]);
+            at += 4;
+            if (length > size - at) return "holds a string of " + std::to_string(length) + " bytes beyond its " + std::to_string(size) + " bytes";
+            at += length;
+        }
+        return "";
+    }
+    if (type == "floatvector") return size % 4 == 0 ? "" : "declares " + std::to_string(size) + " bytes, not a whole number of floats";
+    // OpenEXR 3.1 reads an 8-byte uncompressed size and then size - 4 bytes,
+    // 4 bytes more than any declared size: never in step.
+    if (type == "idmanifest") return "declares " + std::to_string(size) + " bytes, but OpenEXR 3.1 reads " + std::to_string(size + 4) + " for an ID manifest";
+    // string, and types OpenEXR does not know (read as opaque bytes): the
+    // declared size is what is read.
+    return "";
+}
+
 // Walks the header attributes (name, type, int32 size, value) of every part
-// before OpenEXR sees the file: OpenEXR 3.1 allocates an attribute of an
-// unknown type with the size it declares (a 412-byte file found by
-// tests/fuzz asked for 1.6 GB), so a size beyond the end of the file is
-// refused here, naming the attribute.
+// before OpenEXR sees the file, the way OpenEXR 3.1 will read them: it
+// allocates an attribute of an unknown type with the size it declares (a
+// 412-byte file found by tests/fuzz asked for 1.6 GB), so a size beyond the
+// end of the file is refused here, naming the attribute, and so is a value
+// that does not fill its declared size (see valueDisagreement).
 void checkExrHeaders(const std::string& path, std::uintmax_t fileBytes) {
     std::FILE* f = std::fopen(path.c_str(), "rb");
     if (!f) throw Error(path + ": cannot read EXR: " + std::strerror(errno));
@@ -261,9 +334,7 @@ void checkExrHeaders(const std::string& path, std::uintmax_t fileBytes) {
     auto fail = [&](const std::string& what) { throw Error(path + ": cannot read EXR: " + what); };
     unsigned char start[8];
     if (std::fread(start, 1, 8, f) != 8) fail("file too short for an OpenEXR header (" + std::to_string(fileBytes) + " bytes)");
-    const std::uint32_t magic = std::uint32_t(start[0]) | std::uint32_t(start[1]) << 8 | std::uint32_t(start[2]) << 16 |
-                                std::uint32_t(start[3]) << 24;
-    if (magic != 20000630u) fail("not an OpenEXR file (bad magic number)");
+    if (littleEndian32(start) != 20000630u) fail("not an OpenEXR file (bad magic number)");
     const bool multiPart = (start[5] & 0x10) != 0; // version flags, bit 12
     const std::size_t maxName = (start[5] & 0x04) ? 255 : 31; // long-names flag, bit 10
     std::uintmax_t at = 8;
@@ -280,6 +351,7 @@ void checkExrHeaders(const std::string& path, std::uintmax_t fileBytes) {
             if (name.size() > maxName) fail(std::string("header attribute ") + what + " longer than " + std::to_string(maxName) + " bytes");
         }
     };
+    std::vector<unsigned char> value;
     for (int part = 0;; ++part) {
         int attributes = 0;
         for (;; ++attributes) {
@@ -289,13 +361,16 @@ void checkExrHeaders(const std::string& path, std::uintmax_t fileBytes) {
             unsigned char sizeBytes[4];
             if (std::fread(sizeBytes, 1, 4, f) != 4) fail("truncated header (size of attribute \"" + name + "\")");
             at += 4;
-            const std::int32_t size = std::int32_t(std::uint32_t(sizeBytes[0]) | std::uint32_t(sizeBytes[1]) << 8 |
-                                                   std::uint32_t(sizeBytes[2]) << 16 | std::uint32_t(sizeBytes[3]) << 24);
+            const std::int32_t size = std::int32_t(littleEndian32(sizeBytes));
             if (size < 0 || std::uintmax_t(size) > fileBytes - at)
                 fail("header attribute \"" + name + "\" (" + type + ") declares " + std::to_string(size) +
                      " bytes, beyond the end of the file (" + std::to_string(fileBytes) + " bytes)");
-            if (std::fseek(f, long(size), SEEK_CUR) != 0) fail("cannot seek in the header");
+            value.resize(std::size_t(size));
+            if (size > 0 && std::fread(value.data(), 1, value.size(), f) != value.size())
+                fail("truncated header (value of attribute \"" + name + "\")");
             at += std::uintmax_t(size);
+            const std::string disagreement = valueDisagreement(type, value);
+            if (!disagreement.empty()) fail("header attribute \"" + name + "\" (" + type + ") " + disagreement);
         }
         // A single-part header ends at its first empty name; multi-part
         // headers end with an empty header.
