@@ -32,6 +32,8 @@ endif()
 
 # The format tests build damaged and "future" assets with OpenVDB directly.
 if(TARGET haze_format_tests)
+  # The one OpenVDB rewrite helper of the format tests (compiled once).
+  target_sources(haze_format_tests PRIVATE format/vdb_rewrite.cpp)
   target_link_libraries(haze_format_tests PRIVATE OpenVDB::openvdb)
 endif()
 

@@ -23,6 +23,7 @@
 
 #include "bad_input_corpus.h"
 #include "format/field_fixtures.h"
+#include "format/vdb_rewrite.h"
 #include "fuzz/field_reader_target.h"
 #include "haze/format/error.h"
 #include "haze/format/field_io.h"
@@ -59,31 +60,13 @@ Field smallField(FieldKind kind, int order = 2, int nShells = 2, int nTheta = 2,
     return f;
 }
 
-/// Reads `in` with OpenVDB, lets `edit` change the metadata and grids, writes
-/// `out` (zip, to stay small). With `dropHashes` the content hashes go too, so
+/// Rewrites `in` through OpenVDB as `out` (zip, to stay small). With
+/// `dropHashes` the content hashes go and the grid hashes are resealed, so
 /// the defect the file is about, not a hash mismatch, is what a reader finds.
 void rewrite(const fs::path& in, const fs::path& out,
              const std::function<void(openvdb::MetaMap&, openvdb::GridPtrVec&)>& edit, bool dropHashes = false) {
-    openvdb::initialize();
-    openvdb::io::File file(in.string());
-    file.open(false);
-    openvdb::MetaMap::Ptr meta = file.getMetadata();
-    openvdb::GridPtrVecPtr grids = file.getGrids();
-    file.close();
-    edit(*meta, *grids);
-    // The grid hashes are rewritten, as any writer must (SPEC §6.3), so that
-    // the defect the file is about is what a reader finds.
-    const int sealed = dropHashes ? haze::testing::leadingCoefficientGrids(*grids) : 0;
-    if (dropHashes) {
-        meta->removeMeta("haze:coefficient_sha256");
-        meta->removeMeta("haze:grid_sha256");
-        meta->insertMeta("haze:grid_sha256", openvdb::StringMetadata(haze::gridHashPlaceholder(sealed)));
-    }
-    openvdb::io::File target(out.string());
-    target.setCompression(openvdb::io::COMPRESS_ACTIVE_MASK | openvdb::io::COMPRESS_ZIP);
-    target.write(*grids, *meta);
-    target.close();
-    if (sealed > 0) haze::sealGridHashes(out.string(), sealed);
+    haze::testing::rewriteAsset(in, out, edit,
+                                {.zip = true, .resealGridHashes = dropHashes, .dropCoefficientHash = dropHashes});
 }
 
 void spit(const fs::path& path, const std::string& bytes) {

@@ -2,28 +2,11 @@
 // Small fields built in code for the format tests.
 
 #include <cmath>
-#include <cstdio>
 #include <functional>
-
-#include <openvdb/openvdb.h>
 
 #include "haze/format/field.h"
 
 namespace haze::testing {
-
-/// Number of grids named sh_00, sh_01, … present from the first one on (what
-/// haze::sealGridHashes() can hash in a file written with OpenVDB directly).
-inline int leadingCoefficientGrids(const openvdb::GridPtrVec& grids) {
-    int n = 0;
-    for (; n < int(grids.size()); ++n) {
-        char name[16];
-        std::snprintf(name, sizeof name, "sh_%02d", n);
-        bool found = false;
-        for (const auto& g : grids) found |= g->getName() == name;
-        if (!found) break;
-    }
-    return n;
-}
 
 /// A valid field of the given shape whose coefficient (sample (i,j,k), channel
 /// c, index n) is value(i, j, k, c, n).

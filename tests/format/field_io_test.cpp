@@ -17,6 +17,7 @@
 #include <sstream>
 
 #include "format/field_fixtures.h"
+#include "format/vdb_rewrite.h"
 #include "haze/format/error.h"
 #include "haze/format/field_io.h"
 #include "haze/format/hash.h"
@@ -50,29 +51,12 @@ std::string errorOf(const std::function<void()>& f) {
     return "(no error)";
 }
 
-/// Test-only OpenVDB rewrite: read `in`, let `edit` change the file metadata
-/// and grids, write `out` (a "future" or damaged asset the writer would refuse).
+/// Test-only OpenVDB rewrite (a "future" or damaged asset the writer would
+/// refuse), with the grid hashes of what it wrote unless `resealGridHashes`
+/// is false (the "kept-grid-hash" case keeps the stale ones).
 void rewrite(const fs::path& in, const fs::path& out,
-             const std::function<void(openvdb::MetaMap&, openvdb::GridPtrVec&)>& edit, bool dropGridHash = true) {
-    openvdb::initialize();
-    openvdb::io::File file(in.string());
-    file.open(false);
-    openvdb::MetaMap::Ptr meta = file.getMetadata();
-    openvdb::GridPtrVecPtr grids = file.getGrids();
-    file.close();
-    // As a third-party writer must (SPEC §6.3): with the grid hashes of what
-    // it wrote, so that the reader's finer checks are reached (the
-    // "kept-grid-hash" case keeps the stale ones).
-    edit(*meta, *grids);
-    const int sealed = dropGridHash ? haze::testing::leadingCoefficientGrids(*grids) : 0;
-    if (dropGridHash) {
-        meta->removeMeta("haze:grid_sha256");
-        meta->insertMeta("haze:grid_sha256", openvdb::StringMetadata(haze::gridHashPlaceholder(sealed)));
-    }
-    openvdb::io::File target(out.string());
-    target.write(*grids, *meta);
-    target.close();
-    if (sealed > 0) haze::sealGridHashes(out.string(), sealed);
+             const std::function<void(openvdb::MetaMap&, openvdb::GridPtrVec&)>& edit, bool resealGridHashes = true) {
+    haze::testing::rewriteAsset(in, out, edit, {.zip = false, .resealGridHashes = resealGridHashes});
 }
 
 Field richSrf() {

@@ -16,7 +16,7 @@ endfunction()
 
 haze_fuzz_target(field_reader haze_format)
 haze_fuzz_target(gltf_loader haze_scene)
-haze_fuzz_target(exr_reader haze_view)
+haze_fuzz_target(exr_reader haze_view_image)
 if(EXISTS ${CMAKE_SOURCE_DIR}/baker/include/haze/bake/job_manifest.h AND TARGET haze_bake)
   haze_fuzz_target(bake_manifest haze_bake)
 endif()
