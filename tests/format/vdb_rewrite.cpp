@@ -7,7 +7,10 @@
 #include "haze/format/field_io.h"
 
 namespace haze::testing {
+namespace {
 
+/// Number of grids named sh_00, sh_01, … present from the first one on (what
+/// haze::sealGridHashes() can hash in a file written with OpenVDB directly).
 int leadingCoefficientGrids(const openvdb::GridPtrVec& grids) {
     int n = 0;
     for (; n < int(grids.size()); ++n) {
@@ -19,6 +22,8 @@ int leadingCoefficientGrids(const openvdb::GridPtrVec& grids) {
     }
     return n;
 }
+
+} // namespace
 
 void rewriteAsset(const std::filesystem::path& in, const std::filesystem::path& out,
                   const std::function<void(openvdb::MetaMap&, openvdb::GridPtrVec&)>& edit, const AssetRewrite& how) {

@@ -25,10 +25,6 @@ struct AssetRewrite {
     bool dropCoefficientHash = false;
 };
 
-/// Number of grids named sh_00, sh_01, … present from the first one on (what
-/// haze::sealGridHashes() can hash in a file written with OpenVDB directly).
-int leadingCoefficientGrids(const openvdb::GridPtrVec& grids);
-
 /// Reads `in` with OpenVDB, lets `edit` change the file metadata and grids,
 /// writes `out`.
 void rewriteAsset(const std::filesystem::path& in, const std::filesystem::path& out,

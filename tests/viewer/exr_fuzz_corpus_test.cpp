@@ -57,6 +57,17 @@ TEST(ExrFuzzCorpus, Replays) {
     EXPECT_NE(image.find("depth"), nullptr);
 }
 
+/// Reads `bytes` (a whole EXR file) at `path` and returns readExr's error.
+std::string readErrorOf(const std::string& path, const std::string& bytes) {
+    std::ofstream(path, std::ios::binary | std::ios::trunc).write(bytes.data(), std::streamsize(bytes.size()));
+    try {
+        haze::view::readExr(path);
+    } catch (const haze::Error& e) {
+        return e.what();
+    }
+    return "(no error)";
+}
+
 /// A tiny EXR whose header claims a 2^20 × 64 data window (768 MiB of floats
 /// for its three channels) is refused before anything is allocated for it.
 /// (64 rows keep the claimed line-offset table inside the file, so OpenEXR
@@ -73,27 +84,10 @@ TEST(ExrReader, HugeDataWindowIsRefusedBeforeAllocating) {
     ASSERT_NE(at, std::string::npos);
     const std::int32_t box[4] = {0, 0, (1 << 20) - 1, 63};
     std::memcpy(&bytes[at + key.size() + 4], box, sizeof box);
-    std::ofstream(path, std::ios::binary | std::ios::trunc).write(bytes.data(), std::streamsize(bytes.size()));
-    std::string message = "(no error)";
-    try {
-        haze::view::readExr(path);
-    } catch (const haze::Error& e) {
-        message = e.what();
-    }
+    const std::string message = readErrorOf(path, bytes);
     const std::string expected = path + ": part 0: data window 1048576x64 with 3 channels needs 768 MiB, "
                                         "implausible for a file of " + std::to_string(bytes.size()) + " bytes";
     EXPECT_NE(message.find(expected), std::string::npos) << "expected: " << expected << "\n  actual:   " << message;
-}
-
-/// Reads `bytes` (a whole EXR file) at `path` and returns readExr's error.
-std::string readErrorOf(const std::string& path, const std::string& bytes) {
-    std::ofstream(path, std::ios::binary | std::ios::trunc).write(bytes.data(), std::streamsize(bytes.size()));
-    try {
-        haze::view::readExr(path);
-    } catch (const haze::Error& e) {
-        return e.what();
-    }
-    return "(no error)";
 }
 
 /// OpenEXR reads a known type's value by its own layout, not by the size the
@@ -153,13 +147,7 @@ TEST(ExrReader, AttributeSizeBeyondTheFileIsRefused) {
     ASSERT_NE(at, std::string::npos);
     const std::int32_t size = 0x61687a65; // what the fuzzer's bit flip made of it, about 1.6 GB
     std::memcpy(&bytes[at + key.size()], &size, sizeof size);
-    std::ofstream(path, std::ios::binary | std::ios::trunc).write(bytes.data(), std::streamsize(bytes.size()));
-    std::string message = "(no error)";
-    try {
-        haze::view::readExr(path);
-    } catch (const haze::Error& e) {
-        message = e.what();
-    }
+    const std::string message = readErrorOf(path, bytes);
     const std::string expected = path + ": cannot read EXR: header attribute \"software\" (string) declares " +
                                  std::to_string(size) + " bytes, beyond the end of the file (" +
                                  std::to_string(bytes.size()) + " bytes)";
