@@ -169,12 +169,12 @@ std::vector<Vec3> latticeLikePoints(int count) {
 void FieldSetIntegrate(benchmark::State& state) {
     static BakedGrid grid(1, 1);
     const view::FieldSet& fields = *grid.fields;
-    view::FieldSet::Scratch scratch(fields);
+    FieldEvaluator::Scratch scratch(fields.evaluator());
     const std::vector<Vec3> points = latticeLikePoints(4096);
     float rho[kN];
-    fields.phaseCoefficients(normalize(Vec3(0.1, -0.3, -1)), 0.3, rho);
+    fields.evaluator().phaseCoefficients(normalize(Vec3(0.1, -0.3, -1)), 0.3, rho);
     std::size_t i = 0;
-    for (auto _ : state) benchmark::DoNotOptimize(fields.integrate(points[i++ & 4095], rho, -1, scratch));
+    for (auto _ : state) benchmark::DoNotOptimize(fields.evaluator().integrate(points[i++ & 4095], rho, -1, scratch));
     state.SetItemsProcessed(state.iterations());
     state.SetLabel("1 light, 1 occluder, one point per call");
 }
@@ -183,14 +183,14 @@ BENCHMARK(FieldSetIntegrate);
 void FieldSetIntegrateMany(benchmark::State& state) {
     static BakedGrid grid(1, 1);
     const view::FieldSet& fields = *grid.fields;
-    view::FieldSet::Scratch scratch(fields);
+    FieldEvaluator::Scratch scratch(fields.evaluator());
     const std::vector<Vec3> points = latticeLikePoints(4096);
     std::vector<Vec3> out(32);
     float rho[kN];
-    fields.phaseCoefficients(normalize(Vec3(0.1, -0.3, -1)), 0.3, rho);
+    fields.evaluator().phaseCoefficients(normalize(Vec3(0.1, -0.3, -1)), 0.3, rho);
     std::size_t i = 0;
     for (auto _ : state) {
-        fields.integrateMany(points.data() + (i & 4064), 32, rho, 0, -1, scratch, out.data());
+        fields.evaluator().integrateMany(points.data() + (i & 4064), 32, rho, 0, -1, scratch, out.data());
         i += 32;
         benchmark::DoNotOptimize(out.data());
     }

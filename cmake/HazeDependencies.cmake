@@ -13,6 +13,12 @@ find_package(nlohmann_json 3.11 REQUIRED CONFIG)
 find_package(PNG REQUIRED)
 find_package(CLI11 2 REQUIRED CONFIG)
 find_package(Threads REQUIRED)
+# SHA-256 (format/src/hash.cpp): libcrypto's EVP, which uses the CPU's SHA extensions.
+find_package(OpenSSL 3 REQUIRED COMPONENTS Crypto)
+# Vector atan2/ln for the batched field evaluation (format/src/kernels/), one
+# entry point per ISA level.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SLEEF REQUIRED IMPORTED_TARGET sleef)
 if(HAZE_BUILD_TESTS)
   find_package(GTest REQUIRED CONFIG)
 endif()

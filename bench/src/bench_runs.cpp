@@ -306,13 +306,13 @@ Section paperRender(const RunConfig& config) {
     {
         const view::PinholeCamera camera(view::selectCamera(scene, ""), 512, 512);
         double zNear = 1e300, zFar = 0;
-        for (const view::FieldSet::Support& s : fields.lightSupports()) {
+        for (const FieldEvaluator::Support& s : fields.evaluator().lightSupports()) {
             const double zc = dot(s.centre - camera.origin(), camera.forward());
             zNear = std::min(zNear, std::max(zc - s.radius, camera.znear()));
             zFar = std::max(zFar, zc + s.radius);
         }
         zFar = std::min(zFar, zNear + 10.0); // the example's surfaces end within 10 m
-        view::FieldSet::Scratch scratch(fields);
+        FieldEvaluator::Scratch scratch(fields.evaluator());
         std::vector<Vec3> points(32), values(32);
         float rho[64];
         const double dz = (zFar - zNear) / 32;
@@ -322,10 +322,10 @@ Section paperRender(const RunConfig& config) {
             for (int b = 0; b < 128; ++b)
                 for (int a = 0; a < 128; ++a) {
                     const Vec3 d = camera.direction((a + 0.5) * 4, (b + 0.5) * 4);
-                    fields.phaseCoefficients(d, 0.3, rho);
+                    fields.evaluator().phaseCoefficients(d, 0.3, rho);
                     for (int p = 0; p < 32; ++p)
                         points[std::size_t(p)] = camera.origin() + d * ((zNear + (p + 0.5) * dz) / dot(d, camera.forward()));
-                    fields.integrateMany(points.data(), 32, rho, 0, -1, scratch, values.data());
+                    fields.evaluator().integrateMany(points.data(), 32, rho, 0, -1, scratch, values.data());
                     count += 32;
                 }
         pointsPerSecond = double(count) / (nowSeconds() - t0);

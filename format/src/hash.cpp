@@ -1,86 +1,53 @@
-// SHA-256 as specified by FIPS 180-4 (§4.1.2 functions, §4.2.2 constants,
-// §5.1.1 padding, §6.2.2 compression).
+// SHA-256 by OpenSSL's EVP interface (hash.h).
 #include "haze/format/hash.h"
 
 #include <bit>
 #include <cstring>
 
+#include <openssl/evp.h>
+
+#include "haze/format/error.h"
+
 namespace haze {
+
+struct Sha256::Context {
+    EVP_MD_CTX* context = nullptr;
+    ~Context() { EVP_MD_CTX_free(context); }
+};
+
 namespace {
 
-constexpr std::array<std::uint32_t, 64> kRound = {
-    0x428a2f98, 0x71374491, 0xb5c0fbcf, 0xe9b5dba5, 0x3956c25b, 0x59f111f1, 0x923f82a4, 0xab1c5ed5,
-    0xd807aa98, 0x12835b01, 0x243185be, 0x550c7dc3, 0x72be5d74, 0x80deb1fe, 0x9bdc06a7, 0xc19bf174,
-    0xe49b69c1, 0xefbe4786, 0x0fc19dc6, 0x240ca1cc, 0x2de92c6f, 0x4a7484aa, 0x5cb0a9dc, 0x76f988da,
-    0x983e5152, 0xa831c66d, 0xb00327c8, 0xbf597fc7, 0xc6e00bf3, 0xd5a79147, 0x06ca6351, 0x14292967,
-    0x27b70a85, 0x2e1b2138, 0x4d2c6dfc, 0x53380d13, 0x650a7354, 0x766a0abb, 0x81c2c92e, 0x92722c85,
-    0xa2bfe8a1, 0xa81a664b, 0xc24b8b70, 0xc76c51a3, 0xd192e819, 0xd6990624, 0xf40e3585, 0x106aa070,
-    0x19a4c116, 0x1e376c08, 0x2748774c, 0x34b0bcb5, 0x391c0cb3, 0x4ed8aa4a, 0x5b9cca4f, 0x682e6ff3,
-    0x748f82ee, 0x78a5636f, 0x84c87814, 0x8cc70208, 0x90befffa, 0xa4506ceb, 0xbef9a3f7, 0xc67178f2};
-
-constexpr std::array<std::uint32_t, 8> kInitial = {0x6a09e667, 0xbb67ae85, 0x3c6ef372, 0xa54ff53a,
-                                                   0x510e527f, 0x9b05688c, 0x1f83d9ab, 0x5be0cd19};
+void check(int ok, const char* step) {
+    if (ok != 1) throw Error(std::string("SHA-256: libcrypto ") + step + " failed");
+}
 
 } // namespace
 
-Sha256::Sha256() : mState(kInitial), mBuffer{} {}
+Sha256::Sha256() : mContext(std::make_unique<Context>()) {
+    mContext->context = EVP_MD_CTX_new();
+    if (!mContext->context) throw Error("SHA-256: libcrypto EVP_MD_CTX_new failed (out of memory)");
+    check(EVP_DigestInit_ex(mContext->context, EVP_sha256(), nullptr), "EVP_DigestInit_ex");
+}
 
-void Sha256::compress(const std::uint8_t* block) {
-    std::uint32_t w[64];
-    for (int t = 0; t < 16; ++t)
-        w[t] = std::uint32_t(block[4 * t]) << 24 | std::uint32_t(block[4 * t + 1]) << 16 |
-               std::uint32_t(block[4 * t + 2]) << 8 | std::uint32_t(block[4 * t + 3]);
-    for (int t = 16; t < 64; ++t) {
-        const std::uint32_t s0 = std::rotr(w[t - 15], 7) ^ std::rotr(w[t - 15], 18) ^ (w[t - 15] >> 3);
-        const std::uint32_t s1 = std::rotr(w[t - 2], 17) ^ std::rotr(w[t - 2], 19) ^ (w[t - 2] >> 10);
-        w[t] = w[t - 16] + s0 + w[t - 7] + s1;
-    }
-    std::uint32_t a = mState[0], b = mState[1], c = mState[2], d = mState[3];
-    std::uint32_t e = mState[4], f = mState[5], g = mState[6], h = mState[7];
-    for (int t = 0; t < 64; ++t) {
-        const std::uint32_t s1 = std::rotr(e, 6) ^ std::rotr(e, 11) ^ std::rotr(e, 25);
-        const std::uint32_t ch = (e & f) ^ (~e & g);
-        const std::uint32_t t1 = h + s1 + ch + kRound[t] + w[t];
-        const std::uint32_t s0 = std::rotr(a, 2) ^ std::rotr(a, 13) ^ std::rotr(a, 22);
-        const std::uint32_t maj = (a & b) ^ (a & c) ^ (b & c);
-        const std::uint32_t t2 = s0 + maj;
-        h = g;
-        g = f;
-        f = e;
-        e = d + t1;
-        d = c;
-        c = b;
-        b = a;
-        a = t1 + t2;
-    }
-    mState[0] += a;
-    mState[1] += b;
-    mState[2] += c;
-    mState[3] += d;
-    mState[4] += e;
-    mState[5] += f;
-    mState[6] += g;
-    mState[7] += h;
+Sha256::~Sha256() = default;
+Sha256::Sha256(Sha256&&) noexcept = default;
+Sha256& Sha256::operator=(Sha256&&) noexcept = default;
+
+void Sha256::flush() {
+    if (mBufferSize == 0) return;
+    check(EVP_DigestUpdate(mContext->context, mBuffer.data(), mBufferSize), "EVP_DigestUpdate");
+    mBufferSize = 0;
 }
 
 void Sha256::update(const void* data, std::size_t size) {
-    const auto* bytes = static_cast<const std::uint8_t*>(data);
-    mLength += size;
-    if (mBufferSize > 0) {
-        const std::size_t take = std::min(size, mBuffer.size() - mBufferSize);
-        std::memcpy(mBuffer.data() + mBufferSize, bytes, take);
-        mBufferSize += take;
-        bytes += take;
-        size -= take;
-        if (mBufferSize < mBuffer.size()) return;
-        compress(mBuffer.data());
-        mBufferSize = 0;
+    if (size >= kBufferSize) { // large inputs go straight through
+        flush();
+        check(EVP_DigestUpdate(mContext->context, data, size), "EVP_DigestUpdate");
+        return;
     }
-    for (; size >= 64; size -= 64, bytes += 64) compress(bytes);
-    if (size > 0) {
-        std::memcpy(mBuffer.data(), bytes, size);
-        mBufferSize = size;
-    }
+    if (mBufferSize + size > kBufferSize) flush();
+    std::memcpy(mBuffer.data() + mBufferSize, data, size);
+    mBufferSize += size;
 }
 
 void Sha256::updateU32(std::uint32_t v) {
@@ -98,22 +65,12 @@ void Sha256::updateU64(std::uint64_t v) {
 void Sha256::updateF64(double v) { updateU64(std::bit_cast<std::uint64_t>(v)); }
 
 std::array<std::uint8_t, 32> Sha256::digest() {
-    const std::uint64_t bitLength = mLength * 8;
-    // Padding (§5.1.1): one 1 bit, zeros up to 56 mod 64 bytes, 64-bit big-endian length.
-    const std::uint8_t one = 0x80;
-    update(&one, 1);
-    const std::uint8_t zero = 0;
-    while (mBufferSize != 56) update(&zero, 1);
-    std::uint8_t lengthBytes[8];
-    for (int i = 0; i < 8; ++i) lengthBytes[i] = std::uint8_t(bitLength >> (56 - 8 * i));
-    update(lengthBytes, 8);
+    flush();
     std::array<std::uint8_t, 32> out{};
-    for (int i = 0; i < 8; ++i)
-        for (int b = 0; b < 4; ++b) out[4 * i + b] = std::uint8_t(mState[i] >> (24 - 8 * b));
-    // Leave the object ready for a new message rather than in a padded state.
-    mState = kInitial;
-    mLength = 0;
-    mBufferSize = 0;
+    unsigned int size = 0;
+    check(EVP_DigestFinal_ex(mContext->context, out.data(), &size), "EVP_DigestFinal_ex");
+    if (size != out.size()) throw Error("SHA-256: libcrypto returned a digest of " + std::to_string(size) + " bytes");
+    check(EVP_DigestInit_ex(mContext->context, EVP_sha256(), nullptr), "EVP_DigestInit_ex");
     return out;
 }
 

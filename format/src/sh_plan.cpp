@@ -7,6 +7,7 @@
 #include <mutex>
 
 #include "haze/format/error.h"
+#include "kernels/lane_kernels.h"
 
 namespace haze::sh {
 
@@ -42,60 +43,9 @@ void ProductPlan::product(const float* a, const float* b, float* c) const {
     }
 }
 
-namespace {
-// The lane count as a compile-time constant where it is the common one, so
-// the inner loop compiles to whole vector registers without a remainder.
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_ADDRESS__)
-#define HAZE_SIMD_CLONES __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default"), optimize("no-trapping-math")))
-#else
-#define HAZE_SIMD_CLONES
-#endif
-
-// Two accumulators per output (even and odd entries) halve the chain of
-// dependent additions, which bounds this loop (about 7 entries per output at L = 4).
-template <std::size_t W>
-[[gnu::always_inline]] inline void lanesImpl(int n, const std::uint32_t* begin, const std::uint8_t* first,
-                                             const std::uint8_t* second, const float* weight, const float* a,
-                                             const float* b, float* c, std::size_t w) {
-    if constexpr (W != 0) w = W;
-    auto term = [&](std::uint32_t e, float* acc) {
-        const float g = weight[e];
-        const float* ai = a + first[e] * w;
-        const float* aj = a + second[e] * w;
-        const float* bi = b + first[e] * w;
-        const float* bj = b + second[e] * w;
-        for (std::size_t p = 0; p < w; ++p) acc[p] += g * (ai[p] * bj[p] + aj[p] * bi[p]);
-    };
-    for (int k = 0; k < n; ++k) {
-        float even[ProductPlan::kMaxLanes], odd[ProductPlan::kMaxLanes];
-        for (std::size_t p = 0; p < w; ++p) even[p] = 0, odd[p] = 0;
-        std::uint32_t e = begin[k];
-        for (; e + 1 < begin[k + 1]; e += 2) {
-            term(e, even);
-            term(e + 1, odd);
-        }
-        if (e < begin[k + 1]) term(e, even);
-        float* ck = c + std::size_t(k) * w;
-        for (std::size_t p = 0; p < w; ++p) ck[p] = even[p] + odd[p];
-    }
-}
-HAZE_SIMD_CLONES void lanes16(int n, const std::uint32_t* begin, const std::uint8_t* first, const std::uint8_t* second,
-                               const float* weight, const float* a, const float* b, float* c) {
-    lanesImpl<16>(n, begin, first, second, weight, a, b, c, 16);
-}
-HAZE_SIMD_CLONES void lanesAny(int n, const std::uint32_t* begin, const std::uint8_t* first, const std::uint8_t* second,
-                               const float* weight, const float* a, const float* b, float* c, std::size_t w) {
-    lanesImpl<0>(n, begin, first, second, weight, a, b, c, w);
-}
-
-} // namespace
-
 void ProductPlan::productLanes(const float* a, const float* b, float* c, int lanes) const {
-    const int n = coefficientCount();
-    if (lanes == 16)
-        lanes16(n, mBegin.data(), mFirst.data(), mSecond.data(), mWeight.data(), a, b, c);
-    else
-        lanesAny(n, mBegin.data(), mFirst.data(), mSecond.data(), mWeight.data(), a, b, c, std::size_t(lanes));
+    detail::laneKernels().productLanes(coefficientCount(), mBegin.data(), mFirst.data(), mSecond.data(),
+                                       mWeight.data(), a, b, c, lanes);
 }
 
 void ProductPlan::productMatrix(const float* a, float* matrix) const {

@@ -19,15 +19,29 @@ TEST(Sha256, StandardVectors) {
 
 TEST(Sha256, ChunkedUpdatesMatchOneShot) {
     std::string text;
-    for (int i = 0; i < 1000; ++i) text += char('a' + i % 26);
+    for (int i = 0; i < 20000; ++i) text += char('a' + i % 26);
     const std::string expected = sha256Hex(text);
-    // Odd chunk sizes cross the 64-byte block boundary at every offset.
-    for (std::size_t chunk : {1u, 3u, 55u, 56u, 63u, 64u, 65u, 127u}) {
+    // Odd chunk sizes cross the 64-byte block boundary at every offset, and
+    // the larger ones Sha256's 4096-byte gathering buffer.
+    for (std::size_t chunk : {1u, 3u, 55u, 56u, 63u, 64u, 65u, 127u, 4095u, 4096u, 4097u, 9000u}) {
         Sha256 h;
         for (std::size_t at = 0; at < text.size(); at += chunk)
             h.update(std::string_view(text).substr(at, chunk));
         EXPECT_EQ(h.hexDigest(), expected) << "chunk " << chunk;
     }
+}
+
+TEST(Sha256, MixedSmallAndLargeUpdatesKeepTheirOrder) {
+    std::string text;
+    for (int i = 0; i < 30000; ++i) text += char('A' + (i * 7) % 26);
+    Sha256 h;
+    std::size_t at = 0;
+    for (std::size_t chunk : {10u, 5000u, 1u, 4096u, 100u, 8000u, 3u}) {
+        h.update(std::string_view(text).substr(at, chunk));
+        at += chunk;
+    }
+    h.update(std::string_view(text).substr(at));
+    EXPECT_EQ(h.hexDigest(), sha256Hex(text));
 }
 
 TEST(Sha256, DigestResetsForTheNextMessage) {

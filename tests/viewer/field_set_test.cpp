@@ -67,9 +67,9 @@ TEST(FieldSet, MatchesAssetsToObjects) {
     const FieldSet set = FieldSet::fromFields(s, fieldsFor(s), options());
     EXPECT_EQ(set.order(), 3);
     EXPECT_EQ(set.lightCount(), 1);
-    ASSERT_EQ(set.lightSupports().size(), 1u);
-    EXPECT_NEAR(set.lightSupports()[0].centre.y, 2.5, 1e-12);
-    EXPECT_EQ(set.lightSupports()[0].radius, 8);
+    ASSERT_EQ(set.evaluator().lightSupports().size(), 1u);
+    EXPECT_NEAR(set.evaluator().lightSupports()[0].centre.y, 2.5, 1e-12);
+    EXPECT_EQ(set.evaluator().lightSupports()[0].radius, 8);
 }
 
 TEST(FieldSet, MissingAssetIsNamed) {
@@ -140,9 +140,9 @@ TEST(FieldSet, MovedOccluderShadowFollowsIt) {
     // Under the moved ball's position, relative to the same spot with the
     // ball gone (a far-away pose): darker.
     const FieldSet far = FieldSet::fromFields(twoSpheres(test::translation({50, 1.4, 0})), fieldsFor(baked), options());
-    EXPECT_LT(set.inScattering(underNew, {0, 0, -1}, medium).x, 0.9 * far.inScattering(underNew, {0, 0, -1}, medium).x);
-    EXPECT_NEAR(set.inScattering(underOld, {0, 0, -1}, medium).x, far.inScattering(underOld, {0, 0, -1}, medium).x,
-                0.1 * far.inScattering(underOld, {0, 0, -1}, medium).x);
+    EXPECT_LT(set.evaluator().inScattering(underNew, {0, 0, -1}, medium.sigmaS, medium.g).x, 0.9 * far.evaluator().inScattering(underNew, {0, 0, -1}, medium.sigmaS, medium.g).x);
+    EXPECT_NEAR(set.evaluator().inScattering(underOld, {0, 0, -1}, medium.sigmaS, medium.g).x, far.evaluator().inScattering(underOld, {0, 0, -1}, medium.sigmaS, medium.g).x,
+                0.1 * far.evaluator().inScattering(underOld, {0, 0, -1}, medium.sigmaS, medium.g).x);
 }
 
 TEST(FieldSet, MixedOrdersAreRefused) {
@@ -360,9 +360,9 @@ TEST(FieldSet, IntegrateIsTheProductOfTheInterpolatedFields) {
             for (int k = 0; k < srf.layout.nPhi; ++k) std::fill_n(srf.sample(i, j, k), 3 * n, 0.f);
     const Field srfCopy = srf, ballOof = fields[2].field;
     const FieldSet set = FieldSet::fromFields(s, fields, options());
-    FieldSet::Scratch scratch(set);
+    FieldEvaluator::Scratch scratch(set.evaluator());
     std::vector<float> kernel(std::size_t(n) * 2);
-    set.phaseCoefficients(normalize(Vec3(0.3, -0.2, -1)), 0.3, kernel.data());
+    set.evaluator().phaseCoefficients(normalize(Vec3(0.3, -0.2, -1)), 0.3, kernel.data());
     const std::vector<double> k(kernel.begin(), kernel.begin() + n);
     std::vector<double> ok(static_cast<std::size_t>(n));
 
@@ -380,7 +380,7 @@ TEST(FieldSet, IntegrateIsTheProductOfTheInterpolatedFields) {
     int zeroSeen = 0, mixedSeen = 0;
     std::vector<Vec3> one(points.size());
     for (std::size_t p = 0; p < points.size(); ++p) {
-        one[p] = set.integrate(points[p], kernel.data(), -1, scratch);
+        one[p] = set.evaluator().integrate(points[p], kernel.data(), -1, scratch);
         std::vector<float> sf(static_cast<std::size_t>(3 * n)), of(static_cast<std::size_t>(n));
         srfCopy.evaluate(points[p], sf.data());
         ballOof.evaluate(points[p], of.data());
@@ -408,7 +408,7 @@ TEST(FieldSet, IntegrateIsTheProductOfTheInterpolatedFields) {
     // integrateMany over all of them at once (16-lane passes, a partial last
     // one) equals the one-point calls exactly.
     std::vector<Vec3> many(points.size());
-    set.integrateMany(points.data(), int(points.size()), kernel.data(), 0, -1, scratch, many.data());
+    set.evaluator().integrateMany(points.data(), int(points.size()), kernel.data(), 0, -1, scratch, many.data());
     for (std::size_t p = 0; p < points.size(); ++p)
         for (int c = 0; c < 3; ++c) EXPECT_EQ(many[p][c], one[p][c]) << "point " << p;
 }
@@ -436,10 +436,10 @@ TEST(FieldSet, EachLightSeesTheOtherLightsOofs) {
     }
     const std::vector<NamedField> copies = fields;
     const FieldSet set = FieldSet::fromFields(s, fields, options());
-    FieldSet::Scratch scratch(set);
+    FieldEvaluator::Scratch scratch(set.evaluator());
     const int n = set.coefficientCount();
     std::vector<float> kernel(static_cast<std::size_t>(n));
-    set.phaseCoefficients(normalize(Vec3(-1, 0.1, 0.2)), 0.3, kernel.data());
+    set.evaluator().phaseCoefficients(normalize(Vec3(-1, 0.1, 0.2)), 0.3, kernel.data());
     const std::vector<double> k(kernel.begin(), kernel.end());
     const int order = set.order();
     auto evaluate = [&](int field, const Vec3& x) {
@@ -468,7 +468,7 @@ TEST(FieldSet, EachLightSeesTheOtherLightsOofs) {
                     scale += std::abs(srf[std::size_t(c * n + m)] * ok[std::size_t(m)]);
                 }
         }
-        const Vec3 got = set.integrate(x, kernel.data(), -1, scratch);
+        const Vec3 got = set.evaluator().integrate(x, kernel.data(), -1, scratch);
         for (int c = 0; c < 3; ++c) EXPECT_NEAR(got[c], expected[c], 2e-5 * scale) << "x = " << x.x << " channel " << c;
         EXPECT_GT(expected[0], 0);
     }

@@ -121,7 +121,7 @@ TEST(RenderFields, InScatteringMatchesQuadratureAtPoints) {
     };
     const double peak = 5 * kSigmaS * test::capIntegral(cases[0].x, kLampCentre, kLampRadius, cases[0].v, kSigmaT, g);
     for (const Case& c : cases) {
-        const Vec3 got = fields.inScattering(c.x, c.v, medium);
+        const Vec3 got = fields.evaluator().inScattering(c.x, c.v, medium.sigmaS, medium.g);
         const double expected = 5 * kSigmaS * test::capIntegral(c.x, kLampCentre, kLampRadius, c.v, kSigmaT, g);
         std::printf("x (%.1f,%.1f,%.1f): fields %.6g, quadrature %.6g (%.2f%%)\n", c.x.x, c.x.y, c.x.z, got.x, expected,
                     100 * (got.x / expected - 1));
@@ -388,14 +388,14 @@ TEST(RenderFields, OccluderOutsideTheConeToTheLightIsSkipped) {
     const Vec3 v = normalize(Vec3(0.2, -0.3, -1));
     // Left of the lamp: the ball (right, below) is nowhere near the cone toward the lamp.
     for (const Vec3& x : {Vec3(-1.5, 1.5, 0), Vec3(-0.5, 0.5, 0.5), Vec3(0, 4.0, 0)}) {
-        const Vec3 la = a.inScattering(x, v, medium), lb = b.inScattering(x, v, medium);
+        const Vec3 la = a.evaluator().inScattering(x, v, medium.sigmaS, medium.g), lb = b.evaluator().inScattering(x, v, medium.sigmaS, medium.g);
         EXPECT_EQ(la.x, lb.x) << x.x << " " << x.y << " " << x.z;
         EXPECT_GT(lb.x, 0);
     }
     // In the ball's shadow (on the line from the lamp through the ball) it darkens (by a third at
     // L = 4: the band limit spreads the shadow).
     const Vec3 shadow = kLampCentre + (Vec3(1.5, 1.5, 0) - kLampCentre) * 1.8;
-    EXPECT_LT(a.inScattering(shadow, v, medium).x, 0.8 * b.inScattering(shadow, v, medium).x);
+    EXPECT_LT(a.evaluator().inScattering(shadow, v, medium.sigmaS, medium.g).x, 0.8 * b.evaluator().inScattering(shadow, v, medium.sigmaS, medium.g).x);
 }
 
 // Two lights: each light's SRF is multiplied by the other light's OOF (never
@@ -431,11 +431,11 @@ TEST(RenderFields, OneLightOccludesAnother) {
     const Medium medium{kSigmaT, kSigmaS, 0.3};
     const Vec3 v = normalize(Vec3(0.1, 0.2, -1));
     const Vec3 below(0, -0.6, 0), beside(2.5, 1.85, 0);
-    const double sumBelow = fu.inScattering(below, v, medium).x + fl.inScattering(below, v, medium).x;
-    EXPECT_LT(fb.inScattering(below, v, medium).x, fl.inScattering(below, v, medium).x + 0.9 * fu.inScattering(below, v, medium).x);
-    EXPECT_LT(fb.inScattering(below, v, medium).x, sumBelow);
-    const double sumBeside = fu.inScattering(beside, v, medium).x + fl.inScattering(beside, v, medium).x;
-    EXPECT_NEAR(fb.inScattering(beside, v, medium).x, sumBeside, 1e-6 * sumBeside);
+    const double sumBelow = fu.evaluator().inScattering(below, v, medium.sigmaS, medium.g).x + fl.evaluator().inScattering(below, v, medium.sigmaS, medium.g).x;
+    EXPECT_LT(fb.evaluator().inScattering(below, v, medium.sigmaS, medium.g).x, fl.evaluator().inScattering(below, v, medium.sigmaS, medium.g).x + 0.9 * fu.evaluator().inScattering(below, v, medium.sigmaS, medium.g).x);
+    EXPECT_LT(fb.evaluator().inScattering(below, v, medium.sigmaS, medium.g).x, sumBelow);
+    const double sumBeside = fu.evaluator().inScattering(beside, v, medium.sigmaS, medium.g).x + fl.evaluator().inScattering(beside, v, medium.sigmaS, medium.g).x;
+    EXPECT_NEAR(fb.evaluator().inScattering(beside, v, medium.sigmaS, medium.g).x, sumBeside, 1e-6 * sumBeside);
 }
 
 } // namespace

@@ -121,7 +121,7 @@ struct FieldsRenderer::Impl {
     const scene::Scene* scene;
     const FieldSet* fields;
     detail::SceneGeometry geometry;
-    std::vector<FieldSet::Scratch> scratch; // one per worker
+    std::vector<FieldEvaluator::Scratch> scratch; // one per worker
     std::vector<PrimaryHit> hits;
     std::vector<double> pixelDepth;      // view depth of each pixel's surface (∞: none)
     std::vector<Vec3> pixelDirections;   // unit direction of each pixel's primary ray
@@ -173,7 +173,7 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
     const int width = settings.width, height = settings.height;
     const std::size_t pixelCount = std::size_t(width) * std::size_t(height);
     const int workers = detail::resolveThreadCount(settings.threads);
-    while (scratch.size() < std::size_t(workers)) scratch.emplace_back(fields);
+    while (scratch.size() < std::size_t(workers)) scratch.emplace_back(fields.evaluator());
     // About eight chunks per worker: enough to balance the load, few enough
     // that each chunk's row buffers are allocated a handful of times a frame.
     auto grainFor = [&](int rows) { return std::size_t(std::max(1, rows / (8 * workers))); };
@@ -247,7 +247,7 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
     double zNear = std::max(camera.znear(), 0.0), zFar = -1;
     {
         double supportNear = std::numeric_limits<double>::infinity(), supportFar = -1;
-        for (const FieldSet::Support& s : fields.lightSupports()) {
+        for (const FieldEvaluator::Support& s : fields.evaluator().lightSupports()) {
             const double zc = dot(s.centre - origin, forward);
             supportNear = std::min(supportNear, zc - s.radius);
             supportFar = std::max(supportFar, zc + s.radius);
@@ -306,7 +306,7 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
                         directions[std::size_t(a)] = d;
                         cosines[std::size_t(a)] = dot(d, forward);
                         inverseCosines[std::size_t(a)] = 1.0 / cosines[std::size_t(a)];
-                        fields.phaseCoefficients(d, medium.g, rhos.data() + std::size_t(a) * std::size_t(nCoeff));
+                        fields.evaluator().phaseCoefficients(d, medium.g, rhos.data() + std::size_t(a) * std::size_t(nCoeff));
                         const double zMaxHere = latticeDepth[b * std::size_t(lw) + std::size_t(a)];
                         int count = 0;
                         while (count < planes && zNear + count * dz < zMaxHere) ++count;
@@ -333,7 +333,7 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
                             ++count;
                         }
                     }
-                    fields.integrateMany(points.data(), count, rhos.data(), nCoeff, -1, scratch[std::size_t(worker)],
+                    fields.evaluator().integrateMany(points.data(), count, rhos.data(), nCoeff, -1, scratch[std::size_t(worker)],
                                          values.data(), rayOf.data());
                     pointCount.fetch_add(count, std::memory_order_relaxed);
                     for (int a = 0; a < lw; ++a) {
@@ -384,7 +384,7 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
             : order(size), pixel(size), points(size), normals(size), groupPoints(size), groupIrradiance(size),
               irradiance(size), kernels(size * std::size_t(n)), object(size) {}
     };
-    auto evaluateBatch = [&](SurfaceBatch& batch, int count, FieldSet::Scratch& s) {
+    auto evaluateBatch = [&](SurfaceBatch& batch, int count, FieldEvaluator::Scratch& s) {
         for (int q = 0; q < count; ++q) batch.order[std::size_t(q)] = q;
         std::stable_sort(batch.order.begin(), batch.order.begin() + count,
                          [&](int l, int r) { return batch.object[std::size_t(l)] < batch.object[std::size_t(r)]; });
@@ -395,10 +395,10 @@ void FieldsRenderer::Impl::frame(const RenderSettings& settings, Image& image, c
                 const int q = batch.order[std::size_t(g + size)];
                 if (batch.object[std::size_t(q)] != object) break;
                 batch.groupPoints[std::size_t(size)] = batch.points[std::size_t(q)];
-                fields.cosineCoefficients(batch.normals[std::size_t(q)],
+                fields.evaluator().cosineCoefficients(batch.normals[std::size_t(q)],
                                           batch.kernels.data() + std::size_t(size) * std::size_t(n));
             }
-            fields.integrateMany(batch.groupPoints.data(), size, batch.kernels.data(), n, int(object), s,
+            fields.evaluator().integrateMany(batch.groupPoints.data(), size, batch.kernels.data(), n, int(object), s,
                                  batch.groupIrradiance.data());
             for (int k = 0; k < size; ++k)
                 batch.irradiance[std::size_t(batch.order[std::size_t(g + k)])] = batch.groupIrradiance[std::size_t(k)];

@@ -32,6 +32,7 @@
 #include <vector>
 
 #include "haze/format/field.h"
+#include "haze/format/field_evaluator.h"
 #include "haze/format/math.h"
 #include "haze/format/sh.h"
 #include "haze/scene/scene.h"
@@ -128,8 +129,8 @@ struct NamedField {
     Field field;
 };
 
-/// The assets of one scene, matched to its objects, with the rigid motion of
-/// every object since its bake, and the per-point evaluation of DESIGN.md §5.
+/// The assets of one scene, matched to its objects and handed to
+/// haze::FieldEvaluator (format/), which evaluates them (field_evaluator.h).
 ///
 /// Matching: every object needs an OOF (`<name>.oof.vdb`), every light (an
 /// object with an emissive material) also an SRF (`<name>.srf.vdb`), where
@@ -137,9 +138,8 @@ struct NamedField {
 /// metadata.nodeName equal to the object's name (when recorded), and
 /// metadata.sourceMeshHash equal to scene::meshHash(); all assets must share
 /// one SH order. M = T_now · T_bake⁻¹ (T = worldFromObject) must be rigid.
-///
-/// After construction every const member is thread-safe; the per-point
-/// functions take a caller-owned Scratch (one per thread) and never allocate.
+/// Each object's bounds for the evaluator's occluder culling come from its
+/// mesh in the render pose.
 class FieldSet {
 public:
     struct Options {
@@ -167,83 +167,16 @@ public:
     static FieldSet fromFields(const scene::Scene& scene, std::vector<NamedField> fields,
                                const Options& options, const std::string& dir = ".");
 
-    FieldSet(FieldSet&&) noexcept;
-    FieldSet& operator=(FieldSet&&) noexcept;
-    ~FieldSet();
-
-    int order() const;
-    int coefficientCount() const { return order() * order(); }
+    /// The evaluation (objects in scene order: an object index is a scene object index).
+    const FieldEvaluator& evaluator() const { return mEvaluator; }
+    int order() const { return mEvaluator.order(); }
+    int coefficientCount() const { return mEvaluator.coefficientCount(); }
     /// Number of lights (objects with an SRF).
-    int lightCount() const;
-    /// The support of all SRFs in the render frame: for each light, its
-    /// centre and rMax (an SRF is 0 beyond rMax).
-    struct Support {
-        Vec3 centre;
-        double radius;
-    };
-    std::vector<Support> lightSupports() const;
-
-    /// Per-thread work space for the functions below (allocates once).
-    class Scratch {
-    public:
-        explicit Scratch(const FieldSet& set);
-        ~Scratch();
-        Scratch(Scratch&&) noexcept;
-        Scratch& operator=(Scratch&&) noexcept;
-
-    private:
-        friend class FieldSet;
-        struct Data;
-        std::unique_ptr<Data> mData;
-    };
-
-    /// ∫ Σ_lights S(x, ω) · Π_objects O(x, ω) · k(ω) dω, the triple product of
-    /// DESIGN.md §3 for a kernel k given by its N SH coefficients (world
-    /// frame). Each light's own OOF is not applied to its own SRF (its
-    /// self-occlusion is inside the SRF); `excludeObject` (a scene object
-    /// index, or −1) drops that object's OOF and, if it is a light, its SRF.
-    /// Several OOFs are multiplied pairwise with truncation to N first
-    /// (Zhou et al. 2005), in object order. Objects whose OOF is identically
-    /// 1 at x (beyond rMax without a far-field model) cost nothing, and so do
-    /// objects that cannot lie between x and any light whose SRF reaches x
-    /// (bounds separated from the hull of x and the light, or disjoint cones
-    /// of directions toward their bounding spheres, or wholly beyond the
-    /// light): there O = 1 wherever S ≠ 0, so skipping them is exact, and it
-    /// drops the darkening the plain product gives an object behind a light.
-    /// An SRF whose channels are one colour times one field is evaluated once.
-    /// The result may be slightly negative from SH ringing; callers clamp.
-    Vec3 integrate(const Vec3& x, const float* kernel, int excludeObject, Scratch& scratch) const;
-
-    /// integrate() at many points, the renderer's hot loop: out[p] =
-    /// integrate(points[p], kernels + p·kernelStride, excludeObject, scratch)
-    /// for p < count (kernelStride 0: one kernel for every point). Runs in
-    /// single precision, 16 points per SIMD pass (sparse Gaunt plan,
-    /// sh_plan.h), without allocating; integrate() is this with count 1, so
-    /// the two agree exactly and a point's result never depends on the
-    /// other points of the call. With `kernelOf`, point p's kernel is
-    /// kernels + kernelOf[p]·kernelStride instead (points sharing kernels,
-    /// e.g. the planes of one ray, need not copy them).
-    void integrateMany(const Vec3* points, int count, const float* kernels, int kernelStride, int excludeObject,
-                       Scratch& scratch, Vec3* out, const int* kernelOf = nullptr) const;
-
-    /// Henyey–Greenstein phase coefficients for view direction v (unit,
-    /// camera → x): ρ_lm = g^l · y_lm(v) (DESIGN.md §3), N floats.
-    void phaseCoefficients(const Vec3& viewDirection, double g, float* out) const;
-    /// Clamped-cosine coefficients max(0, ω·n) about the unit normal n.
-    void cosineCoefficients(const Vec3& normal, float* out) const;
-
-    /// In-scattered radiance L_in(x, v) = σs · Σ_lights ∫ S·ΠO·ρ(ω·v) dω of
-    /// DESIGN.md §2 (paper eq. (1), inner integral), clamped at 0.
-    /// Convenience for tests: allocates its scratch.
-    Vec3 inScattering(const Vec3& x, const Vec3& viewDirection, const Medium& medium) const;
-    /// Irradiance ∫ L(x, ω) max(0, ω·n) dω from the fields, excluding
-    /// `excludeObject` as in integrate(), clamped at 0. Allocates its scratch.
-    Vec3 irradiance(const Vec3& x, const Vec3& normal, int excludeObject) const;
+    int lightCount() const { return mEvaluator.lightCount(); }
 
 private:
-    struct Impl;
-    explicit FieldSet(std::unique_ptr<Impl> impl);
-    std::unique_ptr<Impl> mImpl;
+    explicit FieldSet(FieldEvaluator evaluator);
+    FieldEvaluator mEvaluator;
 };
 
 /// Renders `scene` from the camera of `settings`. The fields method reads the

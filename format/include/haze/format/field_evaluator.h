@@ -1,0 +1,157 @@
+#pragma once
+/// \file field_evaluator.h
+/// The fields method's per-point evaluation, for any runtime that reads the
+/// assets: the fields of one scene placed in the render frame, interpolated
+/// (format/SPEC.md §5), rotated where an object moved since its bake,
+/// multiplied and integrated against a zonal kernel: the in-scatter of the
+/// paper's eq. (1) as SH triple products (Zhou et al. 2005).
+///
+/// Field::evaluate() (field.h) is the normative scalar reference in double
+/// precision; this is its batched single-precision form, 16 points per SIMD
+/// pass at the ISA level isa.h picks, and the tests bound the difference.
+///
+/// Frames: points, directions and poses are in the render frame (the world
+/// frame now); each field lives in the world frame of its bake pose
+/// (haze:world_from_object), and M = worldFromObject_now · worldFromObject_bake⁻¹
+/// maps one to the other (rigid motions only).
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "haze/format/field.h"
+#include "haze/format/math.h"
+
+namespace haze {
+
+/// Bounds of an object in the render frame, for the occluder culling: a box
+/// and a sphere that both contain it.
+struct ObjectBounds {
+    Vec3 boxMin, boxMax;
+    Vec3 sphereCentre;
+    double sphereRadius = 0;
+};
+
+/// The bounds of a point set (e.g. an object's world-space vertices): its
+/// box widened by a float-rounding margin and the sphere about the box's
+/// centre through the farthest point, widened the same way.
+ObjectBounds boundsOfPoints(const std::vector<Vec3>& points);
+
+/// The fields of a scene in the render frame, evaluated in batches.
+///
+/// Each light's own OOF is not applied to its own SRF (its self-occlusion is
+/// inside the SRF). Several OOFs are multiplied pairwise with truncation to
+/// N = L² after each factor (Zhou et al. 2005), in object order. Objects
+/// whose OOF is identically 1 at x (beyond rMax without a far-field model)
+/// cost nothing, and so do objects that cannot lie between x and any light
+/// whose SRF reaches x (bounds separated from the hull of x and the light,
+/// disjoint cones of directions toward their bounding spheres, or wholly
+/// beyond the light): there O = 1 wherever S ≠ 0, so skipping them is exact,
+/// and it drops the darkening the paper's plain product gives an object
+/// behind a light. Each light sees the product of the other objects' OOFs,
+/// formed as prefix × suffix products of the lights' OOFs (O(m) products for
+/// m lights). An SRF whose channels are one colour times one field
+/// (haze:srf_colour, or an RGB SRF that is so to float rounding) is
+/// interpolated once.
+///
+/// After construction every const member is thread-safe; the per-point
+/// functions take a caller-owned Scratch (one per thread) and never allocate.
+class FieldEvaluator {
+    struct Impl;
+    struct LaneBlock; // the stages of one 16-point pass
+
+public:
+    /// One object of the scene.
+    struct Object {
+        std::string name;         ///< unique; named in messages
+        Field oof;                ///< its OOF (every object occludes)
+        std::string oofLabel;     ///< where the OOF came from (a path), for messages
+        std::optional<Field> srf; ///< its SRF, when it is a light
+        std::string srfLabel;
+        Affine worldFromObject;   ///< the object's pose in the render frame now
+        /// Its bounds in the render frame now; default: the sphere of the
+        /// OOF's layout (centre, boundingRadius) moved to the render pose.
+        std::optional<ObjectBounds> bounds;
+    };
+
+    /// Takes the fields over. Throws haze::Error naming the label and the
+    /// object for an invalid field (validate()), a singular bake transform,
+    /// a non-rigid motion, a wrong kind, or mixed SH orders:
+    ///   `<label>: object "X" moved non-rigidly since the bake (scale/shear); rebake it`
+    ///   `<label>: SH order L = 4 differs from <label> (L = 3); bake every asset with one order`
+    explicit FieldEvaluator(std::vector<Object> objects);
+    FieldEvaluator(FieldEvaluator&&) noexcept;
+    FieldEvaluator& operator=(FieldEvaluator&&) noexcept;
+    ~FieldEvaluator();
+
+    int order() const;
+    int coefficientCount() const { return order() * order(); }
+    int objectCount() const;
+    /// Number of lights (objects with an SRF).
+    int lightCount() const;
+    /// Bytes of coefficients held (the fields plus the scalar copies of
+    /// one-colour RGB SRFs).
+    std::uint64_t coefficientBytes() const;
+
+    /// The support of every SRF in the render frame: centre and rMax (an SRF
+    /// is 0 beyond rMax), in object order.
+    struct Support {
+        Vec3 centre;
+        double radius;
+    };
+    std::vector<Support> lightSupports() const;
+
+    /// Per-thread work space for the functions below (allocates once).
+    class Scratch {
+    public:
+        explicit Scratch(const FieldEvaluator& evaluator);
+        ~Scratch();
+        Scratch(Scratch&&) noexcept;
+        Scratch& operator=(Scratch&&) noexcept;
+
+    private:
+        friend class FieldEvaluator;
+        friend struct FieldEvaluator::LaneBlock;
+        struct Data;
+        std::unique_ptr<Data> mData;
+    };
+
+    /// ∫ Σ_lights S(x, ω) · Π_objects O(x, ω) · k(ω) dω for a kernel k given
+    /// by its N SH coefficients (render frame); `excludeObject` (an object
+    /// index, or −1) drops that object's OOF and, if it is a light, its SRF.
+    /// May be slightly negative from SH ringing; callers clamp.
+    Vec3 integrate(const Vec3& x, const float* kernel, int excludeObject, Scratch& scratch) const;
+
+    /// integrate() at many points: out[p] = integrate(points[p], kernels +
+    /// p·kernelStride, excludeObject, scratch) for p < count (kernelStride 0:
+    /// one kernel for every point; with `kernelOf`, point p's kernel is
+    /// kernels + kernelOf[p]·kernelStride). Single precision, 16 points per
+    /// SIMD pass; integrate() is this with count 1, so the two agree exactly
+    /// and a point's result never depends on the other points of the call.
+    void integrateMany(const Vec3* points, int count, const float* kernels, int kernelStride, int excludeObject,
+                       Scratch& scratch, Vec3* out, const int* kernelOf = nullptr) const;
+
+    /// Henyey–Greenstein phase coefficients for view direction v (unit,
+    /// camera → x): ρ_lm = g^l · y_lm(v) (HG is zonal about v), N floats.
+    void phaseCoefficients(const Vec3& viewDirection, double g, float* out) const;
+    /// Clamped-cosine coefficients of max(0, ω·n) about the unit normal n.
+    void cosineCoefficients(const Vec3& normal, float* out) const;
+
+    /// The in-scattered radiance L_in(x, v) = σs · Σ_lights ∫ S·ΠO·ρ_g(ω·v) dω
+    /// (the inner integral of the paper's eq. (1)), clamped at 0, at `count`
+    /// points with their unit view directions.
+    void inScatteringMany(const Vec3* points, const Vec3* viewDirections, int count, double sigmaS, double g,
+                          Scratch& scratch, Vec3* out) const;
+    /// One point of inScatteringMany (allocates its scratch).
+    Vec3 inScattering(const Vec3& x, const Vec3& viewDirection, double sigmaS, double g) const;
+    /// Irradiance ∫ L(x, ω) max(0, ω·n) dω from the fields, excluding
+    /// `excludeObject` as in integrate(), clamped at 0 (allocates its scratch).
+    Vec3 irradiance(const Vec3& x, const Vec3& normal, int excludeObject) const;
+
+private:
+    std::unique_ptr<Impl> mImpl;
+};
+
+} // namespace haze
