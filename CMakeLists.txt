@@ -21,6 +21,8 @@ include(HazeWarnings)
 add_subdirectory(format)
 add_subdirectory(baker)
 add_subdirectory(viewer)
+# A runtime's view: a program that links haze::format alone.
+add_subdirectory(examples/runtime)
 
 if(HAZE_BUILD_TESTS)
   enable_testing()

@@ -49,6 +49,12 @@ foreach(t haze_format_tests haze_baker_tests haze_viewer_tests)
   endif()
 endforeach()
 
+# The runtime example links haze::format alone; the viewer tests compare it with FieldSet.
+if(TARGET haze_viewer_tests AND TARGET haze-runtime-example)
+  target_compile_definitions(haze_viewer_tests PRIVATE HAZE_RUNTIME_EXAMPLE_EXE="$<TARGET_FILE:haze-runtime-example>")
+  add_dependencies(haze_viewer_tests haze-runtime-example)
+endif()
+
 # libFuzzer targets (clang only; the `fuzz` preset, .ci/fuzz).
 option(HAZE_BUILD_FUZZERS "Build the libFuzzer targets in tests/fuzz (needs clang)" OFF)
 if(HAZE_BUILD_FUZZERS)

@@ -59,6 +59,9 @@ const std::vector<Rule> kRules = {
     {"Imath/", {"viewer/src/"}},
     {"Imf", {"viewer/src/"}},
     {"png.h", {"viewer/src/"}},
+    {"openssl/", {"format/src/hash.cpp"}},
+    {"sleef.h", {"format/src/kernels/"}},
+    {"immintrin.h", {"format/src/kernels/"}},
 };
 
 TEST(Layering, ThirdPartyHeadersStayInTheirModule) {
