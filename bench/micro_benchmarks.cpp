@@ -5,6 +5,7 @@
 
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <optional>
@@ -12,6 +13,7 @@
 #include <vector>
 
 #include "haze/format/field.h"
+#include "haze/format/isa.h"
 #include "haze/format/sh.h"
 #include "haze/format/sh_plan.h"
 #include "haze/view/render.h"
@@ -198,6 +200,36 @@ void FieldSetIntegrateMany(benchmark::State& state) {
     state.SetLabel("1 light, 1 occluder, 32 points per call");
 }
 BENCHMARK(FieldSetIntegrateMany);
+
+// integrateMany at each ISA level the CPU runs (isa.h): the cost of each
+// compiled kernel set on this machine.
+void FieldEvaluatorIntegrateManyAtLevel(benchmark::State& state) {
+    const IsaLevel level = IsaLevel(state.range(0));
+    const std::vector<IsaLevel> supported = supportedIsaLevels();
+    if (std::find(supported.begin(), supported.end(), level) == supported.end()) {
+        state.SkipWithError("this CPU cannot run the level");
+        return;
+    }
+    const IsaLevel saved = activeIsaLevel();
+    setIsaLevel(level);
+    static BakedGrid grid(1, 1);
+    const FieldEvaluator& evaluator = grid.fields->evaluator();
+    FieldEvaluator::Scratch scratch(evaluator);
+    const std::vector<Vec3> points = latticeLikePoints(4096);
+    std::vector<Vec3> out(32);
+    float rho[kN];
+    evaluator.phaseCoefficients(normalize(Vec3(0.1, -0.3, -1)), 0.3, rho);
+    std::size_t i = 0;
+    for (auto _ : state) {
+        evaluator.integrateMany(points.data() + (i & 4064), 32, rho, 0, -1, scratch, out.data());
+        i += 32;
+        benchmark::DoNotOptimize(out.data());
+    }
+    state.SetItemsProcessed(state.iterations() * 32);
+    state.SetLabel(std::string(toString(level)) + ": 1 light, 1 occluder, 32 points per call");
+    setIsaLevel(saved);
+}
+BENCHMARK(FieldEvaluatorIntegrateManyAtLevel)->Arg(int(IsaLevel::Baseline))->Arg(int(IsaLevel::X86_64_V3))->Arg(int(IsaLevel::X86_64_V4));
 
 // One shell (32 × 32 samples, L = 4) of an OOF bake of a 0.25 m box seen from
 // 1 m, at `rays` rays per sample, on one thread.
