@@ -6,3 +6,5 @@ add_library(haze::format ALIAS haze_format)
 target_include_directories(haze_format PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(haze_format PRIVATE OpenVDB::openvdb Threads::Threads)
 haze_target_defaults(haze_format)
+# The lobe kernels' cubature loops vectorise only when sqrt need not set errno.
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/light_integral.cpp PROPERTIES COMPILE_OPTIONS "-fno-math-errno")
