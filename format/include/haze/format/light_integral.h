@@ -166,8 +166,9 @@ constexpr std::array<double, 2> kCubatureRatio = {0.5, 1.0};
 constexpr double kNearPeak = 2.0;
 /// Most vertices of a light polygon.
 constexpr int kMaxLightVertices = 8;
-/// Most vertices of a spherical polygon (light polygons clipped by occluders).
-constexpr int kMaxSphericalVertices = 64;
+/// Most vertices of a spherical polygon: a light polygon (≤ 8) clipped by up to
+/// kMaxClipDepth = 3 silhouettes of ≤ 32 edges each (occluder_clip.h) has ≤ 104.
+constexpr int kMaxSphericalVertices = 128;
 
 /// The HG phase p_g(μ) (sr⁻¹). |g| < 1.
 double hgPhase(double g, double mu);
