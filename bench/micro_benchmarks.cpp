@@ -1,6 +1,7 @@
 // Google Benchmark micro-benchmarks of the per-point and per-sample kernels
 // (bench/README.md): SH evaluation, the Gaunt product and triple product,
-// field interpolation, the renderer's per-point evaluation, one shell's bake.
+// field interpolation, the renderer's per-point evaluation, one shell's bake, the
+// lobe and irradiance integrals over light proxies and their occluder clipping.
 // Run: build/release/bench/haze_bench [--benchmark_filter=REGEX]
 
 #include <benchmark/benchmark.h>
@@ -12,6 +13,8 @@
 #include <vector>
 
 #include "haze/format/field.h"
+#include "haze/format/light_integral.h"
+#include "haze/format/occluder_clip.h"
 #include "haze/format/sh.h"
 #include "haze/format/sh_plan.h"
 #include "haze/view/render.h"
@@ -235,6 +238,133 @@ void BakeOneShell(benchmark::State& state) {
     state.SetLabel("items = rays");
 }
 BENCHMARK(BakeOneShell)->Arg(256)->Arg(2048)->Unit(benchmark::kMillisecond);
+
+
+// The lobe integrals over light proxies (light_integral.h, occluder_clip.h),
+// float kernels at g = 0.9, per call. A 1 m quad light 2 m above the points;
+// the argument picks where the points and views are, so that each evaluation
+// regime is timed: 0 a mix (points in a 3 m box, random views), 1 views at the
+// light (edge tables), 2 views away from it (cubature), 3 points 30 m away
+// (the 1-point guard).
+struct LobeCases {
+    std::vector<lobe::Vec3f> x, v;
+};
+LobeCases lobeCases(int regime, unsigned seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> u(-1, 1);
+    LobeCases c;
+    for (int i = 0; i < 1024; ++i) {
+        lobe::Vec3f x(1.5f * u(rng), 1.5f * u(rng), 1.5f * u(rng) - 1);
+        if (regime == 3) x = x + lobe::Vec3f(0, 0, -30);
+        lobe::Vec3f v = lobe::normalize(lobe::Vec3f(u(rng), u(rng), u(rng)));
+        const lobe::Vec3f toLight = lobe::normalize(lobe::Vec3f(0, 0, 2) - x);
+        if (regime == 1) v = lobe::normalize(toLight + v * 0.1f);
+        if (regime == 2) v = lobe::normalize(v - toLight * (1.5f + lobe::dot(v, toLight)));
+        c.x.push_back(x);
+        c.v.push_back(v);
+    }
+    return c;
+}
+const char* lobeRegimeLabel(int regime) {
+    static const char* labels[] = {"mixed", "views at the light (edge tables)", "views away (cubature)",
+                                   "30 m away (guard)"};
+    return labels[regime];
+}
+lobe::LightPolygonF benchQuad() {
+    const std::vector<Vec3> quad = {{-0.5, -0.5, 2}, {-0.5, 0.5, 2}, {0.5, 0.5, 2}, {0.5, -0.5, 2}};
+    return lobe::toFloat(lobe::makeLightPolygon(quad, false, "bench quad"));
+}
+
+void LobePolygonQuad(benchmark::State& state) {
+    const int regime = int(state.range(0));
+    const LobeCases c = lobeCases(regime, 5);
+    const lobe::LightPolygonF light = benchQuad();
+    const lobe::HgEdgeTable& table = lobe::HgEdgeTable::get(0.9);
+    std::size_t i = 0;
+    for (auto _ : state) {
+        const lobe::LobeF l = lobe::polygonLobe(light, c.x[i & 1023], c.v[i & 1023], table);
+        ++i;
+        benchmark::DoNotOptimize(l);
+    }
+    state.SetItemsProcessed(state.iterations());
+    state.SetLabel(lobeRegimeLabel(regime));
+}
+BENCHMARK(LobePolygonQuad)->Arg(0)->Arg(1)->Arg(2)->Arg(3);
+
+void LobeSphere(benchmark::State& state) {
+    const int regime = int(state.range(0));
+    const LobeCases c = lobeCases(regime, 6);
+    const lobe::HgCapTable& table = lobe::HgCapTable::get(0.9);
+    std::size_t i = 0;
+    for (auto _ : state) {
+        const lobe::LobeF l = lobe::sphereLobe(lobe::Vec3f(0, 0, 2), 0.5f, c.x[i & 1023], c.v[i & 1023], table);
+        ++i;
+        benchmark::DoNotOptimize(l);
+    }
+    state.SetItemsProcessed(state.iterations());
+    state.SetLabel(lobeRegimeLabel(regime));
+}
+BENCHMARK(LobeSphere)->Arg(0)->Arg(3);
+
+void LambertQuad(benchmark::State& state) {
+    const LobeCases c = lobeCases(0, 7);
+    const lobe::LightPolygonF light = benchQuad();
+    std::size_t i = 0;
+    for (auto _ : state) {
+        const float e = lobe::polygonIrradiance(light, c.x[i & 1023], c.v[i & 1023]);
+        ++i;
+        benchmark::DoNotOptimize(e);
+    }
+    state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(LambertQuad);
+
+// The shadowed lobe of the quad with one box (0.4 × 0.4 × 0.1 m at 1 m):
+// argument 0: points below the box whose cone test passes (the clip is paid),
+// 1: points between the box and the light, where it fails (the cone test
+// alone), both with views at the light.
+void LobeClipOneBox(benchmark::State& state) {
+    const bool overlapping = state.range(0) == 0;
+    const std::vector<Vec3> quad = {{-0.5, -0.5, 2}, {-0.5, 0.5, 2}, {0.5, 0.5, 2}, {0.5, -0.5, 2}};
+    const lobe::LightPolygon lightD = lobe::makeLightPolygon(quad, false, "bench quad");
+    const std::vector<lobe::ConvexPolytope> box = {lobe::makeBox({0.1, 0, 1}, Mat3::identity(), {0.2, 0.2, 0.05}, "box")};
+    const lobe::LightOccludersF occluders = lobe::toFloat(lobe::prepareOccluders(lightD, box, {}, "bench"));
+    const lobe::LightPolygonF light = lobe::toFloat(lightD);
+    const lobe::HgEdgeTable& table = lobe::HgEdgeTable::get(0.9);
+    std::mt19937 rng(8);
+    std::uniform_real_distribution<float> u(-1, 1);
+    LobeCases c;
+    while (c.x.size() < 1024) { // below the box (its cone overlaps the light's) or above it (not)
+        const lobe::Vec3f x(0.8f * u(rng), 0.8f * u(rng), overlapping ? 0.5f * u(rng) : 1.55f + 0.3f * u(rng));
+        if (lobe::coneOverlap(light, occluders.front[0], x) != overlapping) continue;
+        c.x.push_back(x);
+        c.v.push_back(lobe::normalize(lobe::normalize(lobe::Vec3f(0, 0, 2) - x) + lobe::Vec3f(u(rng), u(rng), u(rng)) * 0.1f));
+    }
+    std::size_t i = 0;
+    for (auto _ : state) {
+        const lobe::ShadowedF s = lobe::visibleLobe(light, occluders, c.x[i & 1023], c.v[i & 1023], table, nullptr);
+        ++i;
+        benchmark::DoNotOptimize(s);
+    }
+    state.SetItemsProcessed(state.iterations());
+    state.SetLabel(overlapping ? "cone test passes: clip + 2 lobes" : "cone test fails: 1 lobe");
+}
+BENCHMARK(LobeClipOneBox)->Arg(0)->Arg(1);
+
+void HgTableBuild(benchmark::State& state) {
+    const bool cap = state.range(0) == 1;
+    for (auto _ : state) {
+        if (cap) {
+            const lobe::HgCapTable t(0.9);
+            benchmark::DoNotOptimize(&t);
+        } else {
+            const lobe::HgEdgeTable t(0.9);
+            benchmark::DoNotOptimize(&t);
+        }
+    }
+    state.SetLabel(cap ? "HgCapTable g = 0.9" : "HgEdgeTable g = 0.9");
+}
+BENCHMARK(HgTableBuild)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 } // namespace
 

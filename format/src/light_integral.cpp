@@ -27,7 +27,8 @@ std::string formatNumber(double v) {
 }
 
 void checkG(double g, const char* context) {
-    if (!(std::abs(g) < 1)) throw Error(std::string(context) + ": g = " + formatNumber(g) + " out of range (-1, 1)");
+    if (!(std::abs(g) < 1))
+        throw Error(std::string(context) + ": g = " + formatNumber(g) + " out of range (-1, 1)");
 }
 
 void checkTableG(double g, const char* context) {
@@ -53,34 +54,34 @@ inline double farKernelOmm(double g, double oneMinusMu) {
 }
 
 // ---- Adaptive Gauss–Kronrod (7–15) on [a, b]. ----
-constexpr std::array<double, 8> kKronrodX = {0.991455371120812639, 0.949107912342758525, 0.864864423359769073,
-                                             0.741531185599394440, 0.586087235467691130, 0.405845151377397167,
-                                             0.207784955007898468, 0.0};
+constexpr std::array<double, 8> kKronrodX = {
+    0.991455371120812639, 0.949107912342758525, 0.864864423359769073, 0.741531185599394440,
+    0.586087235467691130, 0.405845151377397167, 0.207784955007898468, 0.0};
 constexpr std::array<double, 8> kKronrodW = {0.022935322010529225, 0.063092092629978553, 0.104790010322250184,
                                              0.140653259715525919, 0.169004726639267903, 0.190350578064785410,
                                              0.204432940075298892, 0.209482141084727828};
 constexpr std::array<double, 4> kGaussW = {0.129484966168869693, 0.279705391489276668, 0.381830050505118945,
                                            0.417959183673469388};
 
-template <class F>
-void kronrod(const F& f, double a, double b, double& value, double& error) {
+template <class F> void kronrod(const F& f, double a, double b, double& value, double& error) {
     const double half = (b - a) / 2, mid = (a + b) / 2;
     double k = kKronrodW[7] * f(mid), gsum = kGaussW[3] * f(mid);
     for (int i = 0; i < 7; ++i) {
         const double dx = half * kKronrodX[std::size_t(i)];
         const double s = f(mid - dx) + f(mid + dx);
         k += kKronrodW[std::size_t(i)] * s;
-        if (i % 2 == 1) gsum += kGaussW[std::size_t(i / 2)] * s;
+        if (i % 2 == 1)
+            gsum += kGaussW[std::size_t(i / 2)] * s;
     }
     value = k * half;
     error = std::abs((k - gsum) * half);
 }
 
-template <class F>
-double adaptive(const F& f, double a, double b, double tolerance, int depth) {
+template <class F> double adaptive(const F& f, double a, double b, double tolerance, int depth) {
     double value, error;
     kronrod(f, a, b, value, error);
-    if (error <= tolerance || depth <= 0 || b - a < 1e-14) return value;
+    if (error <= tolerance || depth <= 0 || b - a < 1e-14)
+        return value;
     const double mid = (a + b) / 2;
     return adaptive(f, a, mid, tolerance / 2, depth - 1) + adaptive(f, mid, b, tolerance / 2, depth - 1);
 }
@@ -91,22 +92,27 @@ double adaptive(const F& f, double a, double b, double tolerance, int depth) {
 template <class F>
 double integrateNear(const F& f, double a, double b, double peak, double width, double tolerance) {
     std::vector<double> points{a, b};
-    if (peak > a && peak < b) points.push_back(peak);
+    if (peak > a && peak < b)
+        points.push_back(peak);
     for (double h = width; h < 8 * kPi; h *= 2) {
-        if (peak - h > a && peak - h < b) points.push_back(peak - h);
-        if (peak + h > a && peak + h < b) points.push_back(peak + h);
+        if (peak - h > a && peak - h < b)
+            points.push_back(peak - h);
+        if (peak + h > a && peak + h < b)
+            points.push_back(peak + h);
     }
     std::sort(points.begin(), points.end());
     double sum = 0;
     const double pieceTolerance = tolerance / double(points.size());
     for (std::size_t i = 0; i + 1 < points.size(); ++i)
-        if (points[i + 1] > points[i]) sum += adaptive(f, points[i], points[i + 1], pieceTolerance, 40);
+        if (points[i + 1] > points[i])
+            sum += adaptive(f, points[i], points[i + 1], pieceTolerance, 40);
     return sum;
 }
 
 // ∫_{t0}^{t1} w(√(1−c²) cos τ) dτ by quadrature (t0 ≤ t1, any range).
 double edgeArcExact(double g, double c, double t0, double t1) {
-    if (!(t1 > t0) || g == 0) return 0;
+    if (!(t1 > t0) || g == 0)
+        return 0;
     const double cc = std::min(1.0, c * c);
     const double s = std::sqrt(1 - cc);
     const double ommBase = cc / (1 + s); // 1 − s without cancellation
@@ -121,7 +127,8 @@ double edgeArcExact(double g, double c, double t0, double t1) {
     const double tolerance = 1e-15 * (1 + std::abs(g) / ((1 - std::abs(g)) * (1 - std::abs(g))));
     std::vector<double> cuts{t0};
     for (double k = std::ceil((t0 - centre) / kTwoPi); centre + k * kTwoPi < t1; ++k)
-        if (centre + k * kTwoPi > t0) cuts.push_back(centre + k * kTwoPi);
+        if (centre + k * kTwoPi > t0)
+            cuts.push_back(centre + k * kTwoPi);
     cuts.push_back(t1);
     double sum = 0;
     for (std::size_t i = 0; i + 1 < cuts.size(); ++i) {
@@ -150,11 +157,14 @@ float hgPhase(float g, float mu) {
     return (1 - g * g) / (4 * std::numbers::pi_v<float> * q * std::sqrt(q));
 }
 
-double hgEdgeKernel(double g, double mu) { return edgeKernelOmm(g, 1 - mu); }
+double hgEdgeKernel(double g, double mu) {
+    return edgeKernelOmm(g, 1 - mu);
+}
 
 double hgEdgePrimitiveExact(double g, double c, double t) {
     checkG(g, "lobe::hgEdgePrimitiveExact");
-    if (t < 0) return -hgEdgePrimitiveExact(g, c, -t);
+    if (t < 0)
+        return -hgEdgePrimitiveExact(g, c, -t);
     return edgeArcExact(g, c, 0, t);
 }
 
@@ -180,7 +190,6 @@ float fastAtan2(float y, float x) {
     return std::copysign(r, y);
 }
 
-
 // ---------------------------------------------------------------------------
 // Table axes: nodes at the floats whose bit patterns step by 2^shift from the
 // offset's, i.e. 2^(23−shift) nodes per binade of value + offset: geometric
@@ -203,7 +212,8 @@ Axis makeAxis(double offset, double maxValue, int nodesPerBinadeLog2, std::vecto
         const float y = std::bit_cast<float>(a.base + (j << a.shift));
         const double value = double(y) - double(a.offset);
         nodes.push_back(value);
-        if (value >= maxValue) break;
+        if (value >= maxValue)
+            break;
     }
     a.count = int(nodes.size());
     return a;
@@ -237,10 +247,12 @@ constexpr std::array<double, 8> kGl8W = {0.101228536290376259, 0.222381034453374
                                          0.222381034453374471, 0.101228536290376259};
 
 template <std::size_t N, class F>
-double gaussLegendre(const std::array<double, N>& x, const std::array<double, N>& w, const F& f, double a, double b) {
+double gaussLegendre(const std::array<double, N>& x, const std::array<double, N>& w, const F& f, double a,
+                     double b) {
     const double half = (b - a) / 2, mid = (a + b) / 2;
     double sum = 0;
-    for (std::size_t i = 0; i < N; ++i) sum += w[i] * f(mid + half * x[i]);
+    for (std::size_t i = 0; i < N; ++i)
+        sum += w[i] * f(mid + half * x[i]);
     return sum * half;
 }
 
@@ -283,7 +295,8 @@ double capIntegral(double g, double alpha, double gamma, bool exact) {
     const double ommBase = 2 * sd * sd; // 1 − cos(α − γ)
     const double halfOmega = std::sin(alpha / 2);
     const double isotropic = halfOmega * halfOmega; // (1 − cos α)/2
-    if (g == 0) return isotropic;
+    if (g == 0)
+        return isotropic;
     const double spread = std::sqrt(std::max(sa * sg, 1e-12));
     const double width =
         std::clamp(std::max(std::abs(gamma - alpha), 1 - std::abs(g)) / (8 * spread), 1e-12, kPi / 8);
@@ -300,9 +313,11 @@ double capIntegral(double g, double alpha, double gamma, bool exact) {
         const int levels = std::min(DyadicRule::kLevels - 1, int(std::ceil(std::log2(kPi / width))));
         auto add = [&](const std::array<DyadicRule::Node, 8>& nodes) {
             for (const DyadicRule::Node& n : nodes)
-                sum += n.weight * edgeKernelOmm(g, ommBase + 2 * sa * sg * n.h2) * (sa * cg - ca * sg * n.cosPsi);
+                sum += n.weight * edgeKernelOmm(g, ommBase + 2 * sa * sg * n.h2) *
+                       (sa * cg - ca * sg * n.cosPsi);
         };
-        for (int j = 0; j < levels; ++j) add(rule.outer[std::size_t(j)]);
+        for (int j = 0; j < levels; ++j)
+            add(rule.outer[std::size_t(j)]);
         add(rule.inner[std::size_t(levels)]);
     }
     return isotropic + 2 * sa * sum;
@@ -323,7 +338,9 @@ double capAverage(double g, double alpha, double gamma, bool exact) {
     return capIntegral(g, alpha, gamma, exact) / (4 * kPi * h * h);
 }
 
-std::uint64_t cacheKey(double g) { return std::bit_cast<std::uint64_t>(g == 0 ? 0.0 : g); }
+std::uint64_t cacheKey(double g) {
+    return std::bit_cast<std::uint64_t>(g == 0 ? 0.0 : g);
+}
 
 } // namespace
 
@@ -357,9 +374,11 @@ HgEdgeTable::HgEdgeTable(double g) : mG(g), mSingularity(g == 0 ? 1e300 : std::l
             const double a = mTNodes[j], b = mTNodes[j + 1];
             if (a < kPi && b >= kPi) {
                 piCell = j;
-                if (ag > 0) mAtPi[i] = float(sum + gaussLegendre(kGl4X, kGl4W, near, a, kPi));
+                if (ag > 0)
+                    mAtPi[i] = float(sum + gaussLegendre(kGl4X, kGl4W, near, a, kPi));
             }
-            if (ag > 0) sum += gaussLegendre(kGl4X, kGl4W, near, a, b);
+            if (ag > 0)
+                sum += gaussLegendre(kGl4X, kGl4W, near, a, b);
             row[j + 1] = float(sum);
         }
         // W(t) = ∫_π^t w_F, accumulated outward from π so that rows near the
@@ -381,7 +400,8 @@ const HgEdgeTable& HgEdgeTable::get(double g) {
     static std::map<std::uint64_t, std::unique_ptr<HgEdgeTable>> tables;
     const std::lock_guard<std::mutex> lock(mutex);
     std::unique_ptr<HgEdgeTable>& slot = tables[cacheKey(g)];
-    if (!slot) slot = std::make_unique<HgEdgeTable>(g);
+    if (!slot)
+        slot = std::make_unique<HgEdgeTable>(g);
     return *slot;
 }
 
@@ -434,8 +454,10 @@ float HgEdgeTable::primitiveAtPi(float c) const {
 }
 
 float HgEdgeTable::primitiveExtended(float c, float t) const {
-    if (t < 0) return -primitive(c, -t);
-    if (t > std::numbers::pi_v<float>) return 2 * primitiveAtPi(c) - primitive(c, 2 * std::numbers::pi_v<float> - t);
+    if (t < 0)
+        return -primitive(c, -t);
+    if (t > std::numbers::pi_v<float>)
+        return 2 * primitiveAtPi(c) - primitive(c, 2 * std::numbers::pi_v<float> - t);
     return primitive(c, t);
 }
 
@@ -448,7 +470,8 @@ HgCapTable::HgCapTable(double g) : mG(g), mSingularity(g == 0 ? 1e300 : std::log
     mUPos = makeAxis(sigma / 4, kPi, kCapUBits, pos);
     mUNeg = makeAxis(sigma / 4, kPi / 2, kCapUBits, neg);
     mUNodes.clear();
-    for (std::size_t k = neg.size(); k-- > 1;) mUNodes.push_back(-neg[k]);
+    for (std::size_t k = neg.size(); k-- > 1;)
+        mUNodes.push_back(-neg[k]);
     mUZero = int(mUNodes.size());
     mUNodes.insert(mUNodes.end(), pos.begin(), pos.end());
     const std::size_t na = mANodes.size(), nu = mUNodes.size();
@@ -457,7 +480,8 @@ HgCapTable::HgCapTable(double g) : mG(g), mSingularity(g == 0 ? 1e300 : std::log
         const double alpha = mANodes[i];
         for (std::size_t j = 0; j < nu; ++j) {
             double gamma = std::abs(alpha + mUNodes[j]); // P̄ is even in γ and 2π-periodic
-            if (gamma > kPi) gamma = 2 * kPi - gamma;
+            if (gamma > kPi)
+                gamma = 2 * kPi - gamma;
             mValues[i * nu + j] = float(capAverage(ag, alpha, gamma, false));
         }
     }
@@ -469,7 +493,8 @@ const HgCapTable& HgCapTable::get(double g) {
     static std::map<std::uint64_t, std::unique_ptr<HgCapTable>> tables;
     const std::lock_guard<std::mutex> lock(mutex);
     std::unique_ptr<HgCapTable>& slot = tables[cacheKey(g)];
-    if (!slot) slot = std::make_unique<HgCapTable>(g);
+    if (!slot)
+        slot = std::make_unique<HgCapTable>(g);
     return *slot;
 }
 
@@ -515,7 +540,6 @@ double hgCapAverageExact(double g, double alpha, double gamma) {
     return capAverage(g, alpha, gamma, true);
 }
 
-
 // ---------------------------------------------------------------------------
 // Light polygons.
 
@@ -530,7 +554,8 @@ LightPolygon makeLightPolygon(std::span<const Vec3> vertices, bool twoSided, std
             throw Error(where + ": light polygon has a non-finite vertex");
     // Newell's area vector: its direction is the front normal of the given order.
     Vec3 areaVector;
-    for (int i = 0; i < n; ++i) areaVector += cross(vertices[std::size_t(i)], vertices[std::size_t((i + 1) % n)]);
+    for (int i = 0; i < n; ++i)
+        areaVector += cross(vertices[std::size_t(i)], vertices[std::size_t((i + 1) % n)]);
     areaVector *= 0.5;
     const double area = length(areaVector);
     double size = 0;
@@ -540,7 +565,8 @@ LightPolygon makeLightPolygon(std::span<const Vec3> vertices, bool twoSided, std
         throw Error(where + ": light polygon is degenerate (area " + formatNumber(area) + ")");
     const Vec3 normal = areaVector / area;
     Vec3 mean;
-    for (const Vec3& p : vertices) mean += p;
+    for (const Vec3& p : vertices)
+        mean += p;
     mean = mean / double(n);
     // Planarity, then project onto the plane so the precomputed vectors agree.
     LightPolygon out;
@@ -566,14 +592,17 @@ LightPolygon makeLightPolygon(std::span<const Vec3> vertices, bool twoSided, std
             throw Error(where + ": light polygon repeats vertex " + std::to_string((i + 1) % n));
         const double turn = dot(cross(e0, e1), normal);
         if (turn < -1e-9 * size * size)
-            throw Error(where + ": light polygon is not convex (reflex at vertex " + std::to_string((i + 1) % n) + ")");
+            throw Error(where + ": light polygon is not convex (reflex at vertex " +
+                        std::to_string((i + 1) % n) + ")");
         turning += std::atan2(turn, dot(e0, e1));
     }
     if (std::abs(turning - kTwoPi) > 1e-6)
-        throw Error(where + ": light polygon winds " + formatNumber(turning / kTwoPi) + " times (not simple)");
+        throw Error(where + ": light polygon winds " + formatNumber(turning / kTwoPi) +
+                    " times (not simple)");
     Vec3 centroid;
     double fanArea = 0;
-    for (int i = 0; i < n; ++i) out.edges[std::size_t(i)] = out.vertices[std::size_t((i + 1) % n)] - out.vertices[std::size_t(i)];
+    for (int i = 0; i < n; ++i)
+        out.edges[std::size_t(i)] = out.vertices[std::size_t((i + 1) % n)] - out.vertices[std::size_t(i)];
     for (int i = 1; i + 1 < n; ++i) {
         const Vec3& p0 = out.vertices[0];
         const Vec3& p1 = out.vertices[std::size_t(i)];
@@ -586,7 +615,8 @@ LightPolygon makeLightPolygon(std::span<const Vec3> vertices, bool twoSided, std
     out.area = fanArea;
     out.centroid = centroid / fanArea;
     for (int i = 0; i < n; ++i)
-        out.boundingRadius = std::max(out.boundingRadius, length(out.vertices[std::size_t(i)] - out.centroid));
+        out.boundingRadius =
+            std::max(out.boundingRadius, length(out.vertices[std::size_t(i)] - out.centroid));
     return out;
 }
 
@@ -611,21 +641,17 @@ LightPolygonF toFloat(const LightPolygon& p) {
 // The per-point kernels, one template for double and float.
 namespace {
 
-template <class V>
-struct ScalarOf;
-template <>
-struct ScalarOf<Vec3> {
-    using type = double;
-};
-template <>
-struct ScalarOf<Vec3f> {
-    using type = float;
-};
-template <class V>
-using Scalar = typename ScalarOf<V>::type;
+template <class V> struct ScalarOf;
+template <> struct ScalarOf<Vec3> { using type = double; };
+template <> struct ScalarOf<Vec3f> { using type = float; };
+template <class V> using Scalar = typename ScalarOf<V>::type;
 
-inline double atan2T(double y, double x) { return std::atan2(y, x); }
-inline float atan2T(float y, float x) { return fastAtan2(y, x); }
+inline double atan2T(double y, double x) {
+    return std::atan2(y, x);
+}
+inline float atan2T(float y, float x) {
+    return fastAtan2(y, x);
+}
 
 // J(c, t_a + Δ) − J(c, t_a) by quadrature (the reference).
 struct ExactArc {
@@ -640,7 +666,8 @@ template <class V, class Arc>
 Scalar<V> edgeTerm(const V& qa, const V& m, Scalar<V> dab, const V& v, const Arc& arc) {
     using T = Scalar<V>;
     const T mm = dot(m, m);
-    if (!(mm > 0)) return 0;
+    if (!(mm > 0))
+        return 0;
     const T inv = 1 / std::sqrt(mm);
     const T c = std::clamp(dot(m, v) * inv, T(-1), T(1));
     const T delta = atan2T(mm * inv, dab);
@@ -648,15 +675,13 @@ Scalar<V> edgeTerm(const V& qa, const V& m, Scalar<V> dab, const V& v, const Arc
     return c * arc(c, ta, delta);
 }
 
-template <class T>
-T smoothstep(T e0, T e1, T x) {
+template <class T> T smoothstep(T e0, T e1, T x) {
     const T t = std::clamp((x - e0) / (e1 - e0), T(0), T(1));
     return t * t * (3 - 2 * t);
 }
 
 // (cos(t/2), sin(t/2)) from (cos t, sin t), |t| ≤ π, without cancellation.
-template <class T>
-void halfAngle(T cosT, T sinT, T& ch, T& sh) {
+template <class T> void halfAngle(T cosT, T sinT, T& ch, T& sh) {
     if (cosT >= 0) {
         ch = std::sqrt((1 + cosT) / 2);
         sh = sinT / (2 * ch);
@@ -680,7 +705,8 @@ Scalar<V> tableEdge(const V& qa, const V& m, Scalar<V> dab, Scalar<V> muA, Scala
                     const HgEdgeTable& table) {
     using T = Scalar<V>;
     const T mm = dot(m, m);
-    if (!(mm > 0)) return 0;
+    if (!(mm > 0))
+        return 0;
     const T inv = 1 / std::sqrt(mm);
     const T sinD = mm * inv;
     const T c = std::clamp(dot(m, vp) * inv, T(-1), T(1));
@@ -697,7 +723,8 @@ Scalar<V> tableEdge(const V& qa, const V& m, Scalar<V> dab, Scalar<V> muA, Scala
     const T beta = 1 - smoothstep(d0 * d0, 4 * d0 * d0, d2); // weight of the near form
     const float fc = float(c);
     T x = 0;
-    if (beta > 0) x += beta * c * T(table.primitiveExtended(fc, float(tb)) - table.primitiveExtended(fc, float(ta)));
+    if (beta > 0)
+        x += beta * c * T(table.primitiveExtended(fc, float(tb)) - table.primitiveExtended(fc, float(ta)));
     if (beta < 1) {
         // ψ(t_b) − ψ(t_a): half-angle vectors of t_a and t_b = t_a + Δ.
         const T ra = 1 / std::sqrt(xa * xa + ya * ya);
@@ -717,7 +744,8 @@ Scalar<V> tableEdge(const V& qa, const V& m, Scalar<V> dab, Scalar<V> muA, Scala
         } else {
             const T a = ta < 0 ? ta + T(2 * kPi) : ta, b = ta < 0 ? tb + T(2 * kPi) : tb;
             auto farExt = [&](T t) {
-                return t <= T(kPi) ? T(table.primitiveFar(fc, float(t))) : -T(table.primitiveFar(fc, float(2 * kPi - t)));
+                return t <= T(kPi) ? T(table.primitiveFar(fc, float(t)))
+                                   : -T(table.primitiveFar(fc, float(2 * kPi - t)));
             };
             dw = farExt(b) - farExt(a);
         }
@@ -729,8 +757,7 @@ Scalar<V> tableEdge(const V& qa, const V& m, Scalar<V> dab, Scalar<V> muA, Scala
 // A light polygon as seen from x: the vectors to its vertices, the solid angle
 // (Van Oosterom–Strackee over the fan, numerators from the precomputed fan
 // vectors) and the solid-angle-weighted centroid direction.
-template <class V>
-struct PolygonView {
+template <class V> struct PolygonView {
     using T = Scalar<V>;
     std::array<V, kMaxLightVertices> q{};
     std::array<T, kMaxLightVertices> len{};
@@ -739,8 +766,7 @@ struct PolygonView {
     V centroid{};
 };
 
-template <class V>
-bool viewFrom(const LightPolygonT<V>& light, const V& x, PolygonView<V>& view) {
+template <class V> bool viewFrom(const LightPolygonT<V>& light, const V& x, PolygonView<V>& view) {
     using T = Scalar<V>;
     const T h = dot(light.normal, x) - light.offset;
     if (h > 0)
@@ -774,8 +800,7 @@ bool viewFrom(const LightPolygonT<V>& light, const V& x, PolygonView<V>& view) {
 }
 
 // The hybrid's weights from ρ/R (see the header: R = √(θ²/2 + θ_s²)).
-template <class T>
-LobeRegimeT<T> regimeT(T singularity, T rho, T theta) {
+template <class T> LobeRegimeT<T> regimeT(T singularity, T rho, T theta) {
     LobeRegimeT<T> out;
     if (!(singularity < T(1e30))) { // g = 0: p is constant, the 1-point rule is exact
         out.guard = 1;
@@ -799,8 +824,13 @@ struct RadonRule {
         const double r = 3.872983346207416885; // √15
         const double a1 = (6 - r) / 21, b1 = (9 + 2 * r) / 21, w1 = (155 - r) / 1200;
         const double a2 = (6 + r) / 21, b2 = (9 - 2 * r) / 21, w2 = (155 + r) / 1200;
-        node = {{{1.0 / 3, 1.0 / 3, 1.0 / 3}, {a1, a1, b1}, {a1, b1, a1}, {b1, a1, a1},
-                 {a2, a2, b2}, {a2, b2, a2}, {b2, a2, a2}}};
+        node = {{{1.0 / 3, 1.0 / 3, 1.0 / 3},
+                 {a1, a1, b1},
+                 {a1, b1, a1},
+                 {b1, a1, a1},
+                 {a2, a2, b2},
+                 {a2, b2, a2},
+                 {b2, a2, a2}}};
         weight = {9.0 / 40, w1, w1, w1, w2, w2, w2};
     }
 };
@@ -812,8 +842,7 @@ constexpr RadonRule kRadon{};
 // Q = (1 + g²)|u| − 2g(u·v) the integrand p_g(û·v)/|u|³ is K/(Q|u|)^{3/2},
 // K = (1 − g²)/(4π): two square roots and one division per node, evaluated
 // as a batch of 8 (the eighth with weight 0) that the compiler vectorises.
-template <class V>
-Scalar<V> triangleCubature(const V& A, const V& B, const V& C, const V& v, Scalar<V> g) {
+template <class V> Scalar<V> triangleCubature(const V& A, const V& B, const V& C, const V& v, Scalar<V> g) {
     using T = Scalar<V>;
     const V m = A + B + C;
     const V mh = m / std::sqrt(dot(m, m));
@@ -841,8 +870,7 @@ Scalar<V> triangleCubature(const V& A, const V& B, const V& C, const V& v, Scala
 
 // Fan solid angle (Van Oosterom–Strackee) and solid-angle-weighted centroid
 // (unnormalised) of a positively oriented spherical polygon.
-template <class V>
-void fanMoments(const V* dirs, int count, Scalar<V>& omega, V& centroid) {
+template <class V> void fanMoments(const V* dirs, int count, Scalar<V>& omega, V& centroid) {
     using T = Scalar<V>;
     omega = 0;
     centroid = V{};
@@ -876,19 +904,24 @@ LobePartsT<Scalar<V>> hybridParts(const V* dirs, int count, Scalar<V> omega, con
     LobePartsT<T> out;
     out.weights = regimeT(T(table.singularityDistance()), rho, theta);
     out.solidAngle = omega;
-    if (all || out.weights.guard > 0) out.guard = omega * hgPhase(g, std::clamp(dot(centroid, v), T(-1), T(1)));
+    if (all || out.weights.guard > 0)
+        out.guard = omega * hgPhase(g, std::clamp(dot(centroid, v), T(-1), T(1)));
     if (all || out.weights.cubature > 0)
-        for (int i = 1; i + 1 < count; ++i) out.cubature += triangleCubature(dirs[0], dirs[i], dirs[i + 1], v, g);
-    if (all || out.weights.table > 0) out.table = tablePart();
+        for (int i = 1; i + 1 < count; ++i)
+            out.cubature += triangleCubature(dirs[0], dirs[i], dirs[i + 1], v, g);
+    if (all || out.weights.table > 0)
+        out.table = tablePart();
     return out;
 }
 
-template <class T>
-T combine(const LobePartsT<T>& p) {
+template <class T> T combine(const LobePartsT<T>& p) {
     T integral = 0;
-    if (p.weights.guard > 0) integral += p.weights.guard * p.guard;
-    if (p.weights.cubature > 0) integral += p.weights.cubature * p.cubature;
-    if (p.weights.table > 0) integral += p.weights.table * p.table;
+    if (p.weights.guard > 0)
+        integral += p.weights.guard * p.guard;
+    if (p.weights.cubature > 0)
+        integral += p.weights.cubature * p.cubature;
+    if (p.weights.table > 0)
+        integral += p.weights.table * p.table;
     return integral;
 }
 
@@ -899,26 +932,30 @@ Scalar<V> hybridLobe(const V* dirs, int count, Scalar<V> omega, const V& centroi
 }
 
 template <class V>
-LobePartsT<Scalar<V>> polygonPartsT(const LightPolygonT<V>& light, const V& x, const V& v, const HgEdgeTable& table,
-                                    bool all) {
+LobePartsT<Scalar<V>> polygonPartsT(const LightPolygonT<V>& light, const V& x, const V& v,
+                                    const HgEdgeTable& table, bool all) {
     using T = Scalar<V>;
     PolygonView<V> view;
-    if (!viewFrom(light, x, view)) return {};
+    if (!viewFrom(light, x, view))
+        return {};
     const int n = light.count;
     std::array<V, kMaxLightVertices> dirs;
-    for (int i = 0; i < n; ++i) dirs[std::size_t(i)] = view.q[std::size_t(i)] * (1 / view.len[std::size_t(i)]);
+    for (int i = 0; i < n; ++i)
+        dirs[std::size_t(i)] = view.q[std::size_t(i)] * (1 / view.len[std::size_t(i)]);
     const V centroid = view.centroid * (1 / std::sqrt(dot(view.centroid, view.centroid)));
     auto tablePart = [&] {
         // Edges from the world-space edge vectors: m = q_a × q_b stays accurate for short edges.
         const V vp = v * T(table.viewSign());
         std::array<T, kMaxLightVertices> mu;
-        for (int i = 0; i < n; ++i) mu[std::size_t(i)] = dot(dirs[std::size_t(i)], vp);
+        for (int i = 0; i < n; ++i)
+            mu[std::size_t(i)] = dot(dirs[std::size_t(i)], vp);
         T sum = 0;
         for (int i = 0; i < n; ++i) {
             const V& qa = view.q[std::size_t(i)];
             const V& e = light.edges[std::size_t(i)];
             const int j = i + 1 == n ? 0 : i + 1;
-            sum += tableEdge(qa, cross(qa, e), dot(qa, qa) + dot(qa, e), mu[std::size_t(i)], mu[std::size_t(j)], vp, table);
+            sum += tableEdge(qa, cross(qa, e), dot(qa, qa) + dot(qa, e), mu[std::size_t(i)],
+                             mu[std::size_t(j)], vp, table);
         }
         return view.omega * T(kInvFourPi) + view.sign * sum;
     };
@@ -926,16 +963,17 @@ LobePartsT<Scalar<V>> polygonPartsT(const LightPolygonT<V>& light, const V& x, c
 }
 
 template <class V>
-LobeT<Scalar<V>> polygonLobeT(const LightPolygonT<V>& light, const V& x, const V& v, const HgEdgeTable& table) {
+LobeT<Scalar<V>> polygonLobeT(const LightPolygonT<V>& light, const V& x, const V& v,
+                              const HgEdgeTable& table) {
     const LobePartsT<Scalar<V>> parts = polygonPartsT(light, x, v, table, false);
     return {combine(parts), parts.solidAngle};
 }
 
-template <class V>
-SphericalPolygonT<V> sphericalPolygonT(const LightPolygonT<V>& light, const V& x) {
+template <class V> SphericalPolygonT<V> sphericalPolygonT(const LightPolygonT<V>& light, const V& x) {
     SphericalPolygonT<V> out;
     PolygonView<V> view;
-    if (!viewFrom(light, x, view)) return out;
+    if (!viewFrom(light, x, view))
+        return out;
     const int n = light.count;
     for (int i = 0; i < n; ++i) {
         const int k = view.sign > 0 ? i : n - 1 - i;
@@ -945,8 +983,7 @@ SphericalPolygonT<V> sphericalPolygonT(const LightPolygonT<V>& light, const V& x
     return out;
 }
 
-template <class V>
-Scalar<V> solidAngleT(const SphericalPolygonT<V>& p) {
+template <class V> Scalar<V> solidAngleT(const SphericalPolygonT<V>& p) {
     using T = Scalar<V>;
     T omega = 0;
     const V& a = p.dirs[0];
@@ -961,7 +998,8 @@ Scalar<V> solidAngleT(const SphericalPolygonT<V>& p) {
 template <class V, class Arc>
 LobeT<Scalar<V>> sphericalLobeT(const SphericalPolygonT<V>& p, const V& v, const Arc& arc) {
     using T = Scalar<V>;
-    if (p.count < 3) return {};
+    if (p.count < 3)
+        return {};
     const T omega = solidAngleT(p);
     T sum = 0;
     for (int i = 0; i < p.count; ++i) {
@@ -973,13 +1011,16 @@ LobeT<Scalar<V>> sphericalLobeT(const SphericalPolygonT<V>& p, const V& v, const
 }
 
 template <class V>
-LobePartsT<Scalar<V>> sphericalPartsT(const SphericalPolygonT<V>& p, const V& v, const HgEdgeTable& table, bool all) {
+LobePartsT<Scalar<V>> sphericalPartsT(const SphericalPolygonT<V>& p, const V& v, const HgEdgeTable& table,
+                                      bool all) {
     using T = Scalar<V>;
-    if (p.count < 3) return {};
+    if (p.count < 3)
+        return {};
     T omega;
     V centroid;
     fanMoments(p.dirs.data(), p.count, omega, centroid);
-    if (!(omega > 0)) return {};
+    if (!(omega > 0))
+        return {};
     centroid = centroid / std::sqrt(dot(centroid, centroid));
     auto tablePart = [&] {
         const V vp = v * T(table.viewSign());
@@ -1000,11 +1041,11 @@ LobeT<Scalar<V>> sphericalHybridT(const SphericalPolygonT<V>& p, const V& v, con
     return {combine(parts), parts.solidAngle};
 }
 
-template <class V>
-SphericalPolygonT<V> clipT(const SphericalPolygonT<V>& p, const V& m) {
+template <class V> SphericalPolygonT<V> clipT(const SphericalPolygonT<V>& p, const V& m) {
     using T = Scalar<V>;
     SphericalPolygonT<V> out;
-    if (p.count == 0) return out;
+    if (p.count == 0)
+        return out;
     int n = 0;
     const V* prev = &p.dirs[std::size_t(p.count - 1)];
     T dPrev = dot(m, *prev);
@@ -1016,7 +1057,8 @@ SphericalPolygonT<V> clipT(const SphericalPolygonT<V>& p, const V& m) {
             const V q = *prev + (cur - *prev) * t;
             out.dirs[std::size_t(n++)] = q / std::sqrt(dot(q, q));
         }
-        if (dCur >= 0 && n < kMaxSphericalVertices) out.dirs[std::size_t(n++)] = cur;
+        if (dCur >= 0 && n < kMaxSphericalVertices)
+            out.dirs[std::size_t(n++)] = cur;
         prev = &cur;
         dPrev = dCur;
     }
@@ -1025,11 +1067,11 @@ SphericalPolygonT<V> clipT(const SphericalPolygonT<V>& p, const V& m) {
 }
 
 // Lambert: E = ½ Σ Δ_e (n̂_e·n) over the polygon clipped to n·ω ≥ 0.
-template <class V>
-Scalar<V> irradianceT(const SphericalPolygonT<V>& p, const V& n) {
+template <class V> Scalar<V> irradianceT(const SphericalPolygonT<V>& p, const V& n) {
     using T = Scalar<V>;
     bool allAbove = true;
-    for (int i = 0; i < p.count; ++i) allAbove = allAbove && dot(p.dirs[std::size_t(i)], n) >= 0;
+    for (int i = 0; i < p.count; ++i)
+        allAbove = allAbove && dot(p.dirs[std::size_t(i)], n) >= 0;
     const SphericalPolygonT<V> clipped = allAbove ? p : clipT(p, n);
     T sum = 0;
     for (int i = 0; i < clipped.count; ++i) {
@@ -1037,7 +1079,8 @@ Scalar<V> irradianceT(const SphericalPolygonT<V>& p, const V& n) {
         const V& b = clipped.dirs[std::size_t(i + 1 == clipped.count ? 0 : i + 1)];
         const V m = cross(a, b);
         const T mm = dot(m, m);
-        if (!(mm > 0)) continue;
+        if (!(mm > 0))
+            continue;
         const T inv = 1 / std::sqrt(mm);
         sum += atan2T(mm * inv, dot(a, b)) * dot(m, n) * inv;
     }
@@ -1045,11 +1088,13 @@ Scalar<V> irradianceT(const SphericalPolygonT<V>& p, const V& n) {
 }
 
 template <class V>
-LobeT<Scalar<V>> sphereLobeT(const V& center, Scalar<V> radius, const V& x, const V& v, const HgCapTable& table) {
+LobeT<Scalar<V>> sphereLobeT(const V& center, Scalar<V> radius, const V& x, const V& v,
+                             const HgCapTable& table) {
     using T = Scalar<V>;
     const V d = center - x;
     const T dd = dot(d, d);
-    if (dd <= radius * radius) return {1, T(4 * kPi)};
+    if (dd <= radius * radius)
+        return {1, T(4 * kPi)};
     const T dist = std::sqrt(dd);
     const T sinA = radius / dist;
     const T cosA = std::sqrt((dist - radius) * (dist + radius)) / dist;
@@ -1062,11 +1107,13 @@ LobeT<Scalar<V>> sphereLobeT(const V& center, Scalar<V> radius, const V& x, cons
     const LobeRegimeT<T> w = regimeT(T(table.singularityDistance()), sinA, theta);
     const T beta = 1 - w.guard;
     T average = 0;
-    if (beta < 1) average = (1 - beta) * hgPhase(g, std::clamp(dot(a, v), T(-1), T(1)));
+    if (beta < 1)
+        average = (1 - beta) * hgPhase(g, std::clamp(dot(a, v), T(-1), T(1)));
     if (beta > 0) {
         const V ax = cross(a, v);
         T gamma = atan2T(std::sqrt(dot(ax, ax)), dot(a, v));
-        if (g < 0) gamma = T(kPi) - gamma;
+        if (g < 0)
+            gamma = T(kPi) - gamma;
         average += beta * T(table.average(float(atan2T(sinA, cosA)), float(gamma)));
     }
     return {omega * average, omega};
@@ -1090,7 +1137,8 @@ float solidAngle(const LightPolygonF& light, const Vec3f& x) {
 Lobe polygonLobeExact(const LightPolygon& light, const Vec3& x, const Vec3& v, double g) {
     checkG(g, "lobe::polygonLobeExact");
     PolygonView<Vec3> view;
-    if (!viewFrom(light, x, view)) return {};
+    if (!viewFrom(light, x, view))
+        return {};
     const ExactArc arc{g};
     double sum = 0;
     for (int i = 0; i < light.count; ++i) {
@@ -1101,10 +1149,12 @@ Lobe polygonLobeExact(const LightPolygon& light, const Vec3& x, const Vec3& v, d
     return {view.omega * kInvFourPi + view.sign * sum, view.omega};
 }
 
-LobeParts polygonLobeParts(const LightPolygon& light, const Vec3& x, const Vec3& v, const HgEdgeTable& table) {
+LobeParts polygonLobeParts(const LightPolygon& light, const Vec3& x, const Vec3& v,
+                           const HgEdgeTable& table) {
     return polygonPartsT(light, x, v, table, true);
 }
-LobeParts sphericalPolygonLobeParts(const SphericalPolygon& polygon, const Vec3& v, const HgEdgeTable& table) {
+LobeParts sphericalPolygonLobeParts(const SphericalPolygon& polygon, const Vec3& v,
+                                    const HgEdgeTable& table) {
     return sphericalPartsT(polygon, v, table, true);
 }
 
@@ -1119,7 +1169,8 @@ Lobe sphereLobeExact(const Vec3& center, double radius, const Vec3& x, const Vec
     checkG(g, "lobe::sphereLobeExact");
     const Vec3 d = center - x;
     const double dd = dot(d, d);
-    if (dd <= radius * radius) return {1, 4 * kPi};
+    if (dd <= radius * radius)
+        return {1, 4 * kPi};
     const double dist = std::sqrt(dd);
     const double alpha = std::asin(radius / dist);
     const double omega = 4 * kPi * std::sin(alpha / 2) * std::sin(alpha / 2);
@@ -1142,11 +1193,19 @@ float polygonIrradiance(const LightPolygonF& light, const Vec3f& x, const Vec3f&
     return irradianceT(sphericalPolygonT(light, x), n);
 }
 
-SphericalPolygon sphericalPolygon(const LightPolygon& light, const Vec3& x) { return sphericalPolygonT(light, x); }
-SphericalPolygonF sphericalPolygon(const LightPolygonF& light, const Vec3f& x) { return sphericalPolygonT(light, x); }
+SphericalPolygon sphericalPolygon(const LightPolygon& light, const Vec3& x) {
+    return sphericalPolygonT(light, x);
+}
+SphericalPolygonF sphericalPolygon(const LightPolygonF& light, const Vec3f& x) {
+    return sphericalPolygonT(light, x);
+}
 
-double solidAngle(const SphericalPolygon& polygon) { return solidAngleT(polygon); }
-float solidAngle(const SphericalPolygonF& polygon) { return solidAngleT(polygon); }
+double solidAngle(const SphericalPolygon& polygon) {
+    return solidAngleT(polygon);
+}
+float solidAngle(const SphericalPolygonF& polygon) {
+    return solidAngleT(polygon);
+}
 
 Lobe sphericalPolygonLobeExact(const SphericalPolygon& polygon, const Vec3& v, double g) {
     checkG(g, "lobe::sphericalPolygonLobeExact");
@@ -1159,10 +1218,18 @@ LobeF sphericalPolygonLobe(const SphericalPolygonF& polygon, const Vec3f& v, con
     return sphericalHybridT(polygon, v, table);
 }
 
-double sphericalPolygonIrradiance(const SphericalPolygon& polygon, const Vec3& n) { return irradianceT(polygon, n); }
-float sphericalPolygonIrradiance(const SphericalPolygonF& polygon, const Vec3f& n) { return irradianceT(polygon, n); }
+double sphericalPolygonIrradiance(const SphericalPolygon& polygon, const Vec3& n) {
+    return irradianceT(polygon, n);
+}
+float sphericalPolygonIrradiance(const SphericalPolygonF& polygon, const Vec3f& n) {
+    return irradianceT(polygon, n);
+}
 
-SphericalPolygon clipToHalfSpace(const SphericalPolygon& polygon, const Vec3& m) { return clipT(polygon, m); }
-SphericalPolygonF clipToHalfSpace(const SphericalPolygonF& polygon, const Vec3f& m) { return clipT(polygon, m); }
+SphericalPolygon clipToHalfSpace(const SphericalPolygon& polygon, const Vec3& m) {
+    return clipT(polygon, m);
+}
+SphericalPolygonF clipToHalfSpace(const SphericalPolygonF& polygon, const Vec3f& m) {
+    return clipT(polygon, m);
+}
 
 } // namespace haze::lobe

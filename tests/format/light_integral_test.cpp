@@ -38,8 +38,8 @@ constexpr std::array<double, 8> kGlW = {0.101228536290376259, 0.2223810344533744
 
 using DirectionFunction = std::function<double(const Vec3&)>;
 
-double duffyCell(const Vec3& A, const Vec3& B, const Vec3& C, const DirectionFunction& f, double u0, double u1,
-                 double w0, double w1) {
+double duffyCell(const Vec3& A, const Vec3& B, const Vec3& C, const DirectionFunction& f, double u0,
+                 double u1, double w0, double w1) {
     double sum = 0;
     for (std::size_t i = 0; i < 8; ++i) {
         const double u = (u0 + u1) / 2 + (u1 - u0) / 2 * kGlX[i];
@@ -54,8 +54,9 @@ double duffyCell(const Vec3& A, const Vec3& B, const Vec3& C, const DirectionFun
     return sum * (u1 - u0) * (w1 - w0) / 4;
 }
 
-double duffyAdaptive(const Vec3& A, const Vec3& B, const Vec3& C, const DirectionFunction& f, double u0, double u1,
-                     double w0, double w1, double whole, double tolerance, int depth, double& error) {
+double duffyAdaptive(const Vec3& A, const Vec3& B, const Vec3& C, const DirectionFunction& f, double u0,
+                     double u1, double w0, double w1, double whole, double tolerance, int depth,
+                     double& error) {
     const double um = (u0 + u1) / 2, wm = (w0 + w1) / 2;
     const double q00 = duffyCell(A, B, C, f, u0, um, w0, wm), q01 = duffyCell(A, B, C, f, u0, um, wm, w1);
     const double q10 = duffyCell(A, B, C, f, um, u1, w0, wm), q11 = duffyCell(A, B, C, f, um, u1, wm, w1);
@@ -97,23 +98,26 @@ LightPolygon randomLight(std::mt19937& rng, const Vec3& dir, double size, bool t
     for (;;) {
         const int n = 3 + int(u(rng) * 6);
         std::vector<double> angles;
-        for (int i = 0; i < n; ++i) angles.push_back(u(rng) * 2 * kPi);
+        for (int i = 0; i < n; ++i)
+            angles.push_back(u(rng) * 2 * kPi);
         std::sort(angles.begin(), angles.end());
         Vec3 normal = randomUnit(rng);
-        if (dot(normal, dir) > -0.2) normal = normalize(normal - dir * (dot(normal, dir) + 0.6)); // roughly facing x
-        if (dot(normal, dir) > 0) normal = -normal;
+        if (dot(normal, dir) > -0.2)
+            normal = normalize(normal - dir * (dot(normal, dir) + 0.6)); // roughly facing x
+        if (dot(normal, dir) > 0)
+            normal = -normal;
         const Vec3 e1 = normalize(cross(normal, std::abs(normal.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0)));
         const Vec3 e2 = cross(normal, e1);
         const double ax = size * (0.3 + u(rng)), ay = size * (0.3 + u(rng));
         std::vector<Vec3> v;
-        for (double a : angles) v.push_back(dir + e1 * (ax * std::cos(a)) + e2 * (ay * std::sin(a)));
+        for (double a : angles)
+            v.push_back(dir + e1 * (ax * std::cos(a)) + e2 * (ay * std::sin(a)));
         try {
             return makeLightPolygon(v, twoSided, "random light");
         } catch (const Error&) { // nearly repeated angles: draw again
         }
     }
 }
-
 
 // ---------------------------------------------------------------------------
 
@@ -181,7 +185,7 @@ TEST(LightIntegral, EdgePrimitiveExactAgainstIndependentQuadrature) {
             for (double t : {0.01, 0.3, 1.5, 3.0}) {
                 const double s = std::sqrt(1 - c * c);
                 auto f = [&](double tau) { return hgEdgeKernel(g, s * std::cos(tau)); };
-                const int n = 4000; // even
+                const int n = 4000;      // even
                 auto node = [&](int k) { // graded: τ = t·(k/n)^2 near 0, for g > 0's peak
                     const double x = double(k) / n;
                     return g > 0 ? t * x * x : t * x;
@@ -194,7 +198,8 @@ TEST(LightIntegral, EdgePrimitiveExactAgainstIndependentQuadrature) {
                     sum += h / 6 * ((2 - h1 / h0) * f(a) + h * h / (h0 * h1) * f(m) + (2 - h0 / h1) * f(b));
                 }
                 const double exact = hgEdgePrimitiveExact(g, c, t);
-                const double scale = std::abs(g) / (2 * kPi * sigma * sigma) * std::min(t, sigma) + std::abs(exact);
+                const double scale =
+                    std::abs(g) / (2 * kPi * sigma * sigma) * std::min(t, sigma) + std::abs(exact);
                 EXPECT_NEAR(exact, sum, 1e-9 * scale) << "g " << g << " c " << c << " t " << t;
             }
         }
@@ -209,8 +214,7 @@ TEST(LightIntegral, EdgePrimitiveExactAgainstIndependentQuadrature) {
 // spacing of a sample, where f'' moves by at most twice the variation seen
 // across the samples while f''' keeps one sign). Plus float storage of the
 // four node values (≤ u|f| each).
-template <class F>
-double cellBound(const F& f, double z0, double z1, double t0, double t1) {
+template <class F> double cellBound(const F& f, double z0, double z1, double t0, double t1) {
     const double hz = z1 - z0, ht = t1 - t0;
     double dzMax = 0, dzMin = 1e300, dtMax = 0, dtMin = 1e300, fMax = 0;
     for (int line = 0; line <= 4; ++line) { // five lines across the cell in each direction
@@ -231,14 +235,17 @@ double cellBound(const F& f, double z0, double z1, double t0, double t1) {
 }
 
 // c = sin δ from the row coordinate z = tan(δ/2).
-double cOfZ(double z) { return 2 * z / (1 + z * z); }
+double cOfZ(double z) {
+    return 2 * z / (1 + z * z);
+}
 
 // The far primitive W(c, t) = ∫_π^t w_F exactly: w_F = 1/(4π(1 − μ)) − w_H and
 // ∫ dτ/(1 − s cos τ) = (2/|c|)·atan(((1 + s)/|c|)·tan(τ/2)).
 double farExactZ(double g, double z, double t) {
     z = std::max(z, 1e-9); // W is continuous at c = 0 (t > 0); the closed form's 0/0 is not
     const double c = cOfZ(z), s = (1 - z * z) / (1 + z * z);
-    const double closed = (std::atan2((1 + s) * std::sin(t / 2), c * std::cos(t / 2)) - kPi / 2) / (2 * kPi * c);
+    const double closed =
+        (std::atan2((1 + s) * std::sin(t / 2), c * std::cos(t / 2)) - kPi / 2) / (2 * kPi * c);
     return closed - (hgEdgePrimitiveExact(g, c, t) - hgEdgePrimitiveExact(g, c, kPi));
 }
 
@@ -265,7 +272,8 @@ TEST(LightIntegral, EdgeTablesWithinTheirCellBounds) {
             const double bound = cellBound(nearExact, zn[std::size_t(ic)], zn[std::size_t(ic) + 1],
                                            tn[std::size_t(it)], tn[std::size_t(it) + 1]);
             const double exact = hgEdgePrimitiveExact(g, c, t);
-            EXPECT_NEAR(table.primitive(float(c), float(t)), exact, bound) << "near table g " << g << " c " << c << " t " << t;
+            EXPECT_NEAR(table.primitive(float(c), float(t)), exact, bound)
+                << "near table g " << g << " c " << c << " t " << t;
             const double s = std::sqrt(1 - c * c);
             const double chord = std::sqrt(2 * (1 - s * std::cos(t)));
             if (chord >= d0 && c > 1e-3) {
@@ -294,7 +302,8 @@ TEST(LightIntegral, ExactLobeAgainstBruteForce) {
             const Vec3 v = k % 2 == 0 ? normalize(dir + randomUnit(rng) * 0.1) : randomUnit(rng);
             double error = 0;
             const double tolerance = 1e-11;
-            const double brute = bruteForce(p, [&](const Vec3& w) { return hgPhase(g, dot(w, v)); }, tolerance, error);
+            const double brute = bruteForce(
+                p, [&](const Vec3& w) { return hgPhase(g, dot(w, v)); }, tolerance, error);
             const Lobe exact = polygonLobeExact(light, Vec3(), v, g);
             // Brute force: its accumulated estimate; the exact form: GK tolerance
             // 1e-15 per piece times ≤ 10³ pieces per edge, ×8 edges.
@@ -304,7 +313,8 @@ TEST(LightIntegral, ExactLobeAgainstBruteForce) {
                 EXPECT_NEAR(exact.integral, exact.solidAngle / (4 * kPi), 1e-15);
             }
             double omegaError = 0;
-            const double omega = bruteForce(p, [](const Vec3&) { return 1.0; }, 1e-12, omegaError);
+            const double omega = bruteForce(
+                p, [](const Vec3&) { return 1.0; }, 1e-12, omegaError);
             EXPECT_NEAR(exact.solidAngle, omega, omegaError + 1e-13) << "Van Oosterom–Strackee vs quadrature";
         }
     }
@@ -323,7 +333,8 @@ TEST(LightIntegral, ClosedSurfaceGivesOne) {
             Vec3 a, b;
             a[(axis + 1) % 3] = 1;
             b[(axis + 2) % 3] = 1;
-            if (dot(cross(a, b), n) < 0) std::swap(a, b); // counter-clockwise about the inward normal
+            if (dot(cross(a, b), n) < 0)
+                std::swap(a, b); // counter-clockwise about the inward normal
             Vec3 c;
             c[axis] = sign;
             const std::vector<Vec3> v = {c - a - b, c + a - b, c + a + b, c - a + b};
@@ -343,8 +354,9 @@ TEST(LightIntegral, ClosedSurfaceGivesOne) {
                 tabled += polygonLobe(f, x, v, table).integral;
                 // Each face's hybrid error is bounded by LobeParts vs exact below
                 // (PolygonLobeHybridAgainstExact); here: their absolute differences.
-                tableBound += std::abs(parts.weights.guard * parts.guard + parts.weights.cubature * parts.cubature +
-                                       parts.weights.table * parts.table - e.integral);
+                tableBound +=
+                    std::abs(parts.weights.guard * parts.guard + parts.weights.cubature * parts.cubature +
+                             parts.weights.table * parts.table - e.integral);
             }
             EXPECT_NEAR(omega, 4 * kPi, 1e-13);
             EXPECT_NEAR(exact, 1.0, 1e-11) << "g " << g;
@@ -388,7 +400,8 @@ double phaseHessianBound(double g, double thetaLo, double thetaHi) {
     for (int k = 0; k <= 200; ++k) {
         const double th = std::clamp(thetaLo + (thetaHi - thetaLo) * k / 200, 1e-6, kPi - 1e-6);
         const double h = 1e-4;
-        const double p0 = hgPhase(g, std::cos(th)), pp = hgPhase(g, std::cos(th + h)), pm = hgPhase(g, std::cos(th - h));
+        const double p0 = hgPhase(g, std::cos(th)), pp = hgPhase(g, std::cos(th + h)),
+                     pm = hgPhase(g, std::cos(th - h));
         m = std::max({m, std::abs(pp - 2 * p0 + pm) / (h * h), std::abs((pp - pm) / (2 * h) / std::tan(th))});
     }
     return m;
@@ -399,8 +412,12 @@ double radonOn(const Vec3& A, const Vec3& B, const Vec3& C, double g, const Vec3
     static const double a1 = (6 - r) / 21, b1 = (9 + 2 * r) / 21, w1 = (155 - r) / 1200;
     static const double a2 = (6 + r) / 21, b2 = (9 - 2 * r) / 21, w2 = (155 + r) / 1200;
     const std::array<std::array<double, 4>, 7> rule = {{{1 / 3.0, 1 / 3.0, 1 / 3.0, 9 / 40.0},
-                                                        {a1, a1, b1, w1}, {a1, b1, a1, w1}, {b1, a1, a1, w1},
-                                                        {a2, a2, b2, w2}, {a2, b2, a2, w2}, {b2, a2, a2, w2}}};
+                                                        {a1, a1, b1, w1},
+                                                        {a1, b1, a1, w1},
+                                                        {b1, a1, a1, w1},
+                                                        {a2, a2, b2, w2},
+                                                        {a2, b2, a2, w2},
+                                                        {b2, a2, a2, w2}}};
     const Vec3 mh = normalize(A + B + C);
     const Vec3 ta = A / dot(A, mh), tb = B / dot(B, mh), tc = C / dot(C, mh);
     const double area = 0.5 * length(cross(tb - ta, tc - ta));
@@ -415,7 +432,8 @@ double radonOn(const Vec3& A, const Vec3& B, const Vec3& C, double g, const Vec3
 
 double radonSubdivided(const Vec3& A, const Vec3& B, const Vec3& C, double g, const Vec3& v) {
     const Vec3 ab = normalize(A + B), bc = normalize(B + C), ca = normalize(C + A);
-    return radonOn(A, ab, ca, g, v) + radonOn(ab, B, bc, g, v) + radonOn(ca, bc, C, g, v) + radonOn(ab, bc, ca, g, v);
+    return radonOn(A, ab, ca, g, v) + radonOn(ab, B, bc, g, v) + radonOn(ca, bc, C, g, v) +
+           radonOn(ab, bc, ca, g, v);
 }
 
 TEST(LightIntegral, PolygonLobeHybridAgainstExact) {
@@ -437,16 +455,20 @@ TEST(LightIntegral, PolygonLobeHybridAgainstExact) {
             ASSERT_NEAR(hybrid.solidAngle, exact.solidAngle, 1e-14 * std::max(1.0, exact.solidAngle));
             // Geometry of the polygon seen from x.
             Vec3 a;
-            for (int i = 0; i < p.count; ++i) a += p.dirs[std::size_t(i)];
+            for (int i = 0; i < p.count; ++i)
+                a += p.dirs[std::size_t(i)];
             a = normalize(a);
             const Vec3 peak = g < 0 ? -v : v;
             double rho = 0;
-            for (int i = 0; i < p.count; ++i) rho = std::max(rho, std::acos(std::min(1.0, dot(a, p.dirs[std::size_t(i)]))));
+            for (int i = 0; i < p.count; ++i)
+                rho = std::max(rho, std::acos(std::min(1.0, dot(a, p.dirs[std::size_t(i)]))));
             const double theta = std::acos(std::clamp(dot(a, v), -1.0, 1.0));
             double bound = 0;
             if (parts.weights.guard > 0) {
                 ++counts[0];
-                const double b = exact.solidAngle * rho * rho * phaseHessianBound(g, theta - rho, theta + rho) + kExactError;
+                const double b =
+                    exact.solidAngle * rho * rho * phaseHessianBound(g, theta - rho, theta + rho) +
+                    kExactError;
                 EXPECT_NEAR(parts.guard, exact.integral, b) << "guard g " << g << " size " << size;
                 bound += parts.weights.guard * b;
             }
@@ -469,7 +491,9 @@ TEST(LightIntegral, PolygonLobeHybridAgainstExact) {
                 const double kappa = d1 > 0 ? d2 / d1 : 0;
                 // + the exact form's own error: each arc integral converged to ≲ 1e-15
                 // of its size ≤ 1, over ≤ 8 edges.
-                const double b = (kappa < 0.5 ? d1 + 2 * d2 / (1 - kappa) : 2 * std::abs(parts.cubature - q16)) + kExactError;
+                const double b =
+                    (kappa < 0.5 ? d1 + 2 * d2 / (1 - kappa) : 2 * std::abs(parts.cubature - q16)) +
+                    kExactError;
                 EXPECT_NEAR(parts.cubature, exact.integral, b) << "cubature g " << g << " size " << size;
                 bound += parts.weights.cubature * b;
             }
@@ -480,12 +504,15 @@ TEST(LightIntegral, PolygonLobeHybridAgainstExact) {
                 const double ag = std::abs(g);
                 auto nearF = [&](double z, double t) { return hgEdgePrimitiveExact(ag, cOfZ(z), t); };
                 for (int i = 0; i < p.count; ++i) {
-                    const EdgeGeometry e = edgeGeometry(p.dirs[std::size_t(i)], p.dirs[std::size_t((i + 1) % p.count)], peak);
-                    const double beta = 1 - std::clamp((e.chord * e.chord - d0 * d0) / (3 * d0 * d0), 0.0, 1.0);
+                    const EdgeGeometry e =
+                        edgeGeometry(p.dirs[std::size_t(i)], p.dirs[std::size_t((i + 1) % p.count)], peak);
+                    const double beta =
+                        1 - std::clamp((e.chord * e.chord - d0 * d0) / (3 * d0 * d0), 0.0, 1.0);
                     auto farF = [&](double z, double t) { return farExactZ(ag, z, t); };
                     auto boundAt = [&](double t, bool far) {
                         double tt = std::abs(t);
-                        if (tt > kPi) tt = 2 * kPi - tt;
+                        if (tt > kPi)
+                            tt = 2 * kPi - tt;
                         int ic, it;
                         table.cell(float(e.c), float(tt), ic, it);
                         const double z0 = zn[std::size_t(ic)], z1 = zn[std::size_t(ic) + 1];
@@ -493,10 +520,12 @@ TEST(LightIntegral, PolygonLobeHybridAgainstExact) {
                         return far ? cellBound(farF, z0, z1, t0, t1) : cellBound(nearF, z0, z1, t0, t1);
                     };
                     double edgeBound = 0;
-                    if (beta > 0) edgeBound += beta * (boundAt(e.ta, false) + boundAt(e.tb, false));
+                    if (beta > 0)
+                        edgeBound += beta * (boundAt(e.ta, false) + boundAt(e.tb, false));
                     if (beta < 1) {
                         double far = boundAt(e.ta, true) + boundAt(e.tb, true);
-                        if (e.ta < 0 && e.tb > 0) far += 2 * boundAt(0, true); // W(0) enters twice
+                        if (e.ta < 0 && e.tb > 0)
+                            far += 2 * boundAt(0, true); // W(0) enters twice
                         edgeBound += (1 - beta) * far;
                     }
                     b += std::abs(e.c) * edgeBound;
@@ -530,7 +559,8 @@ TEST(LightIntegral, FloatLobeAgainstDouble) {
         const HgEdgeTable& table = HgEdgeTable::get(g);
         double jMax = 0;
         for (std::size_t i = 0; i < table.cNodes().size(); ++i)
-            for (std::size_t j = 0; j < table.tNodes().size(); ++j) jMax = std::max(jMax, double(std::abs(table.value(int(i), int(j)))));
+            for (std::size_t j = 0; j < table.tNodes().size(); ++j)
+                jMax = std::max(jMax, double(std::abs(table.value(int(i), int(j)))));
         for (int k = 0; k < 200; ++k) {
             const Vec3 dir = randomUnit(rng);
             const double size = std::pow(10.0, -2 + 1.8 * u(rng));
@@ -539,7 +569,8 @@ TEST(LightIntegral, FloatLobeAgainstDouble) {
             const Vec3 shift = randomUnit(rng) * 3.0;
             LightPolygon moved = light;
             std::vector<Vec3> verts;
-            for (int i = 0; i < light.count; ++i) verts.push_back(light.vertices[std::size_t(i)] + shift);
+            for (int i = 0; i < light.count; ++i)
+                verts.push_back(light.vertices[std::size_t(i)] + shift);
             moved = makeLightPolygon(verts, false, "moved");
             const Vec3 v = k % 2 == 0 ? normalize(dir + randomUnit(rng) * size) : randomUnit(rng);
             const Vec3f vf(v), xf(shift);
@@ -561,11 +592,12 @@ TEST(LightIntegral, FloatLobeAgainstDouble) {
                 pMax = std::max(pMax, length(moved.vertices[std::size_t(i)]));
             }
             const double shapeShift = std::sqrt(3.0) * kU * pMax;
-            const double bound = 64 * kU * (std::abs(d.integral) + parts.weights.table * (d.solidAngle / (4 * kPi) + edges)) +
-                                 d.integral * 3 * std::abs(g) / (1 - std::abs(g)) * (4 * kU + shapeShift) +
-                                 d.integral * shapeShift * perimeter / moved.area * 2;
-            EXPECT_NEAR(f.integral, d.integral, bound) << "g " << g << " size " << size << " double " << d.integral
-                                                       << " float " << f.integral;
+            const double bound =
+                64 * kU * (std::abs(d.integral) + parts.weights.table * (d.solidAngle / (4 * kPi) + edges)) +
+                d.integral * 3 * std::abs(g) / (1 - std::abs(g)) * (4 * kU + shapeShift) +
+                d.integral * shapeShift * perimeter / moved.area * 2;
+            EXPECT_NEAR(f.integral, d.integral, bound)
+                << "g " << g << " size " << size << " double " << d.integral << " float " << f.integral;
             EXPECT_NEAR(f.solidAngle, d.solidAngle, 64 * kU * d.solidAngle + 1e-12);
         }
     }
@@ -585,7 +617,8 @@ TEST(LightIntegral, OneAndTwoSided) {
     const double back = polygonLobeExact(two, Vec3(0, 0, 4), -v, 0.6).integral;
     EXPECT_NEAR(front, back, 1e-12);
     const HgEdgeTable& table = HgEdgeTable::get(0.6);
-    EXPECT_NEAR(polygonLobe(two, Vec3(0, 0, 4), -v, table).integral, polygonLobe(two, Vec3(), v, table).integral, 1e-6);
+    EXPECT_NEAR(polygonLobe(two, Vec3(0, 0, 4), -v, table).integral,
+                polygonLobe(two, Vec3(), v, table).integral, 1e-6);
 }
 
 TEST(LightIntegral, ValidationMessages) {
@@ -597,10 +630,13 @@ TEST(LightIntegral, ValidationMessages) {
         }
         return std::string();
     };
-    EXPECT_EQ(message({{0, 0, 0}, {1, 0, 0}}), "lamp.srf.vdb: haze:light_proxy: light polygon has 2 vertices (3..8 supported)");
+    EXPECT_EQ(message({{0, 0, 0}, {1, 0, 0}}),
+              "lamp.srf.vdb: haze:light_proxy: light polygon has 2 vertices (3..8 supported)");
     EXPECT_NE(message({{0, 0, 0}, {1, 0, 0}, {1, 1, 0.1}, {0, 1, 0}}).find("not planar"), std::string::npos);
-    EXPECT_NE(message({{0, 0, 0}, {2, 0, 0}, {1, 0.2, 0}, {2, 2, 0}, {0, 2, 0}}).find("not convex"), std::string::npos);
-    EXPECT_NE(message({{0, 0, 0}, {1, 0, 0}, {1, 0, 0}, {0, 1, 0}}).find("repeats vertex"), std::string::npos);
+    EXPECT_NE(message({{0, 0, 0}, {2, 0, 0}, {1, 0.2, 0}, {2, 2, 0}, {0, 2, 0}}).find("not convex"),
+              std::string::npos);
+    EXPECT_NE(message({{0, 0, 0}, {1, 0, 0}, {1, 0, 0}, {0, 1, 0}}).find("repeats vertex"),
+              std::string::npos);
     EXPECT_THROW(HgEdgeTable(0.995), Error);
     EXPECT_THROW(hgEdgePrimitiveExact(1.0, 0.1, 0.1), Error);
 }
@@ -623,20 +659,26 @@ TEST(LightIntegral, TablesAreSharedAndBuildFast) {
 double capAverageZonal(double g, double alpha, double gamma) {
     const double lo = std::max(0.0, gamma - alpha), hi = std::min(kPi, gamma + alpha);
     auto L = [&](double th) {
-        if (gamma < alpha && th <= alpha - gamma) return 2 * kPi; // the pole of v inside the cap
-        if (gamma + alpha > kPi && th >= 2 * kPi - gamma - alpha) return 2 * kPi;
-        const double x = (std::cos(alpha) - std::cos(th) * std::cos(gamma)) / (std::sin(th) * std::sin(gamma));
+        if (gamma < alpha && th <= alpha - gamma)
+            return 2 * kPi; // the pole of v inside the cap
+        if (gamma + alpha > kPi && th >= 2 * kPi - gamma - alpha)
+            return 2 * kPi;
+        const double x =
+            (std::cos(alpha) - std::cos(th) * std::cos(gamma)) / (std::sin(th) * std::sin(gamma));
         return 2 * std::acos(std::clamp(x, -1.0, 1.0));
     };
     double sum = 0;
     std::vector<double> cuts = {lo, hi};
-    if (gamma < alpha) cuts.push_back(alpha - gamma);
-    if (gamma + alpha > kPi) cuts.push_back(2 * kPi - gamma - alpha);
+    if (gamma < alpha)
+        cuts.push_back(alpha - gamma);
+    if (gamma + alpha > kPi)
+        cuts.push_back(2 * kPi - gamma - alpha);
     cuts.push_back(std::clamp(gamma - alpha, lo, hi));
     std::sort(cuts.begin(), cuts.end());
     for (std::size_t c = 0; c + 1 < cuts.size(); ++c) {
         const double a = cuts[c], b = cuts[c + 1];
-        if (b <= a) continue;
+        if (b <= a)
+            continue;
         // Graded panels toward both ends (square-root behaviour and the HG peak).
         for (int side = 0; side < 2; ++side) {
             const double mid = (a + b) / 2;
@@ -662,7 +704,8 @@ TEST(LightIntegral, CapAverageExactAgainstZonalQuadrature) {
             for (double gamma : {0.0005, 0.05, 0.3, 1.0, 2.5}) {
                 const double exact = hgCapAverageExact(g, alpha, gamma);
                 const double zonal = capAverageZonal(g, alpha, gamma);
-                EXPECT_NEAR(exact, zonal, 1e-8 * std::max(exact, 1e-3)) << "g " << g << " alpha " << alpha << " gamma " << gamma;
+                EXPECT_NEAR(exact, zonal, 1e-8 * std::max(exact, 1e-3))
+                    << "g " << g << " alpha " << alpha << " gamma " << gamma;
             }
         }
     }
@@ -675,7 +718,8 @@ TEST(LightIntegral, CapTableWithinItsCellBounds) {
         const HgCapTable table(g);
         auto f = [&](double alpha, double uu) {
             double gamma = std::abs(alpha + uu);
-            if (gamma > kPi) gamma = 2 * kPi - gamma;
+            if (gamma > kPi)
+                gamma = 2 * kPi - gamma;
             return alpha <= 0 ? hgPhase(g, std::cos(gamma)) : hgCapAverageExact(g, alpha, gamma);
         };
         for (int k = 0; k < 200; ++k) {
@@ -683,8 +727,8 @@ TEST(LightIntegral, CapTableWithinItsCellBounds) {
             int ia, iu;
             table.cell(float(alpha), float(gamma), ia, iu);
             const auto an = table.alphaNodes(), un = table.uNodes();
-            const double bound = cellBound(f, an[std::size_t(ia)], an[std::size_t(ia) + 1], un[std::size_t(iu)],
-                                           un[std::size_t(iu) + 1]);
+            const double bound = cellBound(f, an[std::size_t(ia)], an[std::size_t(ia) + 1],
+                                           un[std::size_t(iu)], un[std::size_t(iu) + 1]);
             EXPECT_NEAR(table.average(float(alpha), float(gamma)), hgCapAverageExact(g, alpha, gamma), bound)
                 << "g " << g << " alpha " << alpha << " gamma " << gamma;
         }
@@ -695,14 +739,15 @@ TEST(LightIntegral, SphereLobe) {
     for (double g : {-0.5, 0.0, 0.6, 0.9, 0.95}) {
         const HgCapTable& table = HgCapTable::get(g);
         for (double radius : {0.001, 0.05, 0.5, 1.5}) {
-            for (const Vec3& v : {Vec3(0, 0, 1), normalize(Vec3(0.1, 0, 1)), normalize(Vec3(1, 0.2, 0.1)), Vec3(0, 0, -1)}) {
+            for (const Vec3& v :
+                 {Vec3(0, 0, 1), normalize(Vec3(0.1, 0, 1)), normalize(Vec3(1, 0.2, 0.1)), Vec3(0, 0, -1)}) {
                 const Vec3 center(0, 0, 2);
                 const Lobe exact = sphereLobeExact(center, radius, Vec3(), v, g);
                 const double alpha = std::asin(radius / 2);
                 EXPECT_NEAR(exact.solidAngle, 2 * kPi * (1 - std::cos(alpha)), 1e-14);
                 if (g == 0) {
-                EXPECT_NEAR(exact.integral, exact.solidAngle / (4 * kPi), 1e-15);
-            }
+                    EXPECT_NEAR(exact.integral, exact.solidAngle / (4 * kPi), 1e-15);
+                }
                 const Lobe tabled = sphereLobe(center, radius, Vec3(), v, table);
                 const LobeF f = sphereLobe(Vec3f(center), float(radius), Vec3f(), Vec3f(v), table);
                 // Table: its cell bound (CapTableWithinItsCellBounds) is ≤ 2e-3 relative
@@ -735,20 +780,26 @@ TEST(LightIntegral, LambertAgainstQuadrature) {
                                   : randomUnit(rng);
         const SphericalPolygon p = sphericalPolygon(light, Vec3());
         bool above = false, below = false;
-        for (int i = 0; i < p.count; ++i) (dot(p.dirs[std::size_t(i)], n) >= 0 ? above : below) = true;
+        for (int i = 0; i < p.count; ++i)
+            (dot(p.dirs[std::size_t(i)], n) >= 0 ? above : below) = true;
         straddling += above && below;
         double error = 0;
         // Quadrature of the cosine over the part above the horizon (clipped by
         // clipToHalfSpace, tested in SphericalClipKeepsTheHalfSpace): the kink of the
         // clamped cosine would defeat the adaptive rule's error estimate.
         const SphericalPolygon upper = clipToHalfSpace(p, n);
-        const double brute = upper.count >= 3 ? bruteForce(upper, [&](const Vec3& w) { return dot(w, n); }, 1e-12, error) : 0.0;
+        const double brute = upper.count >= 3
+                                 ? bruteForce(
+                                       upper, [&](const Vec3& w) { return dot(w, n); }, 1e-12, error)
+                                 : 0.0;
         const double e = polygonIrradiance(light, Vec3(), n);
         EXPECT_NEAR(e, brute, error + 1e-12) << "irradiance " << e << " quadrature " << brute;
         // Float: ~20 operations per edge term, atan2 ≤ 2e-8 + 20u; terms ≤ Δ_e/2.
         const float ef = polygonIrradiance(toFloat(light), Vec3f(), Vec3f(n));
         double terms = 0;
-        for (int i = 0; i < p.count; ++i) terms += std::acos(std::clamp(dot(p.dirs[std::size_t(i)], p.dirs[std::size_t((i + 1) % p.count)]), -1.0, 1.0));
+        for (int i = 0; i < p.count; ++i)
+            terms += std::acos(
+                std::clamp(dot(p.dirs[std::size_t(i)], p.dirs[std::size_t((i + 1) % p.count)]), -1.0, 1.0));
         EXPECT_NEAR(ef, e, (64 * kU + 2e-8) * terms) << "float " << ef << " double " << e;
     }
     EXPECT_GT(straddling, 5);
@@ -767,12 +818,15 @@ TEST(LightIntegral, SphericalClipKeepsTheHalfSpace) {
     for (int k = 0; k < 200; ++k) {
         const Vec3 dir = randomUnit(rng);
         const SphericalPolygon p = sphericalPolygon(randomLight(rng, dir, 0.5), Vec3());
-        const Vec3 m = normalize(cross(dir, randomUnit(rng)) + dir * 0.3 * (std::uniform_real_distribution<double>(-1, 1)(rng)));
+        const Vec3 m = normalize(cross(dir, randomUnit(rng)) +
+                                 dir * 0.3 * (std::uniform_real_distribution<double>(-1, 1)(rng)));
         const SphericalPolygon a = clipToHalfSpace(p, m), b = clipToHalfSpace(p, -m);
-        for (int i = 0; i < a.count; ++i) EXPECT_GE(dot(a.dirs[std::size_t(i)], m), -1e-15);
+        for (int i = 0; i < a.count; ++i)
+            EXPECT_GE(dot(a.dirs[std::size_t(i)], m), -1e-15);
         for (int i = 0; i < a.count; ++i) {
             const Vec3 e = cross(a.dirs[std::size_t(i)], a.dirs[std::size_t((i + 1) % a.count)]);
-            for (int j = 0; j < a.count; ++j) EXPECT_GE(dot(e, a.dirs[std::size_t(j)]), -1e-14);
+            for (int j = 0; j < a.count; ++j)
+                EXPECT_GE(dot(e, a.dirs[std::size_t(j)]), -1e-14);
         }
         EXPECT_NEAR(solidAngle(a) + solidAngle(b), solidAngle(p), 1e-13);
     }

@@ -44,13 +44,15 @@ LightPolygon randomLight(std::mt19937& rng, const Vec3& center, double size, boo
     for (;;) {
         const int n = 3 + int(u(rng) * 6);
         std::vector<double> angles;
-        for (int i = 0; i < n; ++i) angles.push_back((i + 0.8 * u(rng)) * 2 * kPi / n);
+        for (int i = 0; i < n; ++i)
+            angles.push_back((i + 0.8 * u(rng)) * 2 * kPi / n);
         Vec3 normal = normalize(-normalize(center) + randomUnit(rng) * 0.4);
         const Vec3 e1 = normalize(cross(normal, std::abs(normal.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0)));
         const Vec3 e2 = cross(normal, e1);
         const double ax = size * (0.5 + u(rng)), ay = size * (0.5 + u(rng));
         std::vector<Vec3> v;
-        for (double a : angles) v.push_back(center + e1 * (ax * std::cos(a)) + e2 * (ay * std::sin(a)));
+        for (double a : angles)
+            v.push_back(center + e1 * (ax * std::cos(a)) + e2 * (ay * std::sin(a)));
         try {
             return makeLightPolygon(v, twoSided, "random light");
         } catch (const Error&) {
@@ -72,7 +74,8 @@ bool rayHitsPolytope(const ConvexPolytope& p, const Vec3& x, const Vec3& w, doub
         const double nw = dot(p.normals[std::size_t(f)], w);
         const double dist = p.offsets[std::size_t(f)] + grow - dot(p.normals[std::size_t(f)], x);
         if (std::abs(nw) < 1e-300) {
-            if (dist < 0) return false;
+            if (dist < 0)
+                return false;
             continue;
         }
         const double t = dist / nw;
@@ -80,7 +83,8 @@ bool rayHitsPolytope(const ConvexPolytope& p, const Vec3& x, const Vec3& w, doub
             t1 = std::min(t1, t);
         else
             t0 = std::max(t0, t);
-        if (t0 > t1) return false;
+        if (t0 > t1)
+            return false;
     }
     return true;
 }
@@ -89,7 +93,8 @@ bool rayHitsSphere(const OccluderSphere& s, double radius, const Vec3& x, const 
     const Vec3 d = s.center - x;
     const double b = dot(d, w), c = dot(d, d) - radius * radius;
     const double disc = b * b - c;
-    if (disc < 0) return false;
+    if (disc < 0)
+        return false;
     const double t = b - std::sqrt(disc);
     return t < tMax && b + std::sqrt(disc) > 0;
 }
@@ -100,7 +105,8 @@ bool insidePieces(const std::array<SphericalPolygon, 2>& pieces, int n, const Ve
         bool in = true;
         for (int i = 0; i < p.count && in; ++i)
             in = dot(cross(p.dirs[std::size_t(i)], p.dirs[std::size_t((i + 1) % p.count)]), w) >= 0;
-        if (in) return true;
+        if (in)
+            return true;
     }
     return false;
 }
@@ -132,7 +138,8 @@ TEST(OccluderClip, BoxAndPolytopeStructure) {
     std::vector<Plane> planes;
     for (int sx : {-1, 1})
         for (int sy : {-1, 1})
-            for (int sz : {-1, 1}) planes.push_back({Vec3(sx, sy, sz), 1.0});
+            for (int sz : {-1, 1})
+                planes.push_back({Vec3(sx, sy, sz), 1.0});
     planes.push_back({Vec3(0, 0, 1), 5.0}); // redundant
     planes.push_back({Vec3(0, 0, 1), 0.5}); // cuts the top
     const ConvexPolytope cut = makeConvexPolytope(planes, "octahedron");
@@ -148,10 +155,16 @@ TEST(OccluderClip, BoxAndPolytopeStructure) {
         return std::string();
     };
     // Unbounded: a box missing its top.
-    std::vector<Plane> open = {{Vec3(1, 0, 0), 1}, {Vec3(-1, 0, 0), 1}, {Vec3(0, 1, 0), 1}, {Vec3(0, -1, 0), 1}, {Vec3(0, 0, -1), 1}};
-    EXPECT_NE(message(open).find("table.oof.vdb: haze:occluder_proxy: convex occluder is "), std::string::npos) << message(open);
-    std::vector<Plane> empty = {{Vec3(1, 0, 0), -1}, {Vec3(-1, 0, 0), -1}, {Vec3(0, 1, 0), 1}, {Vec3(0, -1, 0), 1},
-                                {Vec3(0, 0, 1), 1}, {Vec3(0, 0, -1), 1}};
+    std::vector<Plane> open = {{Vec3(1, 0, 0), 1},
+                               {Vec3(-1, 0, 0), 1},
+                               {Vec3(0, 1, 0), 1},
+                               {Vec3(0, -1, 0), 1},
+                               {Vec3(0, 0, -1), 1}};
+    EXPECT_NE(message(open).find("table.oof.vdb: haze:occluder_proxy: convex occluder is "),
+              std::string::npos)
+        << message(open);
+    std::vector<Plane> empty = {{Vec3(1, 0, 0), -1}, {Vec3(-1, 0, 0), -1}, {Vec3(0, 1, 0), 1},
+                                {Vec3(0, -1, 0), 1}, {Vec3(0, 0, 1), 1},   {Vec3(0, 0, -1), 1}};
     EXPECT_NE(message(empty).find("empty or unbounded"), std::string::npos) << message(empty);
     EXPECT_THROW(makeBox(Vec3(), Mat3::identity(), Vec3(1, 0, 1), "box"), Error);
 }
@@ -204,12 +217,18 @@ TEST(OccluderClip, PiecesAgreeWithRayVisibility) {
         const SphericalPolygon q = sphericalPolygon(light, x);
         ASSERT_GE(q.count, 3);
         const int kind = k % 3;
-        const Vec3 at = dir * (0.6 + 1.8 * u(rng)) + randomUnit(rng) * 0.3; // sometimes straddling the light's plane
+        const Vec3 at =
+            dir * (0.6 + 1.8 * u(rng)) + randomUnit(rng) * 0.3; // sometimes straddling the light's plane
         std::vector<ConvexPolytope> polytopes;
         std::vector<OccluderSphere> spheres;
-        if (kind == 0) polytopes.push_back(makeBox(at, randomRotation(rng), Vec3(0.05 + 0.3 * u(rng), 0.05 + 0.3 * u(rng), 0.05 + 0.3 * u(rng)), "box"));
-        if (kind == 1) polytopes.push_back(randomPolytope(rng, at, 0.1 + 0.3 * u(rng)));
-        if (kind == 2) spheres.push_back({at, 0.05 + 0.35 * u(rng)});
+        if (kind == 0)
+            polytopes.push_back(makeBox(at, randomRotation(rng),
+                                        Vec3(0.05 + 0.3 * u(rng), 0.05 + 0.3 * u(rng), 0.05 + 0.3 * u(rng)),
+                                        "box"));
+        if (kind == 1)
+            polytopes.push_back(randomPolytope(rng, at, 0.1 + 0.3 * u(rng)));
+        if (kind == 2)
+            spheres.push_back({at, 0.05 + 0.35 * u(rng)});
         const LightOccluders prepared = prepareOccluders(light, polytopes, spheres, "scene");
         for (const Occluder& o : prepared.front) {
             std::array<SphericalPolygon, 2> pieces;
@@ -224,11 +243,13 @@ TEST(OccluderClip, PiecesAgreeWithRayVisibility) {
                     lo = rayHitsPolytope(polytopes[0], x, w, tLight, -1e-9);
                     hi = rayHitsPolytope(polytopes[0], x, w, tLight, 1e-9);
                 }
-                if (lo != hi) continue; // inside the boundary band
+                if (lo != hi)
+                    continue; // inside the boundary band
                 ++checked[kind];
                 blockedCount += lo;
-                EXPECT_EQ(insidePieces(pieces, n, w), lo) << "kind " << kind << " occluder kind " << int(o.kind) << " pieces " << n << " case " << k << " dir " << w.x << " "
-                                                          << w.y << " " << w.z;
+                EXPECT_EQ(insidePieces(pieces, n, w), lo)
+                    << "kind " << kind << " occluder kind " << int(o.kind) << " pieces " << n << " case " << k
+                    << " dir " << w.x << " " << w.y << " " << w.z;
             }
         }
     }
@@ -249,14 +270,16 @@ struct GridResult {
     double value = 0, boundaryBound = 0;
 };
 GridResult gridIntegral(const SphericalPolygon& q, int n, const std::function<double(const Vec3&)>& f,
-                        const std::function<bool(const Vec3&)>& visibleLo, const std::function<bool(const Vec3&)>& visibleHi) {
+                        const std::function<bool(const Vec3&)>& visibleLo,
+                        const std::function<bool(const Vec3&)>& visibleHi) {
     GridResult out;
     for (int i = 1; i + 1 < q.count; ++i) {
         const Vec3 &A = q.dirs[0], &B = q.dirs[std::size_t(i)], &C = q.dirs[std::size_t(i + 1)];
         auto point = [&](double uu, double ww) { return A + (B - A) * uu + (C - B) * (uu * ww); };
         for (int a = 0; a < n; ++a)
             for (int b = 0; b < n; ++b) {
-                const double u0 = double(a) / n, u1 = double(a + 1) / n, w0 = double(b) / n, w1 = double(b + 1) / n;
+                const double u0 = double(a) / n, u1 = double(a + 1) / n, w0 = double(b) / n,
+                             w1 = double(b + 1) / n;
                 const double um = (u0 + u1) / 2, wm = (w0 + w1) / 2;
                 const Vec3 r = point(um, wm);
                 const Vec3 ru = (B - A) + (C - B) * wm, rw = (C - B) * um;
@@ -274,8 +297,10 @@ GridResult gridIntegral(const SphericalPolygon& q, int n, const std::function<do
                     }
                     fMax = std::max(fMax, std::abs(f(cw)));
                 }
-                if (visibleLo(w)) out.value += weight * fw;
-                if (any && !all) out.boundaryBound += weight * fMax * 1.5; // the cell's weight varies by < 50% across it
+                if (visibleLo(w))
+                    out.value += weight * fw;
+                if (any && !all)
+                    out.boundaryBound += weight * fMax * 1.5; // the cell's weight varies by < 50% across it
             }
     }
     return out;
@@ -297,7 +322,8 @@ TEST(OccluderClip, VisibleLobeAgainstGridQuadrature) {
             std::vector<OccluderSphere> spheres;
             const Vec3 at = dir * (0.8 + 0.8 * u(rng)) + randomUnit(rng) * 0.15;
             if (k % 2 == 0)
-                boxes.push_back(makeBox(at, randomRotation(rng), Vec3(0.1, 0.15, 0.2) * (0.5 + u(rng)), "box"));
+                boxes.push_back(
+                    makeBox(at, randomRotation(rng), Vec3(0.1, 0.15, 0.2) * (0.5 + u(rng)), "box"));
             else
                 spheres.push_back({at, 0.1 + 0.15 * u(rng)});
             const LightOccluders prepared = prepareOccluders(light, boxes, spheres, "scene");
@@ -305,14 +331,16 @@ TEST(OccluderClip, VisibleLobeAgainstGridQuadrature) {
             const SphericalPolygon q = sphericalPolygon(light, x);
             auto vis = [&](const Vec3& w, double grow) {
                 const double t = lightDistance(light, x, w);
-                if (!boxes.empty()) return !rayHitsPolytope(boxes[0], x, w, t, grow);
+                if (!boxes.empty())
+                    return !rayHitsPolytope(boxes[0], x, w, t, grow);
                 return !rayHitsSphere(spheres[0], spheres[0].radius * (1 + grow), x, w, t);
             };
             const double band = boxes.empty() ? 0.004 : 1e-9;
             const auto phase = [&](const Vec3& w) { return hgPhase(g, dot(w, v)); };
             const int n = 100;
-            const GridResult grid = gridIntegral(q, n, phase, [&](const Vec3& w) { return vis(w, -band); },
-                                                 [&](const Vec3& w) { return vis(w, band); });
+            const GridResult grid = gridIntegral(
+                q, n, phase, [&](const Vec3& w) { return vis(w, -band); },
+                [&](const Vec3& w) { return vis(w, band); });
             const GridResult open = gridIntegral(q, n, phase, always, always);
             const double exactOpen = polygonLobeExact(light, x, v, g).integral;
             // Unoccluded: the hybrid vs exact (light_integral_test bounds it) plus the grid's smooth error.
@@ -320,9 +348,10 @@ TEST(OccluderClip, VisibleLobeAgainstGridQuadrature) {
             const double hybridError = std::abs(s.unoccluded - exactOpen);
             // The 32-gon band error is inside the grid's boundary cells (the band
             // classification); the hybrid's errors enter once for I and once per piece.
-            EXPECT_NEAR(s.visible, grid.value, grid.boundaryBound + smooth + 3 * hybridError + 1e-6 * exactOpen)
-                << "g " << g << " case " << k << " visible " << s.visible << " grid " << grid.value << " unoccluded "
-                << s.unoccluded;
+            EXPECT_NEAR(s.visible, grid.value,
+                        grid.boundaryBound + smooth + 3 * hybridError + 1e-6 * exactOpen)
+                << "g " << g << " case " << k << " visible " << s.visible << " grid " << grid.value
+                << " unoccluded " << s.unoccluded;
         }
     }
 }
@@ -333,8 +362,9 @@ TEST(OccluderClip, InclusionExclusionOfTwoBoxes) {
     const std::vector<Vec3> quad = {{-0.5, -0.5, 2}, {-0.5, 0.5, 2}, {0.5, 0.5, 2}, {0.5, -0.5, 2}};
     const LightPolygon light = makeLightPolygon(quad, false, "quad");
     ASSERT_LT(light.normal.z, 0);
-    std::vector<ConvexPolytope> boxes = {makeBox(Vec3(-0.05, 0, 1), Mat3::identity(), Vec3(0.15, 0.1, 0.1), "a"),
-                                         makeBox(Vec3(0.1, 0.05, 1.2), Mat3::identity(), Vec3(0.15, 0.1, 0.05), "b")};
+    std::vector<ConvexPolytope> boxes = {
+        makeBox(Vec3(-0.05, 0, 1), Mat3::identity(), Vec3(0.15, 0.1, 0.1), "a"),
+        makeBox(Vec3(0.1, 0.05, 1.2), Mat3::identity(), Vec3(0.15, 0.1, 0.05), "b")};
     const LightOccluders prepared = prepareOccluders(light, boxes, {}, "scene");
     const HgEdgeTable& table = HgEdgeTable::get(0.6);
     const Vec3 x(0.02, -0.01, 0);
@@ -348,16 +378,20 @@ TEST(OccluderClip, InclusionExclusionOfTwoBoxes) {
         return !rayHitsPolytope(boxes[0], x, w, t, grow) && !rayHitsPolytope(boxes[1], x, w, t, grow);
     };
     const auto phase = [&](const Vec3& w) { return hgPhase(0.6, dot(w, v)); };
-    const GridResult grid = gridIntegral(q, 200, phase, [&](const Vec3& w) { return vis(w, -1e-9); },
-                                         [&](const Vec3& w) { return vis(w, 1e-9); });
-    const GridResult open = gridIntegral(q, 200, phase, [](const Vec3&) { return true; }, [](const Vec3&) { return true; });
+    const GridResult grid = gridIntegral(
+        q, 200, phase, [&](const Vec3& w) { return vis(w, -1e-9); },
+        [&](const Vec3& w) { return vis(w, 1e-9); });
+    const GridResult open = gridIntegral(
+        q, 200, phase, [](const Vec3&) { return true; }, [](const Vec3&) { return true; });
     const double exactOpen = polygonLobeExact(light, x, v, 0.6).integral;
-    const double bound = grid.boundaryBound + 2 * std::abs(open.value - exactOpen) + 3 * std::abs(pair.unoccluded - exactOpen);
+    const double bound =
+        grid.boundaryBound + 2 * std::abs(open.value - exactOpen) + 3 * std::abs(pair.unoccluded - exactOpen);
     EXPECT_NEAR(pair.visible, grid.value, bound) << "pairwise " << pair.visible << " grid " << grid.value;
     EXPECT_NEAR(triple.visible, pair.visible, 1e-12); // two occluders: no triple overlap
     // The boxes overlap as seen from x: depth 1 subtracts the overlap twice,
     // which is more than the error bound of the pairwise result.
-    EXPECT_LT(single.visible, pair.visible - bound) << "single " << single.visible << " pair " << pair.visible;
+    EXPECT_LT(single.visible, pair.visible - bound)
+        << "single " << single.visible << " pair " << pair.visible;
     EXPECT_GT(pair.visible, 0);
     EXPECT_LT(pair.visible, pair.unoccluded);
 }
@@ -376,12 +410,14 @@ TEST(OccluderClip, ConeTestIsConservative) {
         const LightOccluders prepared = prepareOccluders(light, boxes, spheres, "scene");
         const SphericalPolygon q = sphericalPolygon(light, Vec3());
         for (const Occluder& o : prepared.front) {
-            if (coneOverlap(light, o, Vec3())) continue;
+            if (coneOverlap(light, o, Vec3()))
+                continue;
             ++rejected;
             std::array<SphericalPolygon, 2> pieces;
             const int n = blockedPieces(q, o, Vec3(), pieces);
             double blocked = 0;
-            for (int i = 0; i < n; ++i) blocked += solidAngle(pieces[std::size_t(i)]);
+            for (int i = 0; i < n; ++i)
+                blocked += solidAngle(pieces[std::size_t(i)]);
             EXPECT_LE(blocked, 1e-15) << "case " << k;
         }
     }
@@ -395,7 +431,8 @@ TEST(OccluderClip, UmbraAndPenumbraOnASurface) {
     // clamped cosine; far outside it is the unoccluded Lambert value.
     const std::vector<Vec3> quad = {{-0.25, -0.25, 2}, {-0.25, 0.25, 2}, {0.25, 0.25, 2}, {0.25, -0.25, 2}};
     const LightPolygon light = makeLightPolygon(quad, false, "ceiling light");
-    const std::vector<ConvexPolytope> table = {makeBox(Vec3(0, 0, 1), Mat3::identity(), Vec3(0.5, 0.5, 0.02), "table top")};
+    const std::vector<ConvexPolytope> table = {
+        makeBox(Vec3(0, 0, 1), Mat3::identity(), Vec3(0.5, 0.5, 0.02), "table top")};
     const LightOccluders prepared = prepareOccluders(light, table, {}, "scene");
     const Vec3 n(0, 0, 1);
     const Shadowed umbra = visibleIrradiance(light, prepared, Vec3(0.1, 0, 0), n);
@@ -410,15 +447,20 @@ TEST(OccluderClip, UmbraAndPenumbraOnASurface) {
         const Vec3 x(px, 0.1, 0);
         const Shadowed pen = visibleIrradiance(light, prepared, x, n);
         const SphericalPolygon q = sphericalPolygon(light, x);
-        auto vis = [&](const Vec3& w, double grow) { return !rayHitsPolytope(table[0], x, w, lightDistance(light, x, w), grow); };
+        auto vis = [&](const Vec3& w, double grow) {
+            return !rayHitsPolytope(table[0], x, w, lightDistance(light, x, w), grow);
+        };
         const auto cosine = [&](const Vec3& w) { return std::max(0.0, dot(w, n)); };
-        const GridResult grid = gridIntegral(q, 200, cosine, [&](const Vec3& w) { return vis(w, -1e-9); },
-                                             [&](const Vec3& w) { return vis(w, 1e-9); });
-        const GridResult open = gridIntegral(q, 200, cosine, [](const Vec3&) { return true; }, [](const Vec3&) { return true; });
+        const GridResult grid = gridIntegral(
+            q, 200, cosine, [&](const Vec3& w) { return vis(w, -1e-9); },
+            [&](const Vec3& w) { return vis(w, 1e-9); });
+        const GridResult open = gridIntegral(
+            q, 200, cosine, [](const Vec3&) { return true; }, [](const Vec3&) { return true; });
         const double bound = grid.boundaryBound + 2 * std::abs(open.value - pen.unoccluded);
         EXPECT_GT(pen.visible, 0);
         EXPECT_LT(pen.visible, pen.unoccluded);
-        EXPECT_NEAR(pen.visible, grid.value, bound) << "x " << px << " clipped " << pen.visible << " grid " << grid.value;
+        EXPECT_NEAR(pen.visible, grid.value, bound)
+            << "x " << px << " clipped " << pen.visible << " grid " << grid.value;
     }
 }
 
@@ -460,7 +502,9 @@ TEST(OccluderClip, FloatAgainstDouble) {
         for (int k = 0; k < 40; ++k) {
             const Vec3 dir = randomUnit(rng);
             const LightPolygon light = randomLight(rng, dir * 2.0, 0.4);
-            const std::vector<ConvexPolytope> boxes = {makeBox(dir * (1 + 0.5 * u(rng)) + randomUnit(rng) * 0.1, randomRotation(rng), Vec3(0.1, 0.2, 0.1), "box")};
+            const std::vector<ConvexPolytope> boxes = {
+                makeBox(dir * (1 + 0.5 * u(rng)) + randomUnit(rng) * 0.1, randomRotation(rng),
+                        Vec3(0.1, 0.2, 0.1), "box")};
             const LightOccluders prepared = prepareOccluders(light, boxes, {}, "scene");
             const LightOccludersF preparedF = toFloat(prepared);
             const Vec3 v = normalize(dir + randomUnit(rng) * 0.2);
@@ -478,15 +522,17 @@ TEST(OccluderClip, PreparationBySide) {
     const std::vector<Vec3> quad = {{-1, -1, 2}, {-1, 1, 2}, {1, 1, 2}, {1, -1, 2}}; // front faces −z
     const LightPolygon one = makeLightPolygon(quad, false, "quad");
     const LightPolygon two = makeLightPolygon(quad, true, "quad");
-    const std::vector<ConvexPolytope> boxes = {makeBox(Vec3(0, 0, 1), Mat3::identity(), Vec3(0.2, 0.2, 0.2), "front"),
-                                               makeBox(Vec3(0, 0, 3), Mat3::identity(), Vec3(0.2, 0.2, 0.2), "behind"),
-                                               makeBox(Vec3(0, 0, 2), Mat3::identity(), Vec3(0.2, 0.2, 0.5), "through")};
+    const std::vector<ConvexPolytope> boxes = {
+        makeBox(Vec3(0, 0, 1), Mat3::identity(), Vec3(0.2, 0.2, 0.2), "front"),
+        makeBox(Vec3(0, 0, 3), Mat3::identity(), Vec3(0.2, 0.2, 0.2), "behind"),
+        makeBox(Vec3(0, 0, 2), Mat3::identity(), Vec3(0.2, 0.2, 0.5), "through")};
     const std::vector<OccluderSphere> spheres = {{Vec3(0, 0, 2.1), 0.3}, {Vec3(0, 0, 0.5), 0.3}};
     const LightOccluders a = prepareOccluders(one, boxes, spheres, "scene");
     EXPECT_EQ(a.front.size(), 4u); // front box, the part of "through" below z = 2, both spheres
     EXPECT_TRUE(a.back.empty());
     int straddling = 0;
-    for (const Occluder& o : a.front) straddling += o.kind == Occluder::Kind::kStraddlingSphere;
+    for (const Occluder& o : a.front)
+        straddling += o.kind == Occluder::Kind::kStraddlingSphere;
     EXPECT_EQ(straddling, 1);
     const LightOccluders b = prepareOccluders(two, boxes, spheres, "scene");
     EXPECT_EQ(b.back.size(), 3u); // "behind", the upper part of "through", the straddling sphere

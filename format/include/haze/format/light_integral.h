@@ -56,12 +56,28 @@
 /// in t). For g < 0, p_g(ω·v) = p_{−g}(ω·(−v)): the same with |g| and −v.
 ///
 /// **Edge-integral table** (HgEdgeTable): J_{|g|} tabulated once per g on a
-/// grid in (|c|, t) ∈ [0, 1] × [0, π] that is geometric away from 0 and
-/// uniform near it, at the scale σ = 1 − |g| of the HG peak (nodes at the
-/// floats whose bit patterns step evenly from σ/2, so a lookup locates its cell
-/// from the bits of c + σ/2, t + σ/2 without a logarithm); evaluated with one
-/// bilinear lookup per end point, J(c, π) from a 1-D column.
+/// grid in (z, t) ∈ [0, 1] × [0, π], z = tan(δ/2) = |c|/(1 + s) (J is smooth
+/// in δ = asin|c|; in |c| it has an infinite slope at |c| = 1), geometric away
+/// from 0 and uniform near it at the scale σ = 1 − |g| of the HG peak (nodes
+/// at the floats whose bit patterns step evenly from σ/4 and σ/2: a lookup
+/// finds its cell from the bits of z + σ/4, t + σ/2, without a logarithm; 16
+/// and 32 nodes per binade); one bilinear lookup per end point, J(c, π) from a
+/// 1-D column.
 ///
+/// **Far form.** The table's error per lookup is absolute, and J is large
+/// wherever the arc's circle passes the peak, so arcs far from the peak would
+/// lose their small integrals. With F(μ) = ∫_{−1}^μ p_g (small where p is) and
+/// the far kernel w_F = F/(1 − μ²) = (1 − g)/(2π r (1 + g + r)(1 − μ)) (singular
+/// only at the peak), the identity w_H = 1/(4π(1 − μ)) − w_F and the closed form
+/// ∫ dτ/(1 − s cos τ) = (2/|c|)·atan(((1 + s)/|c|) tan(τ/2)) give each edge as
+///
+///     X = sign(c)/(2π)·[ψ(t_b) − ψ(t_a)] − c·[W(t_b) − W(t_a)],               (far edge form)
+///     ψ(τ) = arg(|c| cos(τ/2), (1 + s) sin(τ/2)),   W(t) = ∫_π^t w_F dτ,
+///
+/// W tabulated on the same grid (accumulated outward from π). An edge whose arc
+/// comes within kNearPeak·θ_s of the peak takes the near form, one beyond twice
+/// that the far form, smoothstep between.
+
 /// ## Where the edge form is ill conditioned: the guard and the cubature
 /// For a polygon of angular radius ρ away from the lobe, the edge terms are
 /// O(ρ·H) while their sum is O(ρ²·p): a cancellation by ~(H/p)/(θρ), up to
@@ -117,9 +133,13 @@
 /// Gauss–Kronrod quadrature of the edge primitive (microseconds per edge). The
 /// table forms exist in double and in float; the float form allocates nothing,
 /// calls nothing virtual and uses a polynomial atan2 (A&S 4.4.49, |error| ≤
-/// 2·10⁻⁸ before rounding), for per-lattice-point use. Every function here is
-/// thread-safe; the tables are immutable after construction.
+/// 2·10⁻⁸ before rounding), for per-lattice-point use. Float inputs round each
+/// vertex by u·|P|, which moves I by about that over the light's size: give the
+/// float kernels positions in a frame near the light (the field frame), not
+/// far-from-origin world coordinates. Every function here is thread-safe; the
+/// tables are immutable after construction.
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -131,10 +151,12 @@
 
 namespace haze::lobe {
 
-/// Float 3-vector for the per-point kernels (Vec3 is double).
+/// Float 3-vector for the per-point kernels (Vec3 is double). Trivially
+/// default-constructible, so that the kernels' fixed-size polygon buffers
+/// cost nothing to declare: `Vec3f v;` is uninitialised, `Vec3f v{}` is zero.
 struct Vec3f {
-    float x = 0, y = 0, z = 0;
-    constexpr Vec3f() = default;
+    float x, y, z;
+    Vec3f() = default;
     constexpr Vec3f(float x_, float y_, float z_) : x(x_), y(y_), z(z_) {}
     explicit constexpr Vec3f(const Vec3& v) : x(float(v.x)), y(float(v.y)), z(float(v.z)) {}
     constexpr Vec3f operator+(const Vec3f& o) const { return {x + o.x, y + o.y, z + o.z}; }
@@ -142,17 +164,32 @@ struct Vec3f {
     constexpr Vec3f operator-() const { return {-x, -y, -z}; }
     constexpr Vec3f operator*(float s) const { return {x * s, y * s, z * s}; }
     constexpr Vec3f operator/(float s) const { return {x / s, y / s, z / s}; }
-    constexpr Vec3f& operator+=(const Vec3f& o) { x += o.x; y += o.y; z += o.z; return *this; }
+    constexpr Vec3f& operator+=(const Vec3f& o) {
+        x += o.x;
+        y += o.y;
+        z += o.z;
+        return *this;
+    }
     constexpr bool operator==(const Vec3f&) const = default;
 };
-constexpr Vec3f operator*(float s, const Vec3f& v) { return v * s; }
-constexpr float dot(const Vec3f& a, const Vec3f& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+constexpr Vec3f operator*(float s, const Vec3f& v) {
+    return v * s;
+}
+constexpr float dot(const Vec3f& a, const Vec3f& b) {
+    return a.x * b.x + a.y * b.y + a.z * b.z;
+}
 constexpr Vec3f cross(const Vec3f& a, const Vec3f& b) {
     return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
 }
-inline float length(const Vec3f& v) { return std::sqrt(dot(v, v)); }
-inline Vec3f normalize(const Vec3f& v) { return v / length(v); }
-inline Vec3 toDouble(const Vec3f& v) { return {v.x, v.y, v.z}; }
+inline float length(const Vec3f& v) {
+    return std::sqrt(dot(v, v));
+}
+inline Vec3f normalize(const Vec3f& v) {
+    return v / length(v);
+}
+inline Vec3 toDouble(const Vec3f& v) {
+    return {v.x, v.y, v.z};
+}
 
 /// Largest |g| the tables support (beyond it the peak, (1+g)/(4π(1−g)²), is
 /// too narrow for float lookups); the exact forms take any |g| < 1.
@@ -179,11 +216,12 @@ double hgEdgeKernel(double g, double mu);
 /// accuracy ~1e-13. Any c ∈ [−1, 1], any t. Throws haze::Error unless |g| < 1.
 double hgEdgePrimitiveExact(double g, double c, double t);
 
-/// The edge-integral table of one g: J_{|g|}(|c|, t) on a warped grid (see the
-/// file comment), float values, a few ten thousand nodes, built in about a
-/// millisecond. Immutable, so thread-safe to share.
+/// The edge-integral table of one g: J_{|g|} and W_{|g|} on a warped grid
+/// (see the file comment), float values: at g = 0.9 89 × 194 nodes each,
+/// 138 KB, built in 2.6 ms (more rows and columns as log(1/(1 − |g|)) grows).
+/// Immutable, so thread-safe to share.
 class HgEdgeTable {
-public:
+  public:
     /// Builds the table; throws haze::Error unless |g| ≤ kMaxTableG.
     explicit HgEdgeTable(double g);
     /// The process-wide table of g, built on first use and kept for the
@@ -207,7 +245,8 @@ public:
     float primitiveAtPi(float c) const;
     /// J_{|g|}(|c|, t) for any t ∈ [−π, 2π] (oddness and J(t) = 2J(π) − J(2π − t)).
     float primitiveExtended(float c, float t) const;
-    /// The node grid (for tests and error bounds): |c| nodes and t nodes.
+    /// The node grid (for tests and error bounds): row nodes in z = tan(δ/2)
+    /// (c = sin δ = 2z/(1 + z²)) and t nodes.
     std::span<const double> cNodes() const { return mCNodes; }
     std::span<const double> tNodes() const { return mTNodes; }
     /// Table value at node (ic, it).
@@ -217,14 +256,14 @@ public:
     void cell(float c, float t, int& ic, int& it) const;
 
     struct Axis {
-        float offset = 0;      // the coordinate is value + offset
+        float offset = 0;       // the coordinate is value + offset
         std::uint32_t base = 0; // bit pattern of offset
         int shift = 0;          // nodes step by 1 << shift in the bit pattern
         int count = 0;          // nodes
         float scale = 0;        // 2^-shift
     };
 
-private:
+  private:
     double mG;
     double mSingularity;
     Axis mCAxis, mTAxis;
@@ -236,9 +275,10 @@ private:
 
 /// The cap table of one g: the cap-averaged phase P̄_{|g|}(α, γ) = I_cap/Ω
 /// against the cap half-angle α ∈ [0, π/2] and u = γ − α, γ ∈ [0, π] the angle
-/// between v and the cap's axis. Built in a few milliseconds. Immutable.
+/// between v and the cap's axis. At g = 0.9 82 × 211 nodes, built in 5 ms.
+/// Immutable.
 class HgCapTable {
-public:
+  public:
     /// Builds the table; throws haze::Error unless |g| ≤ kMaxTableG.
     explicit HgCapTable(double g);
     /// The process-wide table of g (thread-safe, built on first use, never freed).
@@ -254,7 +294,7 @@ public:
     /// The cell a lookup at (α, γ) interpolates in (u = γ − α).
     void cell(float alpha, float gamma, int& ia, int& iu) const;
 
-private:
+  private:
     double mG;
     double mSingularity;
     HgEdgeTable::Axis mAAxis, mUPos, mUNeg;
@@ -270,16 +310,15 @@ double hgCapAverageExact(double g, double alpha, double gamma);
 /// A convex planar light polygon in world space, prepared once (edge and fan
 /// vectors precomputed so that the per-point kernels stay well conditioned for
 /// small and distant lights). V is Vec3 (double) or Vec3f (float).
-template <class V>
-struct LightPolygonT {
+template <class V> struct LightPolygonT {
     using Scalar = decltype(V::x);
     std::array<V, kMaxLightVertices> vertices{}; // counter-clockwise seen from the front
     std::array<V, kMaxLightVertices> edges{};    // vertices[i+1] − vertices[i] (cyclic)
     std::array<V, kMaxLightVertices> fan{};      // (P_{i} − P_0) × (P_{i+1} − P_0), i = 1..count−2
     int count = 0;
-    V normal{};          // unit front normal
-    Scalar offset = 0;   // normal·P for P in the plane
-    V centroid{};        // area centroid
+    V normal{};                // unit front normal
+    Scalar offset = 0;         // normal·P for P in the plane
+    V centroid{};              // area centroid
     Scalar boundingRadius = 0; // max |P_i − centroid|
     Scalar area = 0;
     bool twoSided = false;
@@ -296,8 +335,7 @@ LightPolygon makeLightPolygon(std::span<const Vec3> vertices, bool twoSided, std
 LightPolygonF toFloat(const LightPolygon& polygon);
 
 /// A lobe integral and the solid angle it was taken over.
-template <class S>
-struct LobeT {
+template <class S> struct LobeT {
     S integral = 0;   // I = ∫ p_g(ω·v) dω (dimensionless)
     S solidAngle = 0; // Ω (sr)
 };
@@ -305,10 +343,7 @@ using Lobe = LobeT<double>;
 using LobeF = LobeT<float>;
 
 /// The weights (summing to 1) of the hybrid lobe's three evaluations.
-template <class T>
-struct LobeRegimeT {
-    T guard = 0, cubature = 0, table = 0;
-};
+template <class T> struct LobeRegimeT { T guard = 0, cubature = 0, table = 0; };
 using LobeRegime = LobeRegimeT<double>;
 /// The weights for a light of angular radius ρ whose centroid is at angle θ
 /// from the peak direction (both as chords, 2 sin(angle/2)).
@@ -316,8 +351,7 @@ LobeRegime lobeRegime(double g, double angularRadius, double angleFromPeak);
 
 /// The hybrid's three evaluations of one lobe and their weights (the result is
 /// Σ weight·part), all computed whatever the weights: for tests and diagnostics.
-template <class T>
-struct LobePartsT {
+template <class T> struct LobePartsT {
     LobeRegimeT<T> weights;
     T guard = 0, cubature = 0, table = 0;
     T solidAngle = 0;
@@ -339,7 +373,6 @@ Lobe polygonLobe(const LightPolygon& light, const Vec3& x, const Vec3& v, const 
 LobeParts polygonLobeParts(const LightPolygon& light, const Vec3& x, const Vec3& v, const HgEdgeTable& table);
 LobeF polygonLobe(const LightPolygonF& light, const Vec3f& x, const Vec3f& v, const HgEdgeTable& table);
 
-
 /// The lobe of a sphere light (centre, radius) seen from x; from inside the
 /// sphere I = 1, Ω = 4π. Exact: quadrature (reference); table: HgCapTable,
 /// and the guard for caps with α/R below kGuardRatio.
@@ -355,10 +388,18 @@ float polygonIrradiance(const LightPolygonF& light, const Vec3f& x, const Vec3f&
 
 /// A convex spherical polygon: unit directions, positively oriented (see the
 /// file comment), at most kMaxSphericalVertices. What clipping works on.
-template <class V>
-struct SphericalPolygonT {
-    std::array<V, kMaxSphericalVertices> dirs{};
+template <class V> struct SphericalPolygonT {
+    std::array<V, kMaxSphericalVertices> dirs; // only dirs[0, count) are meaningful (not zeroed for Vec3f)
     int count = 0;
+    SphericalPolygonT() {}
+    SphericalPolygonT(const SphericalPolygonT& o) : count(o.count) {
+        std::copy_n(o.dirs.begin(), o.count, dirs.begin());
+    }
+    SphericalPolygonT& operator=(const SphericalPolygonT& o) {
+        count = o.count;
+        std::copy_n(o.dirs.begin(), o.count, dirs.begin());
+        return *this;
+    }
 };
 using SphericalPolygon = SphericalPolygonT<Vec3>;
 using SphericalPolygonF = SphericalPolygonT<Vec3f>;

@@ -83,8 +83,7 @@ constexpr int kCircleVertices = 32;
 constexpr int kMaxClipDepth = 3;
 
 /// A bounded convex polytope: its faces' planes, vertices and edges.
-template <class V>
-struct ConvexPolytopeT {
+template <class V> struct ConvexPolytopeT {
     using Scalar = decltype(V::x);
     struct Edge {
         std::uint8_t v0, v1, f0, f1; // end points and the two faces
@@ -94,7 +93,7 @@ struct ConvexPolytopeT {
     std::array<Scalar, kMaxPolytopePlanes> offsets{};
     std::array<V, kMaxPolytopeVertices> vertices{};
     std::array<Edge, kMaxPolytopeEdges> edges{};
-    V interior{};          // the vertices' mean (strictly inside)
+    V interior{};           // the vertices' mean (strictly inside)
     Scalar boundRadius = 0; // max distance from `interior` to a vertex
 };
 using ConvexPolytope = ConvexPolytopeT<Vec3>;
@@ -106,7 +105,8 @@ using ConvexPolytopeF = ConvexPolytopeT<Vec3f>;
 ConvexPolytope makeConvexPolytope(std::span<const Plane> planes, std::string_view context);
 /// An oriented box: centre, rotation whose columns are the box's axes
 /// (orthonormal), half extents > 0. Throws as makeConvexPolytope.
-ConvexPolytope makeBox(const Vec3& center, const Mat3& worldFromBox, const Vec3& halfExtents, std::string_view context);
+ConvexPolytope makeBox(const Vec3& center, const Mat3& worldFromBox, const Vec3& halfExtents,
+                       std::string_view context);
 ConvexPolytopeF toFloat(const ConvexPolytope& polytope);
 
 /// A sphere occluder.
@@ -116,15 +116,14 @@ struct OccluderSphere {
 };
 
 /// One occluder as it can shadow one light from one side of the light's plane.
-template <class V>
-struct OccluderT {
+template <class V> struct OccluderT {
     using Scalar = decltype(V::x);
     enum class Kind : std::uint8_t { kPolytope, kSphere, kStraddlingSphere };
     Kind kind = Kind::kPolytope;
     ConvexPolytopeT<V> polytope{}; // kPolytope: already clipped to the light's side
-    V center{};                     // sphere centre, or the polytope's bounding centre
-    Scalar radius = 0;              // sphere radius, or the polytope's bounding radius
-    V planeNormal{};                // kStraddlingSphere: the light's plane, normal toward the side
+    V center{};                    // sphere centre, or the polytope's bounding centre
+    Scalar radius = 0;             // sphere radius, or the polytope's bounding radius
+    V planeNormal{};               // kStraddlingSphere: the light's plane, normal toward the side
     Scalar planeOffset = 0;
 };
 using Occluder = OccluderT<Vec3>;
@@ -133,10 +132,7 @@ using OccluderF = OccluderT<Vec3f>;
 /// The occluders of one light, per side of its plane (front: the emitting
 /// side; back: used only for two-sided lights). Built once per light and
 /// occluder pose; occluders that cannot shadow a side are left out.
-template <class V>
-struct LightOccludersT {
-    std::vector<OccluderT<V>> front, back;
-};
+template <class V> struct LightOccludersT { std::vector<OccluderT<V>> front, back; };
 using LightOccluders = LightOccludersT<Vec3>;
 using LightOccludersF = LightOccludersT<Vec3f>;
 
@@ -149,8 +145,7 @@ LightOccludersF toFloat(const LightOccluders& occluders);
 
 /// The unoccluded and the visible measure of a light from x (lobe or
 /// irradiance); R = visible/unoccluded (take 1 where unoccluded is 0).
-template <class S>
-struct ShadowedT {
+template <class S> struct ShadowedT {
     S unoccluded = 0, visible = 0;
     S ratio() const { return unoccluded > 0 ? visible / unoccluded : S(1); }
 };
@@ -165,12 +160,12 @@ using ShadowedF = ShadowedT<float>;
 /// lobe of a sphere whose cap lies inside the light (else its 32-gon).
 Shadowed visibleLobe(const LightPolygon& light, const LightOccluders& occluders, const Vec3& x, const Vec3& v,
                      const HgEdgeTable& table, const HgCapTable* capTable, int maxDepth = 2);
-ShadowedF visibleLobe(const LightPolygonF& light, const LightOccludersF& occluders, const Vec3f& x, const Vec3f& v,
-                      const HgEdgeTable& table, const HgCapTable* capTable, int maxDepth = 2);
+ShadowedF visibleLobe(const LightPolygonF& light, const LightOccludersF& occluders, const Vec3f& x,
+                      const Vec3f& v, const HgEdgeTable& table, const HgCapTable* capTable, int maxDepth = 2);
 /// Lambert's irradiance ∫ max(0, ω·n) dω of the light and of its visible part
 /// at a surface point x with unit normal n.
-Shadowed visibleIrradiance(const LightPolygon& light, const LightOccluders& occluders, const Vec3& x, const Vec3& n,
-                           int maxDepth = 2);
+Shadowed visibleIrradiance(const LightPolygon& light, const LightOccluders& occluders, const Vec3& x,
+                           const Vec3& n, int maxDepth = 2);
 ShadowedF visibleIrradiance(const LightPolygonF& light, const LightOccludersF& occluders, const Vec3f& x,
                             const Vec3f& n, int maxDepth = 2);
 
