@@ -244,8 +244,8 @@ BENCHMARK(BakeOneShell)->Arg(256)->Arg(2048)->Unit(benchmark::kMillisecond);
 // float kernels at g = 0.9, per call. A 1 m quad light 2 m above the points;
 // the argument picks where the points and views are, so that each evaluation
 // regime is timed: 0 a mix (points in a 3 m box, random views), 1 views at the
-// light (edge tables), 2 views away from it (cubature), 3 points 30 m away
-// (the 1-point guard).
+// light (edge tables), 2 views away from it (cubature), 3 points 100 m away
+// (the 1-point guard, ρ/R < 0.02).
 struct LobeCases {
     std::vector<lobe::Vec3f> x, v;
 };
@@ -255,7 +255,7 @@ LobeCases lobeCases(int regime, unsigned seed) {
     LobeCases c;
     for (int i = 0; i < 1024; ++i) {
         lobe::Vec3f x(1.5f * u(rng), 1.5f * u(rng), 1.5f * u(rng) - 1);
-        if (regime == 3) x = x + lobe::Vec3f(0, 0, -30);
+        if (regime == 3) x = x + lobe::Vec3f(0, 0, -100);
         lobe::Vec3f v = lobe::normalize(lobe::Vec3f(u(rng), u(rng), u(rng)));
         const lobe::Vec3f toLight = lobe::normalize(lobe::Vec3f(0, 0, 2) - x);
         if (regime == 1) v = lobe::normalize(toLight + v * 0.1f);
@@ -267,7 +267,7 @@ LobeCases lobeCases(int regime, unsigned seed) {
 }
 const char* lobeRegimeLabel(int regime) {
     static const char* labels[] = {"mixed", "views at the light (edge tables)", "views away (cubature)",
-                                   "30 m away (guard)"};
+                                   "100 m away (guard)"};
     return labels[regime];
 }
 lobe::LightPolygonF benchQuad() {

@@ -764,6 +764,7 @@ template <class V> struct PolygonView {
     T sign = 0;  // −1: the stored order is negatively oriented from x (x in front)
     T omega = 0; // > 0
     V centroid{};
+    std::array<T, kMaxLightVertices> fan{}; // the fan triangles' solid angles (index i: triangle 0, i, i+1)
 };
 
 template <class V> bool viewFrom(const LightPolygonT<V>& light, const V& x, PolygonView<V>& view) {
@@ -791,6 +792,7 @@ template <class V> bool viewFrom(const LightPolygonT<V>& light, const V& x, Poly
         const T num = dot(q0, light.fan[std::size_t(i)]);
         const T den = l0 * li * lj + dot(q0, qi) * lj + dot(q0, qj) * li + dot(qi, qj) * l0;
         const T part = view.sign * 2 * atan2T(num, den);
+        view.fan[std::size_t(i)] = part;
         omega += part;
         centroid += (q0 / l0 + qi / li + qj / lj) * part;
     }
@@ -836,19 +838,21 @@ struct RadonRule {
 };
 constexpr RadonRule kRadon{};
 
-// ∫ p_g(ω·v) dω over the spherical triangle (A, B, C), unit vectors, by the
-// gnomonic projection onto the plane tangent at the triangle's centre (great
-// arcs map to lines, dω = dA/|u|³) and Radon's rule there. With
-// Q = (1 + g²)|u| − 2g(u·v) the integrand p_g(û·v)/|u|³ is K/(Q|u|)^{3/2},
-// K = (1 − g²)/(4π): two square roots and one division per node, evaluated
-// as a batch of 8 (the eighth with weight 0) that the compiler vectorises.
-template <class V> Scalar<V> triangleCubature(const V& A, const V& B, const V& C, const V& v, Scalar<V> g) {
+// ∫ p_g(ω·v) dω over the spherical triangle (A, B, C), unit vectors, of solid
+// angle `omega`, by the gnomonic projection onto the plane tangent at the
+// triangle's centre (great arcs map to lines, dω = dA/|u|³) and Radon's rule
+// there, as the ratio estimator Ω·Σ w p/|u|³ / Σ w/|u|³: the triangle's area
+// in the plane cancels (it is ill conditioned in float for slivers), Ω comes
+// exact from the fan, and a constant p is integrated exactly. With
+// Q = (1 + g²)|u| − 2g(u·v), p_g(û·v)/|u|³ = K/(Q|u|)^{3/2}, K = (1 − g²)/(4π);
+// evaluated as a batch of 8 nodes (the eighth with weight 0) that the
+// compiler vectorises.
+template <class V>
+Scalar<V> triangleCubature(const V& A, const V& B, const V& C, Scalar<V> omega, const V& v, Scalar<V> g) {
     using T = Scalar<V>;
     const V m = A + B + C;
     const V mh = m / std::sqrt(dot(m, m));
     const V ta = A / dot(A, mh), tb = B / dot(B, mh), tc = C / dot(C, mh); // on the plane u·m̂ = 1
-    const V n = cross(tb - ta, tc - ta);
-    const T area = T(0.5) * std::sqrt(dot(n, n));
     alignas(32) T ux[8], uy[8], uz[8], w[8];
     for (std::size_t k = 0; k < 8; ++k) {
         const std::size_t j = k < 7 ? k : 0;
@@ -859,18 +863,21 @@ template <class V> Scalar<V> triangleCubature(const V& A, const V& B, const V& C
         w[k] = k < 7 ? T(kRadon.weight[j]) : T(0);
     }
     const T onePlusG2 = 1 + g * g, twoG = 2 * g;
-    T sum = 0;
+    T sum = 0, jacobian = 0;
     for (std::size_t k = 0; k < 8; ++k) {
-        const T len = std::sqrt(ux[k] * ux[k] + uy[k] * uy[k] + uz[k] * uz[k]);
+        const T l2 = ux[k] * ux[k] + uy[k] * uy[k] + uz[k] * uz[k];
+        const T len = std::sqrt(l2);
         const T x = (onePlusG2 * len - twoG * (ux[k] * v.x + uy[k] * v.y + uz[k] * v.z)) * len;
         sum += w[k] / (x * std::sqrt(x));
+        jacobian += w[k] / (l2 * len);
     }
-    return area * sum * (1 - g * g) * T(kInvFourPi);
+    return omega * sum / jacobian * (1 - g * g) * T(kInvFourPi);
 }
 
 // Fan solid angle (Van Oosterom–Strackee) and solid-angle-weighted centroid
 // (unnormalised) of a positively oriented spherical polygon.
-template <class V> void fanMoments(const V* dirs, int count, Scalar<V>& omega, V& centroid) {
+template <class V>
+void fanMoments(const V* dirs, int count, Scalar<V>& omega, V& centroid, Scalar<V>* parts) {
     using T = Scalar<V>;
     omega = 0;
     centroid = V{};
@@ -879,6 +886,7 @@ template <class V> void fanMoments(const V* dirs, int count, Scalar<V>& omega, V
         const V& b = dirs[i];
         const V& c = dirs[i + 1];
         const T part = 2 * atan2T(dot(a, cross(b, c)), 1 + dot(a, b) + dot(b, c) + dot(c, a));
+        parts[i] = part;
         omega += part;
         centroid += (a + b + c) * part;
     }
@@ -888,8 +896,9 @@ template <class V> void fanMoments(const V* dirs, int count, Scalar<V>& omega, V
 // solid angle and unit centroid direction; `tablePart` returns the edge form
 // from the table (called only where its weight is non-zero).
 template <class V, class TablePart>
-LobePartsT<Scalar<V>> hybridParts(const V* dirs, int count, Scalar<V> omega, const V& centroid, const V& v,
-                                  const HgEdgeTable& table, const TablePart& tablePart, bool all) {
+LobePartsT<Scalar<V>> hybridParts(const V* dirs, int count, Scalar<V> omega, const Scalar<V>* fanOmega,
+                                  const V& centroid, const V& v, const HgEdgeTable& table,
+                                  const TablePart& tablePart, bool all) {
     using T = Scalar<V>;
     const T g = T(table.g());
     // Chords from difference vectors: no 1 − cos cancellation for small lights.
@@ -908,7 +917,7 @@ LobePartsT<Scalar<V>> hybridParts(const V* dirs, int count, Scalar<V> omega, con
         out.guard = omega * hgPhase(g, std::clamp(dot(centroid, v), T(-1), T(1)));
     if (all || out.weights.cubature > 0)
         for (int i = 1; i + 1 < count; ++i)
-            out.cubature += triangleCubature(dirs[0], dirs[i], dirs[i + 1], v, g);
+            out.cubature += triangleCubature(dirs[0], dirs[i], dirs[i + 1], fanOmega[i], v, g);
     if (all || out.weights.table > 0)
         out.table = tablePart();
     return out;
@@ -923,12 +932,6 @@ template <class T> T combine(const LobePartsT<T>& p) {
     if (p.weights.table > 0)
         integral += p.weights.table * p.table;
     return integral;
-}
-
-template <class V, class TablePart>
-Scalar<V> hybridLobe(const V* dirs, int count, Scalar<V> omega, const V& centroid, const V& v,
-                     const HgEdgeTable& table, const TablePart& tablePart) {
-    return combine(hybridParts(dirs, count, omega, centroid, v, table, tablePart, false));
 }
 
 template <class V>
@@ -959,7 +962,7 @@ LobePartsT<Scalar<V>> polygonPartsT(const LightPolygonT<V>& light, const V& x, c
         }
         return view.omega * T(kInvFourPi) + view.sign * sum;
     };
-    return hybridParts(dirs.data(), n, view.omega, centroid, v, table, tablePart, all);
+    return hybridParts(dirs.data(), n, view.omega, view.fan.data(), centroid, v, table, tablePart, all);
 }
 
 template <class V>
@@ -1018,7 +1021,8 @@ LobePartsT<Scalar<V>> sphericalPartsT(const SphericalPolygonT<V>& p, const V& v,
         return {};
     T omega;
     V centroid;
-    fanMoments(p.dirs.data(), p.count, omega, centroid);
+    std::array<T, kMaxSphericalVertices> fan;
+    fanMoments(p.dirs.data(), p.count, omega, centroid, fan.data());
     if (!(omega > 0))
         return {};
     centroid = centroid / std::sqrt(dot(centroid, centroid));
@@ -1032,7 +1036,7 @@ LobePartsT<Scalar<V>> sphericalPartsT(const SphericalPolygonT<V>& p, const V& v,
         }
         return omega * T(kInvFourPi) + sum;
     };
-    return hybridParts(p.dirs.data(), p.count, omega, centroid, v, table, tablePart, all);
+    return hybridParts(p.dirs.data(), p.count, omega, fan.data(), centroid, v, table, tablePart, all);
 }
 
 template <class V>

@@ -420,14 +420,16 @@ double radonOn(const Vec3& A, const Vec3& B, const Vec3& C, double g, const Vec3
                                                         {b2, a2, a2, w2}}};
     const Vec3 mh = normalize(A + B + C);
     const Vec3 ta = A / dot(A, mh), tb = B / dot(B, mh), tc = C / dot(C, mh);
-    const double area = 0.5 * length(cross(tb - ta, tc - ta));
-    double sum = 0;
+    // The ratio estimator, as the library: Ω·Σ w p/|u|³ / Σ w/|u|³, Ω by Van Oosterom–Strackee.
+    const double omega = 2 * std::atan2(dot(A, cross(B, C)), 1 + dot(A, B) + dot(B, C) + dot(C, A));
+    double sum = 0, jacobian = 0;
     for (const auto& n : rule) {
         const Vec3 u = ta * n[0] + tb * n[1] + tc * n[2];
         const double l = length(u);
         sum += n[3] * hgPhase(g, dot(u, v) / l) / (l * l * l);
+        jacobian += n[3] / (l * l * l);
     }
-    return area * sum;
+    return omega * sum / jacobian;
 }
 
 double radonSubdivided(const Vec3& A, const Vec3& B, const Vec3& C, double g, const Vec3& v) {
