@@ -759,12 +759,14 @@ Scalar<V> tableEdge(const V& qa, const V& m, Scalar<V> dab, Scalar<V> muA, Scala
 // vectors) and the solid-angle-weighted centroid direction.
 template <class V> struct PolygonView {
     using T = Scalar<V>;
-    std::array<V, kMaxLightVertices> q{};
-    std::array<T, kMaxLightVertices> len{};
+    // Written for the light's vertices before use; not zeroed (per-point use).
+    std::array<V, kMaxLightVertices> q;
+    std::array<T, kMaxLightVertices> len;
+    std::array<V, kMaxLightVertices> unit; // q/|q|
     T sign = 0;  // −1: the stored order is negatively oriented from x (x in front)
     T omega = 0; // > 0
     V centroid{};
-    std::array<T, kMaxLightVertices> fan{}; // the fan triangles' solid angles (index i: triangle 0, i, i+1)
+    std::array<T, kMaxLightVertices> fan; // the fan triangles' solid angles (index i: triangle 0, i, i+1)
 };
 
 template <class V> bool viewFrom(const LightPolygonT<V>& light, const V& x, PolygonView<V>& view) {
@@ -778,8 +780,11 @@ template <class V> bool viewFrom(const LightPolygonT<V>& light, const V& x, Poly
         return false;
     const int n = light.count;
     for (int i = 0; i < n; ++i) {
-        view.q[std::size_t(i)] = light.vertices[std::size_t(i)] - x;
-        view.len[std::size_t(i)] = std::sqrt(dot(view.q[std::size_t(i)], view.q[std::size_t(i)]));
+        const V q = light.vertices[std::size_t(i)] - x;
+        const T len = std::sqrt(dot(q, q));
+        view.q[std::size_t(i)] = q;
+        view.len[std::size_t(i)] = len;
+        view.unit[std::size_t(i)] = q * (1 / len);
     }
     const V& q0 = view.q[0];
     const T l0 = view.len[0];
@@ -794,7 +799,7 @@ template <class V> bool viewFrom(const LightPolygonT<V>& light, const V& x, Poly
         const T part = view.sign * 2 * atan2T(num, den);
         view.fan[std::size_t(i)] = part;
         omega += part;
-        centroid += (q0 / l0 + qi / li + qj / lj) * part;
+        centroid += (view.unit[0] + view.unit[std::size_t(i)] + view.unit[std::size_t(i + 1)]) * part;
     }
     view.omega = omega;
     view.centroid = centroid;
@@ -942,9 +947,7 @@ LobePartsT<Scalar<V>> polygonPartsT(const LightPolygonT<V>& light, const V& x, c
     if (!viewFrom(light, x, view))
         return {};
     const int n = light.count;
-    std::array<V, kMaxLightVertices> dirs;
-    for (int i = 0; i < n; ++i)
-        dirs[std::size_t(i)] = view.q[std::size_t(i)] * (1 / view.len[std::size_t(i)]);
+    const std::array<V, kMaxLightVertices>& dirs = view.unit;
     const V centroid = view.centroid * (1 / std::sqrt(dot(view.centroid, view.centroid)));
     auto tablePart = [&] {
         // Edges from the world-space edge vectors: m = q_a × q_b stays accurate for short edges.
@@ -980,7 +983,7 @@ template <class V> SphericalPolygonT<V> sphericalPolygonT(const LightPolygonT<V>
     const int n = light.count;
     for (int i = 0; i < n; ++i) {
         const int k = view.sign > 0 ? i : n - 1 - i;
-        out.dirs[std::size_t(i)] = view.q[std::size_t(k)] / view.len[std::size_t(k)];
+        out.dirs[std::size_t(i)] = view.unit[std::size_t(k)];
     }
     out.count = n;
     return out;
