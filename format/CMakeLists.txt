@@ -37,3 +37,5 @@ foreach(level IN LISTS HAZE_ISA_LEVELS)
   target_compile_options(${kernels} PRIVATE -fno-trapping-math -fno-math-errno)
   target_sources(haze_format PRIVATE $<TARGET_OBJECTS:${kernels}>)
 endforeach()
+# The lobe kernels' cubature loops vectorise only when sqrt need not set errno.
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/light_integral.cpp PROPERTIES COMPILE_OPTIONS "-fno-math-errno")
