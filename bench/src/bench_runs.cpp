@@ -10,7 +10,7 @@
 #include "haze/format/error.h"
 #include "haze/format/field_io.h"
 #include "haze/format/quantize.h"
-#include "haze/scene/embree_ceiling.h"
+#include "embree_ceiling.h"
 #include "haze/view/compare.h"
 #include "haze/view/render.h"
 

@@ -8,14 +8,16 @@
 #include <sstream>
 
 #include "haze/format/error.h"
+#include "haze/format/scalar_srf.h"
 #include "haze/format/sh.h"
+#include "metadata_keys.h"
 
 namespace haze {
 namespace {
 
 constexpr double kPi = std::numbers::pi;
 /// The unoccluded OOF: O(ω) = 1 projects to √(4π) on y0 and 0 elsewhere.
-const double kSqrt4Pi = std::sqrt(4 * kPi);
+constexpr double kSqrt4Pi = sh::kSqrt4Pi;
 /// Largest floats per sample: RGB × kMaxOrder².
 constexpr int kMaxStride = 3 * sh::kMaxOrder * sh::kMaxOrder;
 /// Interpolation fractions this close to a lattice point snap onto it, so that
@@ -228,61 +230,17 @@ std::vector<ValidationIssue> validate(const Field& field) {
         }
     }
 
-    const FieldMetadata& m = field.metadata;
-    if (m.generator.empty()) add("metadata haze:generator", "missing (empty)");
-    if (m.nodeName.empty()) add("metadata haze:node_name", "missing (empty)");
-    if (m.sourceMeshHash.empty()) add("metadata haze:source_mesh_hash", "missing (empty)");
-    if (!std::isfinite(m.sigmaT) || m.sigmaT < 0)
-        add("metadata haze:sigma_t", "σt = " + std::to_string(m.sigmaT) + " is not a finite number ≥ 0");
-    else if (field.kind == FieldKind::ObjectOcclusion && m.sigmaT != 0)
-        add("metadata haze:sigma_t", "an OOF does not depend on σt; it must be 0, not " + std::to_string(m.sigmaT));
-    const auto matrix = m.worldFromObject.toMatrix4();
-    if (!std::all_of(matrix.begin(), matrix.end(), [](double x) { return std::isfinite(x); }))
-        add("metadata haze:world_from_object", "not finite");
-    if (m.raysPerSample < 0) add("metadata haze:rays_per_sample", "negative (" + std::to_string(m.raysPerSample) + ")");
-    if (!std::isfinite(m.projectionNoise) || m.projectionNoise < 0)
-        add("metadata haze:projection_noise", "not a finite number ≥ 0");
-    if (!std::isfinite(m.quantizationTolerance) || m.quantizationTolerance < 0)
-        add("metadata haze:quantization_tolerance", "not a finite number ≥ 0");
-    if (m.farField == FarField::Cap) {
-        if (field.kind != FieldKind::ObjectOcclusion)
-            add("metadata haze:far_field", "the cap far-field model applies to OOFs only");
-        if (!std::isfinite(m.farFieldRadius) || !(m.farFieldRadius > 0))
-            add("metadata haze:far_field_radius", "cap radius must be finite and > 0, not " +
-                                                      std::to_string(m.farFieldRadius));
-        else if (layoutOk && m.farFieldRadius > field.layout.rMax)
-            add("metadata haze:far_field_radius", "cap radius " + std::to_string(m.farFieldRadius) +
-                                                      " exceeds r_max = " + std::to_string(field.layout.rMax));
-    } else if (!std::isfinite(m.farFieldRadius) || m.farFieldRadius < 0) {
-        add("metadata haze:far_field_radius", "not a finite number ≥ 0");
-    }
-    if (m.srfColour) {
-        const std::array<float, 3>& colour = *m.srfColour;
-        const float largest = std::max({colour[0], colour[1], colour[2]});
-        const bool finite = std::all_of(colour.begin(), colour.end(), [](float c) { return std::isfinite(c) && c >= 0; });
-        if (field.kind != FieldKind::SourceRadiance)
-            add("metadata haze:srf_colour", "applies to SRFs only");
-        else if (!finite || largest != 1.f)
-        {
-            std::ostringstream message; // (not string concatenation: GCC 12's -Wrestrict false positive)
-            message << "(" << colour[0] << ", " << colour[1] << ", " << colour[2]
-                    << ") must be finite and ≥ 0 with its largest component exactly 1";
-            add("metadata haze:srf_colour", message.str());
-        }
-        else if (field.coefficients.size() == std::size_t(field.layout.sampleCount()) * std::size_t(field.sampleStride())) {
-            const int reference = srfColourReference(colour);
-            const std::size_t n = std::size_t(field.coefficientCount()), samples = field.layout.sampleCount();
-            std::size_t mismatches = 0;
-            for (std::size_t s = 0; s < samples; ++s) {
-                const float* v = field.coefficients.data() + s * 3 * n;
-                for (std::size_t k = 0; k < n; ++k)
-                    for (int c = 0; c < 3; ++c) mismatches += v[std::size_t(c) * n + k] != colour[std::size_t(c)] * v[std::size_t(reference) * n + k];
-            }
-            if (mismatches > 0)
-                add("metadata haze:srf_colour", std::to_string(mismatches) +
-                                                    " coefficients are not the colour times the scalar field (channel " +
-                                                    std::to_string(reference) + ")");
-        }
+    // Every metadata key's own rule, from the key table (format/SPEC.md §7).
+    for (const detail::MetadataKey& key : detail::metadataKeys())
+        if (key.check) key.check(field, issues);
+    // The one-colour rule needs the coefficients (SPEC §6.8).
+    const std::optional<std::array<float, 3>>& colour = field.metadata.srfColour;
+    if (colour && field.kind == FieldKind::SourceRadiance && validSrfColour(*colour) &&
+        field.coefficients.size() == std::size_t(field.layout.sampleCount()) * std::size_t(field.sampleStride())) {
+        if (const std::size_t mismatches = srfColourMismatches(field, *colour); mismatches > 0)
+            add("metadata haze:srf_colour", std::to_string(mismatches) +
+                                                " coefficients are not the colour times the scalar field (channel " +
+                                                std::to_string(srfColourReference(*colour)) + ")");
     }
     return issues;
 }

@@ -9,6 +9,7 @@
 #include <string>
 
 #include "haze/format/error.h"
+#include "haze/format/text.h"
 #include "haze/format/sh.h"
 
 namespace haze::sh {
@@ -18,12 +19,6 @@ constexpr double kOrthonormalTolerance = 1e-6;
 
 // Offset of band l in the concatenated storage: Σ_{k<l} (2k+1)².
 constexpr size_t bandOffset(int l) { return static_cast<size_t>(l * (2 * l - 1) * (2 * l + 1) / 3); }
-
-std::string formatNumber(double v) {
-    char buffer[32];
-    std::snprintf(buffer, sizeof buffer, "%.3g", v);
-    return buffer;
-}
 
 void validateRotation(const Mat3& r) {
     for (const auto& row : r.m)
@@ -37,14 +32,14 @@ void validateRotation(const Mat3& r) {
             deviation = std::max(deviation, std::abs(dotIJ - (i == j ? 1.0 : 0.0)));
         }
     if (deviation > kOrthonormalTolerance)
-        throw Error("sh::Rotation: matrix is not orthonormal (max |R^T R - I| = " + formatNumber(deviation) +
-                    ", tolerance " + formatNumber(kOrthonormalTolerance) + ")");
+        throw Error("sh::Rotation: matrix is not orthonormal (max |R^T R - I| = " + formatNumber(deviation, 3) +
+                    ", tolerance " + formatNumber(kOrthonormalTolerance, 3) + ")");
     const auto& m = r.m;
     const double det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) -
                        m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
                        m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
     if (det < 0)
-        throw Error("sh::Rotation: matrix has determinant " + formatNumber(det) +
+        throw Error("sh::Rotation: matrix has determinant " + formatNumber(det, 3) +
                     " (a reflection, not a proper rotation)");
 }
 

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "haze/format/error.h"
+#include "haze/format/text.h"
 #include "haze/format/sh.h"
 
 namespace haze::sh {
@@ -24,12 +25,6 @@ std::array<double, kMaxOrder + 2> legendreValues(int count, double t) {
     return p;
 }
 
-std::string formatNumber(double v) {
-    char buffer[32];
-    std::snprintf(buffer, sizeof buffer, "%.9g", v);
-    return buffer;
-}
-
 void checkKernel(int order, const ZonalKernel& kernel, const char* context) {
     checkOrder(order, context);
     if (kernel.lambda.size() < static_cast<size_t>(order))
@@ -42,7 +37,7 @@ void checkKernel(int order, const ZonalKernel& kernel, const char* context) {
 ZonalKernel henyeyGreensteinKernel(int order, double g) {
     checkOrder(order, "sh::henyeyGreensteinKernel");
     if (!(std::abs(g) < 1))
-        throw Error("sh::henyeyGreensteinKernel: g = " + formatNumber(g) + " out of range (-1, 1)");
+        throw Error("sh::henyeyGreensteinKernel: g = " + formatNumber(g, 9) + " out of range (-1, 1)");
     // ρ(t) = Σ_l (2l+1)/(4π) g^l P_l(t) (the HG generating function), so
     // λ_l = 2π · (2l+1)/(4π) · g^l · 2/(2l+1) = g^l.
     ZonalKernel kernel;
@@ -55,7 +50,7 @@ ZonalKernel henyeyGreensteinKernel(int order, double g) {
 ZonalKernel capKernel(int order, double cosHalfAngle) {
     checkOrder(order, "sh::capKernel");
     if (!(cosHalfAngle >= -1 && cosHalfAngle <= 1))
-        throw Error("sh::capKernel: cosHalfAngle " + formatNumber(cosHalfAngle) + " out of range [-1, 1]");
+        throw Error("sh::capKernel: cosHalfAngle " + formatNumber(cosHalfAngle, 9) + " out of range [-1, 1]");
     // ∫_c^1 P_l = (P_{l−1}(c) − P_{l+1}(c)) / (2l+1) for l ≥ 1, from
     // (2l+1) P_l = P'_{l+1} − P'_{l−1} and P_n(1) = 1.
     const auto p = legendreValues(order + 1, cosHalfAngle);

@@ -8,12 +8,13 @@
 #include <cmath>
 
 #include "haze/format/field.h"
+#include "haze/format/sh.h"
 #include "haze/scene/ray_tracer.h"
 
 namespace haze::bake {
 namespace {
 
-constexpr double kSqrtFourPi = 3.5449077018110320546;
+constexpr double kSqrtFourPi = haze::sh::kSqrt4Pi;
 
 /// Solid angle of triangle (a, b, c) seen from the origin (Van Oosterom and
 /// Strackee 1983, eq. 8).

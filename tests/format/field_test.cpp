@@ -308,9 +308,10 @@ TEST(Validate, ReportsMissingAndBadMetadata) {
     const auto issues = validate(f);
     std::vector<std::string> where;
     for (const auto& i : issues) where.push_back(i.where);
+    // In the order of the metadata key table (format/src/metadata_keys.cpp).
     EXPECT_EQ(where, (std::vector<std::string>{"metadata haze:generator", "metadata haze:node_name",
-                                               "metadata haze:source_mesh_hash", "metadata haze:sigma_t",
-                                               "metadata haze:world_from_object"}));
+                                               "metadata haze:source_mesh_hash", "metadata haze:world_from_object",
+                                               "metadata haze:sigma_t"}));
     Field s = makeField(FieldKind::SourceRadiance, 2, 3, 2, 4, wiggle);
     s.metadata.sigmaT = -1;
     ASSERT_EQ(validate(s).size(), 1u);

@@ -24,6 +24,7 @@
 #include <vector>
 
 #include "haze/bake/bake.h"
+#include "haze/format/asset_name.h"
 #include "haze/format/field_io.h"
 #include "haze/view/compare.h"
 #include "haze/view/render.h"
@@ -97,7 +98,7 @@ protected:
             for (const std::string& name : parameters.only)
                 for (FieldKind kind : {FieldKind::SourceRadiance, FieldKind::ObjectOcclusion}) {
                     if (kind == FieldKind::SourceRadiance && !lights) continue;
-                    const std::string file = bake::assetFileName(name, kind);
+                    const std::string file = haze::assetFileName(name, kind);
                     sFields->push_back({file, readField((dir / file).string())});
                     std::printf("asset %-18s projection noise %.2e (%lld rays/sample)\n", file.c_str(),
                                 sFields->back().field.metadata.projectionNoise,

@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "haze/format/error.h"
+#include "haze/format/text.h"
 #include "haze/format/version.h"
 
 namespace haze::view {
@@ -172,10 +173,7 @@ std::string compareReportJson(const CompareResult& result, const CompareSources&
 
 std::string formatFigure(double value) {
     if (std::isnan(value)) return "nan";
-    if (std::isinf(value)) return value > 0 ? "inf" : "-inf";
-    char buffer[64];
-    std::snprintf(buffer, sizeof buffer, "%.6g", value);
-    return buffer;
+    return formatNumber(value); // "inf" / "-inf" as printf prints them
 }
 
 } // namespace haze::view

@@ -1,15 +1,9 @@
 // Shared by both renderers: medium and camera selection, the pinhole camera,
-// the world-space scene geometry, the thread pool, and render() itself.
+// the world-space scene geometry, the stages' parallel options, and render() itself.
 
 #include <algorithm>
-#include <atomic>
 #include <charconv>
-#include <chrono>
 #include <cmath>
-#include <condition_variable>
-#include <exception>
-#include <mutex>
-#include <thread>
 
 #include "haze/format/error.h"
 #include "render_internal.h"
@@ -120,63 +114,16 @@ void checkSettings(const RenderSettings& s) {
         throw Error("render: threads = " + std::to_string(s.threads) + " must be between 0 and 4096");
 }
 
-int resolveThreadCount(int threads) {
-    if (threads > 0) return threads;
-    const unsigned h = std::thread::hardware_concurrency();
-    return h == 0 ? 1 : int(h);
-}
-
-void parallelFor(std::size_t count, std::size_t grain, int threads,
-                 const std::function<void(std::size_t, std::size_t, int)>& body, const RenderCallbacks& callbacks,
-                 const std::string& stage) {
-    if (count == 0) return;
-    grain = std::max<std::size_t>(grain, 1);
-    const std::size_t chunks = (count + grain - 1) / grain;
-    const int workers = int(std::min<std::size_t>(std::size_t(resolveThreadCount(threads)), chunks));
-    std::atomic<std::size_t> next{0}, done{0};
-    std::atomic<bool> failed{false};
-    std::exception_ptr error;
-    std::mutex mutex;
-    std::condition_variable finished;
-    int running = workers;
-
-    auto work = [&](int worker) {
-        try {
-            for (;;) {
-                if (failed.load(std::memory_order_relaxed)) break;
-                const std::size_t c = next.fetch_add(1);
-                if (c >= chunks) break;
-                const std::size_t begin = c * grain, end = std::min(count, begin + grain);
-                body(begin, end, worker);
-                done.fetch_add(1);
-            }
-        } catch (...) {
-            std::lock_guard lock(mutex);
-            if (!error) error = std::current_exception();
-            failed = true;
-        }
-        std::lock_guard lock(mutex);
-        if (--running == 0) finished.notify_all();
-    };
-
-    std::vector<std::thread> pool;
-    pool.reserve(std::size_t(workers));
-    for (int w = 0; w < workers; ++w) pool.emplace_back(work, w);
-    {
-        std::unique_lock lock(mutex);
-        while (running > 0) {
-            finished.wait_for(lock, std::chrono::milliseconds(100));
-            if (callbacks.progress && running > 0) {
-                const double f = double(done.load()) / double(chunks);
-                lock.unlock();
-                callbacks.progress(stage, f);
-                lock.lock();
-            }
-        }
-    }
-    for (std::thread& t : pool) t.join();
-    if (error) std::rethrow_exception(error);
-    if (callbacks.progress) callbacks.progress(stage, 1.0);
+ParallelOptions stageOptions(int threads, std::size_t grain, const RenderCallbacks& callbacks,
+                             const std::string& stage) {
+    ParallelOptions options;
+    options.threads = threads;
+    options.grain = grain;
+    if (callbacks.progress)
+        options.progress = [progress = callbacks.progress, stage](std::size_t done, std::size_t count) {
+            progress(stage, double(done) / double(count));
+        };
+    return options;
 }
 
 SceneGeometry::SceneGeometry(const scene::Scene& scene) : mScene(&scene) {

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "haze/format/math.h"
+#include "haze/format/parallel.h"
 #include "haze/scene/ray_tracer.h"
 #include "haze/scene/scene.h"
 #include "haze/view/render.h"
@@ -16,15 +17,10 @@ namespace haze::view::detail {
 
 constexpr float kInfinity = std::numeric_limits<float>::infinity();
 
-/// Runs body(begin, end, worker) over [0, count) in chunks of `grain` on
-/// `threads` workers (0: hardware concurrency) and reports progress(stage, f)
-/// from the calling thread. Results must depend only on the index, never on
-/// the worker, so that images are identical for any thread count. Exceptions
-/// thrown by body are rethrown on the calling thread.
-void parallelFor(std::size_t count, std::size_t grain, int threads,
-                 const std::function<void(std::size_t begin, std::size_t end, int worker)>& body,
-                 const RenderCallbacks& callbacks, const std::string& stage);
-int resolveThreadCount(int threads);
+/// The haze::parallelFor options of one render stage: `threads` workers,
+/// chunks of `grain` rows, progress(stage, fraction) on the calling thread.
+ParallelOptions stageOptions(int threads, std::size_t grain, const RenderCallbacks& callbacks,
+                             const std::string& stage);
 
 /// The scene's triangles in the world frame of the render pose, in one
 /// RayTracer whose geometry ids are object indices.

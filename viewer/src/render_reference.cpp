@@ -213,8 +213,8 @@ Image renderReference(const scene::Scene& scene, const RenderSettings& settings,
     float* combined = image.find("combined")->pixels.data();
     float* depth = image.find("depth")->pixels.data();
 
-    detail::parallelFor(
-        std::size_t(height), 1, settings.threads,
+    parallelFor(
+        std::size_t(height), detail::stageOptions(settings.threads, 1, callbacks, "reference"),
         [&](std::size_t begin, std::size_t end, int) {
             for (std::size_t py = begin; py < end; ++py)
                 for (int px = 0; px < width; ++px) {
@@ -370,8 +370,7 @@ Image renderReference(const scene::Scene& scene, const RenderSettings& settings,
                     }
                     depth[pixel] = hit.t;
                 }
-        },
-        callbacks, "reference");
+        });
     return image;
 }
 

@@ -6,23 +6,26 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <condition_variable>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <memory>
 #include <mutex>
 #include <set>
-#include <thread>
 
 #include <nlohmann/json.hpp>
 
 #include "haze/bake/job_manifest.h"
+#include "haze/format/asset_name.h"
 #include "haze/format/atomic_file.h"
 #include "haze/format/error.h"
 #include "haze/format/field_io.h"
 #include "haze/format/hash.h"
+#include "haze/format/parallel.h"
+#include "haze/format/resources.h"
+#include "haze/format/scalar_srf.h"
 #include "haze/format/sh.h"
+#include "haze/format/text.h"
 #include "haze/format/version.h"
 #include "haze/scene/ray_tracer.h"
 #include "projection.h"
@@ -35,15 +38,8 @@ using Clock = std::chrono::steady_clock;
 using Json = nlohmann::json;
 
 constexpr const char* kCacheKeyMetadata = "haze:cache_key";
-constexpr double kSqrtFourPi = 3.5449077018110320546;
 
 double secondsSince(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
-
-std::string formatNumber(double v) {
-    char text[64];
-    std::snprintf(text, sizeof text, "%g", v);
-    return text;
-}
 
 /// One object ready to bake: repaired, in world space, with its bounds.
 struct PreparedObject {
@@ -178,19 +174,12 @@ void makeMonochrome(Field& field, const ProjectionTarget& target) {
         emission = &e;
     }
     if (!emission) return;
-    const double components[3] = {emission->x, emission->y, emission->z};
-    const int reference = components[0] >= components[1] && components[0] >= components[2] ? 0 : (components[1] >= components[2] ? 1 : 2);
-    if (!(components[reference] > 0) || !std::isfinite(components[reference])) return;
-    std::array<float, 3> colour{};
-    for (int c = 0; c < 3; ++c) colour[std::size_t(c)] = c == reference ? 1.f : float(components[c] / components[reference]);
-    const std::size_t n = std::size_t(field.coefficientCount()), samples = field.layout.sampleCount();
-    for (std::size_t s = 0; s < samples; ++s) {
-        float* v = field.coefficients.data() + s * 3 * n;
-        for (std::size_t k = 0; k < n; ++k)
-            for (int c = 0; c < 3; ++c)
-                if (c != reference) v[std::size_t(c) * n + k] = colour[std::size_t(c)] * v[std::size_t(reference) * n + k];
-    }
-    field.metadata.srfColour = colour;
+    int reference = 0;
+    const std::optional<std::array<float, 3>> colour = srfColourOfEmission(*emission, reference);
+    if (!colour) return;
+    const std::vector<float> scalar = srfScalarChannel(field, reference);
+    setSrfChannels(field, *colour, scalar.data());
+    field.metadata.srfColour = *colour;
 }
 
 /// The cache key of an asset (format/SPEC.md, `haze:cache_key`): everything
@@ -317,8 +306,7 @@ public:
             throw Error("jobs: must be 1..256 (got " + std::to_string(options.jobs) + ")");
         if (options.threads < 0 || options.threads > 1024)
             throw Error("threads: must be 0..1024 (got " + std::to_string(options.threads) + ")");
-        const int cores = std::max(1u, std::thread::hardware_concurrency());
-        mThreadsPerAsset = std::max(1, (options.threads > 0 ? options.threads : cores) / options.jobs);
+        mThreadsPerAsset = std::max(1, resolveThreadCount(options.threads) / options.jobs);
     }
 
     void event(BakeEvent::Type type, const JobState& job, const AssetRecord* asset = nullptr, const std::string& error = {}) {
@@ -385,7 +373,7 @@ public:
                 AssetTask task;
                 task.object = object;
                 task.kind = kind;
-                task.path = (fs::path(job.job.outputDirectory) / assetFileName(object->object->name, kind)).string();
+                task.path = assetPath(job.job.outputDirectory, object->object->name, kind);
                 task.cacheKey = cacheKey(kind, object->meshHash, object->object->worldFromObject, p, job.sigmaT,
                                          object->object->name, job.job.scenePath);
                 // Ray casting dominates: samples × rays × BVH depth.
@@ -454,18 +442,17 @@ public:
     }
 
     void checkMemory(const AssetTask& t) const {
-        const std::uint64_t budget = mOptions.maxMemoryBytes ? mOptions.maxMemoryBytes : defaultMemoryBudget();
+        const std::uint64_t budget = memoryBudget(mOptions.maxMemoryBytes);
         const PreparedObject& object = *t.object->prepared;
         const std::uint64_t need =
             estimateBakeMemory(t.layout, t.kind, t.object->job->job.parameters.shOrder,
                                object.repaired.triangles.size(), object.repaired.positions.size()) *
             std::uint64_t(mOptions.jobs);
-        if (need > budget) {
-            char text[160];
-            std::snprintf(text, sizeof text, ": %s needs %.2f GiB to bake (%d concurrent), above the memory budget of %.2f GiB (--max-memory)",
-                          std::string(toString(t.kind)).c_str(), need / 1073741824.0, mOptions.jobs, budget / 1073741824.0);
-            throw Error(t.object->job->scene->sourcePath + ": object \"" + t.object->object->name + "\"" + text);
-        }
+        if (need > budget)
+            throw Error(t.object->job->scene->sourcePath + ": object \"" + t.object->object->name + "\": " +
+                        std::string(toString(t.kind)) + " needs " + formatGiB(need) + " to bake (" +
+                        std::to_string(mOptions.jobs) + " concurrent), above the memory budget of " +
+                        formatGiB(budget) + " (--max-memory)");
     }
 
     /// The shells of one asset (DESIGN.md §4 defaults); throws for a bad layout.
@@ -503,28 +490,13 @@ public:
             removeStaleTemporaries(folder);
         }
         mStart = Clock::now();
-        std::atomic<std::size_t> next{0};
-        std::exception_ptr fatal;
-        std::mutex fatalMutex;
-        auto worker = [&] {
-            for (;;) {
-                const std::size_t index = next.fetch_add(1);
-                if (index >= mTasks.size() || cancelled()) return;
-                try {
-                    runTask(mTasks[index]);
-                } catch (...) {
-                    std::lock_guard lock(fatalMutex);
-                    if (!fatal) fatal = std::current_exception();
-                    return;
-                }
-            }
-        };
-        const int workers = std::max(1, std::min<int>(mOptions.jobs, int(mTasks.size())));
-        std::vector<std::thread> pool;
-        for (int w = 1; w < workers; ++w) pool.emplace_back(worker);
-        worker();
-        for (std::thread& t : pool) t.join();
-        if (fatal) std::rethrow_exception(fatal);
+        // `jobs` assets at once; each asset's projection shares the threads.
+        ParallelOptions parallel;
+        parallel.threads = mOptions.jobs;
+        parallel.cancel = mCallbacks.cancel;
+        parallelFor(mTasks.size(), parallel, [&](std::size_t begin, std::size_t end, int) {
+            for (std::size_t t = begin; t < end; ++t) runTask(mTasks[t]);
+        });
         if (cancelled()) throw Error("bake cancelled: " + std::to_string(mDone.load()) + " of " + std::to_string(mTasks.size()) +
                                      " assets finished; rerun to bake the rest");
     }
@@ -667,7 +639,7 @@ private:
             double occludedSolidAngle = 0;
             for (int j = 0; j < layout.nTheta; ++j)
                 for (int k = 0; k < layout.nPhi; ++k)
-                    occludedSolidAngle += 4 * M_PI - field.sample(outer, j, k)[0] * kSqrtFourPi;
+                    occludedSolidAngle += 4 * M_PI - field.sample(outer, j, k)[0] * sh::kSqrt4Pi;
             occludedSolidAngle = std::clamp(occludedSolidAngle / (layout.nTheta * layout.nPhi), 0.0, 2 * M_PI);
             const double c = 1 - occludedSolidAngle / (2 * M_PI);
             meta.farField = FarField::Cap;
@@ -770,10 +742,6 @@ BakeReport report(const std::vector<JobState*>& jobs, const std::vector<AssetTas
 
 } // namespace
 
-std::string assetFileName(const std::string& objectName, FieldKind kind) {
-    return objectName + "." + std::string(toString(kind)) + ".vdb";
-}
-
 std::uint64_t estimateBakeMemory(const ShellLayout& layout, FieldKind kind, int shOrder, std::size_t triangles,
                                  std::size_t vertices) {
     const std::uint64_t samples = layout.sampleCount();
@@ -784,12 +752,6 @@ std::uint64_t estimateBakeMemory(const ShellLayout& layout, FieldKind kind, int 
     // (~200 bytes a triangle is generous for Embree 3's high-quality build).
     return coefficients * 4 * 2 + samples * 16 + std::uint64_t(triangles) * 256 + std::uint64_t(vertices) * 64 +
            (64u << 20);
-}
-
-std::uint64_t defaultMemoryBudget() {
-    const long pages = ::sysconf(_SC_PHYS_PAGES), pageSize = ::sysconf(_SC_PAGE_SIZE);
-    if (pages <= 0 || pageSize <= 0) return std::uint64_t(4) << 30;
-    return std::uint64_t(pages) * std::uint64_t(pageSize) / 2;
 }
 
 std::vector<int> assignShards(const std::vector<double>& costs, int shardCount) {

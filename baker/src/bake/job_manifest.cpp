@@ -10,91 +10,49 @@
 
 #include <nlohmann/json.hpp>
 
+#include "haze/bake/parameters.h"
 #include "haze/format/error.h"
-#include "haze/format/sh.h"
+#include "haze/format/text.h"
 
 namespace haze::bake {
 namespace {
 
 using Json = nlohmann::json;
 
-/// One bake parameter as the manifest and the range check see it.
-struct ParameterSpec {
-    const char* key;
-    enum class Type { Integer, Number, Boolean, OptionalNumber } type;
-    double lo, hi;
-    int BakeParameters::*integer = nullptr;
-    double BakeParameters::*number = nullptr;
-    bool BakeParameters::*boolean = nullptr;
-    std::optional<double> BakeParameters::*optional = nullptr;
-};
-
-const std::vector<ParameterSpec>& parameterSpecs() {
-    using T = ParameterSpec::Type;
-    static const std::vector<ParameterSpec> specs = {
-        {"sigma_t", T::OptionalNumber, 0, 1e6, nullptr, nullptr, nullptr, &BakeParameters::sigmaT},
-        {"n_shells", T::Integer, 2, 1024, &BakeParameters::nShells},
-        {"n_theta", T::Integer, 1, 1024, &BakeParameters::nTheta},
-        {"n_phi", T::Integer, 1, 2048, &BakeParameters::nPhi},
-        {"sh_order", T::Integer, 2, sh::kMaxOrder, &BakeParameters::shOrder},
-        {"rays_per_sample", T::Integer, 0, 1 << 22, &BakeParameters::raysPerSample},
-        {"r_min", T::OptionalNumber, 1e-9, 1e9, nullptr, nullptr, nullptr, &BakeParameters::rMin},
-        {"r_max", T::OptionalNumber, 1e-9, 1e9, nullptr, nullptr, nullptr, &BakeParameters::rMax},
-        {"srf_cutoff", T::Number, 1e-9, 0.5, nullptr, &BakeParameters::srfCutoff},
-        {"noise_target", T::Number, 1e-6, 1, nullptr, &BakeParameters::noiseTarget},
-        {"repair", T::Boolean, 0, 1, nullptr, nullptr, &BakeParameters::repair},
-        {"half", T::Boolean, 0, 1, nullptr, nullptr, &BakeParameters::halfStorage},
-        {"storage_tolerance", T::Number, 0, 0.01, nullptr, &BakeParameters::storageTolerance},
-        {"scalar_srf", T::Boolean, 0, 1, nullptr, nullptr, &BakeParameters::scalarSrf},
-    };
-    return specs;
-}
-
-std::string formatNumber(double v) {
-    char text[64];
-    std::snprintf(text, sizeof text, "%g", v);
-    return text;
-}
-
 [[noreturn]] void fail(const std::string& where, const std::string& what) { throw Error(where + ": " + what); }
 
-void checkRange(const ParameterSpec& spec, double value, const std::string& where) {
-    const bool integerOk = spec.type != ParameterSpec::Type::Integer || value == std::floor(value);
-    if (!(value >= spec.lo && value <= spec.hi) || !integerOk)
-        fail(where + "." + spec.key,
-             "must be " + formatNumber(spec.lo) + ".." + formatNumber(spec.hi) + " (got " + formatNumber(value) + ")");
+void checkRange(const BakeParameterSpec& spec, double value, const std::string& where) {
+    if (const std::string problem = spec.problem(value); !problem.empty()) fail(where + "." + spec.key, problem);
 }
 
 void applyParameters(const Json& object, BakeParameters& p, const std::string& where,
                      const std::set<std::string>& otherKeys) {
     for (const auto& [key, value] : object.items()) {
         if (otherKeys.count(key)) continue;
-        const ParameterSpec* spec = nullptr;
-        for (const ParameterSpec& s : parameterSpecs())
-            if (key == s.key) spec = &s;
+        const BakeParameterSpec* spec = findBakeParameter(key);
         if (!spec) {
             std::string known;
-            for (const ParameterSpec& s : parameterSpecs()) known += std::string(known.empty() ? "" : ", ") + s.key;
+            for (const BakeParameterSpec& s : bakeParameterSpecs()) known += std::string(known.empty() ? "" : ", ") + s.key;
             for (const std::string& k : otherKeys) known += ", " + k;
             fail(where + "." + key, "unknown key (known: " + known + ")");
         }
         const std::string at = where + "." + key;
         switch (spec->type) {
-        case ParameterSpec::Type::Boolean:
+        case BakeParameterSpec::Type::Boolean:
             if (!value.is_boolean()) fail(at, "must be true or false");
             p.*(spec->boolean) = value.get<bool>();
             break;
-        case ParameterSpec::Type::Integer:
+        case BakeParameterSpec::Type::Integer:
             if (!value.is_number_integer()) fail(at, "must be an integer");
             checkRange(*spec, value.get<double>(), where);
             p.*(spec->integer) = value.get<int>();
             break;
-        case ParameterSpec::Type::Number:
+        case BakeParameterSpec::Type::Number:
             if (!value.is_number()) fail(at, "must be a number");
             checkRange(*spec, value.get<double>(), where);
             p.*(spec->number) = value.get<double>();
             break;
-        case ParameterSpec::Type::OptionalNumber:
+        case BakeParameterSpec::Type::OptionalNumber:
             if (value.is_null()) {
                 (p.*(spec->optional)).reset();
                 break;
@@ -117,17 +75,16 @@ bool validJobName(const std::string& name) {
 } // namespace
 
 void checkParameters(const BakeParameters& p, const std::string& where) {
-    for (const ParameterSpec& spec : parameterSpecs()) {
+    for (const BakeParameterSpec& spec : bakeParameterSpecs()) {
         switch (spec.type) {
-        case ParameterSpec::Type::Integer: checkRange(spec, p.*(spec.integer), where); break;
-        case ParameterSpec::Type::Number: checkRange(spec, p.*(spec.number), where); break;
-        case ParameterSpec::Type::OptionalNumber:
+        case BakeParameterSpec::Type::Integer: checkRange(spec, p.*(spec.integer), where); break;
+        case BakeParameterSpec::Type::Number: checkRange(spec, p.*(spec.number), where); break;
+        case BakeParameterSpec::Type::OptionalNumber:
             if (p.*(spec.optional)) checkRange(spec, *(p.*(spec.optional)), where);
             break;
-        case ParameterSpec::Type::Boolean: break;
+        case BakeParameterSpec::Type::Boolean: break;
         }
     }
-    if (p.raysPerSample != 0 && p.raysPerSample < 16) fail(where + ".rays_per_sample", "must be 0 or 16..4194304 (got " + std::to_string(p.raysPerSample) + ")");
     if (p.rMin && p.rMax && !(*p.rMin < *p.rMax))
         fail(where, "r_min must be smaller than r_max (got " + formatNumber(*p.rMin) + " and " + formatNumber(*p.rMax) + ")");
 }

@@ -3,17 +3,16 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <chrono>
-#include <thread>
+#include <memory>
 
 #include "direction_set.h"
+#include "haze/format/parallel.h"
 #include "haze/format/sh.h"
 
 namespace haze::bake {
 namespace {
 
 constexpr int kRayBatch = 256;
-constexpr double kSqrtFourPi = 3.5449077018110320546;
 
 // Cap-local Fibonacci directions for one ray count, without the per-sample
 // azimuth offset: u_n in (0,1) (the cos θ stratum) and the unit azimuth.
@@ -396,7 +395,7 @@ struct Worker {
                 const double estimate = even[at] + odd[at];
                 // OOF: visibility = 1 − occlusion; ∫ y_n over S² is √(4π) δ_n0,
                 // so directions outside the cone are accounted exactly.
-                const double result = srf ? estimate : (n == 0 ? kSqrtFourPi : 0.0) - estimate;
+                const double result = srf ? estimate : (n == 0 ? sh::kSqrt4Pi : 0.0) - estimate;
                 out[at] = static_cast<float>(result);
                 const double delta = even[at] - odd[at];
                 deltaSquared += delta * delta;
@@ -411,7 +410,6 @@ struct Worker {
 bool projectField(Field& field, const ProjectionTarget& target, int raysPerSample, double sigmaT, int threads,
                   const std::function<void(std::int64_t)>& onProgress, const std::atomic<bool>* cancel,
                   ProjectionStatistics& statistics, int sampleStride, OofEstimator oofEstimator) {
-    std::atomic<std::int64_t> progress{0};
     const ShellLayout& layout = field.layout;
     const bool srf = field.kind == FieldKind::SourceRadiance;
     const bool coneOnly = !srf && oofEstimator == OofEstimator::ConeOcclusion;
@@ -422,41 +420,31 @@ bool projectField(Field& field, const ProjectionTarget& target, int raysPerSampl
     const LocalDirections local(surface.empty() ? raysPerSample / 2 : raysPerSample / 4);
     const std::size_t samples = layout.sampleCount();
     std::vector<double> deltaSquared(samples), dcSquared(samples);
-    const int rows = layout.nShells * layout.nTheta;
-    std::atomic<int> nextRow{0};
-
-    auto run = [&]() {
-        Worker worker{field, target, surface, normals, local, raysPerSample, sigmaT, srf, coneOnly, field.shOrder,
-                      field.coefficientCount(), field.channelCount()};
-        for (;;) {
-            if (cancel && cancel->load(std::memory_order_relaxed)) return;
-            const int row = nextRow.fetch_add(1);
-            if (row >= rows) return;
-            const int i = row / layout.nTheta, j = row % layout.nTheta;
+    const std::size_t rows = std::size_t(layout.nShells) * std::size_t(layout.nTheta);
+    // One Worker (ray and basis buffers) per worker slot, built on first use.
+    std::vector<std::unique_ptr<Worker>> workers(std::size_t(std::max(1, resolveThreadCount(threads))));
+    ParallelOptions parallel;
+    parallel.threads = threads;
+    parallel.cancel = cancel;
+    parallel.progressSeconds = 0.05;
+    if (onProgress)
+        parallel.progress = [&](std::size_t done, std::size_t) { onProgress(std::int64_t(done) * layout.nPhi); };
+    const bool finished = parallelFor(rows, parallel, [&](std::size_t begin, std::size_t end, int slot) {
+        std::unique_ptr<Worker>& worker = workers[std::size_t(slot)];
+        if (!worker)
+            worker = std::make_unique<Worker>(Worker{field, target, surface, normals, local, raysPerSample, sigmaT, srf,
+                                                     coneOnly, field.shOrder, field.coefficientCount(),
+                                                     field.channelCount()});
+        for (std::size_t row = begin; row < end; ++row) {
+            const int i = int(row) / layout.nTheta, j = int(row) % layout.nTheta;
             for (int k = 0; k < layout.nPhi; ++k) {
                 const std::size_t s = layout.sampleIndex(i, j, k);
                 if (s % std::size_t(sampleStride) != 0) continue;
-                worker.projectSample(i, j, k, field.sample(i, j, k), deltaSquared[s], dcSquared[s]);
+                worker->projectSample(i, j, k, field.sample(i, j, k), deltaSquared[s], dcSquared[s]);
             }
-            progress.fetch_add(layout.nPhi, std::memory_order_relaxed);
         }
-    };
-    // The calling thread only reports progress, so callbacks run where the
-    // caller expects them.
-    const int workerCount = std::max(1, std::min(threads, rows));
-    std::atomic<int> running{workerCount};
-    std::vector<std::thread> pool;
-    for (int t = 0; t < workerCount; ++t)
-        pool.emplace_back([&] {
-            run();
-            running.fetch_sub(1);
-        });
-    while (running.load() > 0) {
-        if (onProgress) onProgress(progress.load(std::memory_order_relaxed));
-        std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    }
-    for (std::thread& t : pool) t.join();
-    if (cancel && cancel->load()) return false;
+    });
+    if (!finished) return false;
 
     double deltaSum = 0, dcSum = 0;
     for (std::size_t s = 0; s < samples; ++s) {

@@ -71,9 +71,10 @@ enum class OofEstimator {
 
 /// Fills field.coefficients (already allocated for field.layout) with the SH
 /// projection of S (SRF, paper eq. (2)) or O (OOF, paper eq. (3)) at every
-/// sample, using `threads` worker threads. `onProgress(samplesDone)` runs on
-/// the calling thread every ~50 ms; the bake stops early (returns false) when
-/// `cancel` is set. With sampleStride > 1 only every sampleStride-th sample
+/// sample, using `threads` workers (haze::parallelFor; 0: the CPUs this
+/// process may use). `onProgress(samplesDone)` runs on the calling thread,
+/// between its rows, at most every ~50 ms; the bake stops early (returns
+/// false) when `cancel` is set. With sampleStride > 1 only every sampleStride-th sample
 /// (by sample index) is projected: a pilot run for choosing the ray count.
 /// Deterministic: the result does not depend on `threads`.
 bool projectField(Field& field, const ProjectionTarget& target, int raysPerSample, double sigmaT, int threads,

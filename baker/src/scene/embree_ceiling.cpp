@@ -1,19 +1,18 @@
 // The bare Embree loop that haze-bench measures the bake against
 // (embree_ceiling.h). Deliberately independent of ray_tracer.cpp.
 
-#include "haze/scene/embree_ceiling.h"
+#include "embree_ceiling.h"
 
 #include <embree3/rtcore.h>
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <limits>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "haze/format/error.h"
+#include "haze/format/parallel.h"
 
 namespace haze::scene {
 
@@ -98,32 +97,34 @@ CeilingResult bareEmbreeThroughput(std::span<const Vec3> positions, std::span<co
         throw Error("Embree: bareEmbreeThroughput: scene build failed");
     }
 
+    // One slice of batches per worker; counts and times per slice, summed in
+    // slice order afterwards.
     CeilingResult result;
-    std::atomic<std::int64_t> hits{0}, rayCount{0};
-    std::vector<double> traced(std::size_t(threads), 0.0);
-    std::vector<std::thread> pool;
-    for (int t = 0; t < threads; ++t)
-        pool.emplace_back([&, t] {
-            std::vector<Ray> rays;
-            std::int64_t threadHits = 0, threadRays = 0;
+    const std::size_t slices = std::size_t(threads);
+    std::vector<std::int64_t> hits(slices, 0), rayCount(slices, 0);
+    std::vector<double> traced(slices, 0.0);
+    ParallelOptions parallel;
+    parallel.threads = threads;
+    parallelFor(slices, parallel, [&](std::size_t begin, std::size_t end, int) {
+        std::vector<Ray> rays;
+        for (std::size_t t = begin; t < end; ++t)
             for (int rep = 0; rep < std::max(1, repeats); ++rep)
-                for (std::size_t b = std::size_t(t); b < batchCount; b += std::size_t(threads)) {
+                for (std::size_t b = t; b < batchCount; b += slices) {
                     rays.clear();
                     makeBatch(b, rays);
                     const auto start = std::chrono::steady_clock::now();
-                    threadHits += traceSlice(scene, rays, query);
-                    traced[std::size_t(t)] += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-                    threadRays += std::int64_t(rays.size());
+                    hits[t] += traceSlice(scene, rays, query);
+                    traced[t] += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+                    rayCount[t] += std::int64_t(rays.size());
                 }
-            hits += threadHits;
-            rayCount += threadRays;
-        });
-    for (std::thread& t : pool) t.join();
+    });
     result.seconds = *std::max_element(traced.begin(), traced.end());
     rtcReleaseScene(scene);
     rtcReleaseDevice(device);
-    result.rays = rayCount.load();
-    result.hits = hits.load();
+    for (std::size_t t = 0; t < slices; ++t) {
+        result.rays += rayCount[t];
+        result.hits += hits[t];
+    }
     result.raysPerSecond = result.rays / std::max(result.seconds, 1e-12);
     return result;
 }

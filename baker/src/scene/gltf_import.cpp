@@ -19,6 +19,7 @@
 #include <sstream>
 
 #include "haze/format/error.h"
+#include "haze/format/text.h"
 #include "import_internal.h"
 
 namespace haze::scene::detail {
@@ -48,12 +49,6 @@ std::string nodeLabel(const tinygltf::Model& model, int node) {
 std::string materialLabel(const tinygltf::Model& model, int material) {
     const std::string& name = model.materials[std::size_t(material)].name;
     return name.empty() ? "material " + std::to_string(material) : "material " + quoted(name);
-}
-
-std::string formatNumber(double v) {
-    std::ostringstream s;
-    s << v;
-    return s.str();
 }
 
 /// Everything the importer needs in one place: the file name for messages

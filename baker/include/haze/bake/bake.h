@@ -71,7 +71,8 @@ struct RunOptions {
     int shardIndex = 0;    ///< this shard, 0 ≤ shardIndex < shardCount
     int shardCount = 1;    ///< bake only the assets of shard shardIndex of shardCount (balanced by estimated cost)
     bool force = false;    ///< rebake even when the asset's cache key is unchanged
-    /// Memory budget in bytes (0: half of the machine's physical memory). An
+    /// Memory budget in bytes (0: haze::memoryBudget's default, half the
+    /// memory this process may use: physical memory capped by the cgroup). An
     /// asset whose bake would need more (coefficients, per-sample noise
     /// sums, ray tracer; times `jobs` for concurrent assets) is refused
     /// before anything is allocated, naming both figures.
@@ -81,8 +82,6 @@ struct RunOptions {
 /// The memory a bake of one asset needs, in bytes (an upper estimate).
 std::uint64_t estimateBakeMemory(const ShellLayout& layout, FieldKind kind, int shOrder, std::size_t triangles,
                                  std::size_t vertices);
-/// Half of the physical memory (the default budget).
-std::uint64_t defaultMemoryBudget();
 
 enum class LogLevel { Detail, Info, Warning };
 
@@ -182,9 +181,6 @@ BakeReport bake(const scene::Scene& scene, const BakeParameters& parameters, con
 /// duplicate job names, bad options) or when cancelled.
 BakeReport bakeBatch(const std::vector<BakeJob>& jobs, const std::string& manifestPath, const RunOptions& options = {},
                      const BakeCallbacks& callbacks = {});
-
-/// `<objectName>.srf.vdb` / `<objectName>.oof.vdb`.
-std::string assetFileName(const std::string& objectName, FieldKind kind);
 
 /// The shard (0..shardCount−1) of every item, given estimated costs:
 /// longest-processing-time-first onto the least loaded shard, ties broken by

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "haze/bake/bake.h"
+#include "haze/bake/parameters.h"
 
 namespace haze::bake {
 
@@ -21,7 +22,8 @@ std::vector<BakeJob> parseJobManifest(const std::string& jsonText, const std::st
 /// Reads and parses a job manifest file.
 std::vector<BakeJob> loadJobManifest(const std::string& path, const std::string& outputRoot);
 
-/// Checks every parameter's range; `where` prefixes the message
+/// Checks every parameter's range (bakeParameterSpecs()) and that r_min <
+/// r_max when both are set; `where` prefixes the message
 /// (e.g. "bake parameters" or "jobs.json: jobs[3]"). Throws haze::Error.
 void checkParameters(const BakeParameters& parameters, const std::string& where);
 

@@ -25,7 +25,11 @@
 namespace haze::sh {
 
 /// Largest supported order L (bands 0..7, N = 64).
-constexpr int kMaxOrder = 8;
+constexpr int kMinOrder = 1, kMaxOrder = 8;
+/// √(4π), correctly rounded: the y0 coefficient of the constant function 1
+/// (∫ y0 dω with y0 = 1/(2√π)), so an unoccluded OOF is (√(4π), 0, …) and a
+/// DC coefficient c0 stands for the mean c0 / √(4π).
+constexpr double kSqrt4Pi = 3.5449077018110320546;
 constexpr int coefficientCount(int order) { return order * order; }
 constexpr int index(int l, int m) { return l * (l + 1) + m; }
 /// Band l of coefficient index i.

@@ -74,8 +74,9 @@ struct RenderSettings {
     int spp = 64;          ///< samples per pixel (≥ 1)
     std::uint64_t seed = 0;
 
-    /// Worker threads; 0: std::thread::hardware_concurrency(). The image does
-    /// not depend on this number (bit for bit).
+    /// Worker threads; 0: the CPUs this process may use (haze::availableCpus:
+    /// affinity mask and cgroup quota). The image does not depend on this
+    /// number (bit for bit).
     int threads = 0;
 };
 

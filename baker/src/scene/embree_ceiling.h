@@ -7,7 +7,9 @@
 ///
 /// Implemented in baker/src/scene/embree_ceiling.cpp, which includes Embree
 /// directly (the one other file besides ray_tracer.cpp that does, on purpose:
-/// it must not go through the wrapper it is the ceiling of).
+/// it must not go through the wrapper it is the ceiling of). A private
+/// header of haze::scene: only bench/ uses it, so a runtime that links the
+/// library never sees it among the public headers.
 
 #include <cstdint>
 #include <functional>
@@ -35,12 +37,12 @@ struct CeilingResult {
 /// Builds an Embree scene of the world-space triangles with the flags the
 /// RayTracer uses (robust traversal, high build quality), then traces
 /// `batchCount` batches of rays `repeats` times in packets of 16 (incoherent
-/// context flag, as the bake) on `threads` std::threads, thread t taking
-/// batches t, t + threads, ... `makeBatch(b, rays)` fills batch b (called
+/// context flag, as the bake) on `threads` workers (haze::parallelFor),
+/// slice t taking batches t, t + threads, ... `makeBatch(b, rays)` fills batch b (called
 /// again for every repeat, outside the timed part), so the rays are in cache
 /// as they are in the bake, which builds each sample's rays just before
-/// tracing them; only the tracing loops are timed (per thread, the slowest
-/// thread's sum is `seconds`). The build is not timed. Throws haze::Error for
+/// tracing them; only the tracing loops are timed (per slice, the slowest
+/// slice's sum is `seconds`). The build is not timed. Throws haze::Error for
 /// Embree failures or threads < 1.
 CeilingResult bareEmbreeThroughput(std::span<const Vec3> positions, std::span<const Triangle> triangles,
                                    std::size_t batchCount,
