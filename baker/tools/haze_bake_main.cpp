@@ -14,6 +14,7 @@
 
 #include "haze/bake/bake.h"
 #include "haze/bake/job_manifest.h"
+#include "haze/bake/parameters.h"
 #include "haze/format/error.h"
 #include "haze/format/version.h"
 
@@ -68,88 +69,101 @@ bool parseShard(const std::string& text, haze::bake::RunOptions& options) {
     return true;
 }
 
+/// A CLI11 check of one table row: the manifest's wording, naming the flag.
+CLI::Validator specCheck(const haze::bake::BakeParameterSpec& spec) {
+    return CLI::Validator(
+        [&spec](std::string& text) -> std::string {
+            double value = 0;
+            if (!CLI::detail::lexical_cast(text, value)) return "\"" + text + "\" is not a number";
+            return spec.problem(value);
+        },
+        spec.rangeText());
+}
+
+/// The bake parameters' flags, from the table (haze/bake/parameters.h).
+void addParameterOptions(CLI::App& app, haze::bake::BakeParameters& parameters) {
+    using Type = haze::bake::BakeParameterSpec::Type;
+    for (const haze::bake::BakeParameterSpec& spec : haze::bake::bakeParameterSpecs()) {
+        if (!spec.flag) continue;
+        const std::string help = std::string(spec.help) + " [manifest: " + spec.key + "]";
+        switch (spec.type) {
+        case Type::Integer:
+            app.add_option(spec.flag, parameters.*(spec.integer), help)->capture_default_str()->check(specCheck(spec));
+            break;
+        case Type::Number:
+            app.add_option(spec.flag, parameters.*(spec.number), help)->capture_default_str()->check(specCheck(spec));
+            break;
+        case Type::OptionalNumber:
+            app.add_option_function<double>(
+                   spec.flag, [&parameters, &spec](double v) { parameters.*(spec.optional) = v; }, help)
+                ->check(specCheck(spec));
+            break;
+        case Type::Boolean: {
+            const bool set = !(parameters.*(spec.boolean));
+            app.add_flag_callback(spec.flag, [&parameters, &spec, set] { parameters.*(spec.boolean) = set; }, help);
+            break;
+        }
+        }
+    }
+}
+
 int main(int argc, char** argv) {
     std::setlocale(LC_ALL, "C");
     namespace bake = haze::bake;
     bake::BakeParameters parameters;
     bake::RunOptions run;
     std::string scenePath, manifestPath, outputDirectory, shard;
-    double sigmaT = -1, rMin = -1, rMax = -1;
-    bool noRepair = false;
     Terminal terminal;
 
     CLI::App app{"haze-bake: bakes scenes into field assets, one Source Radiance Field (SRF) per light and one "
                  "Object Occlusion Field (OOF) per object: <DIR>/<name>.srf.vdb, <name>.oof.vdb, then "
                  "<DIR>/manifest.json. Unchanged assets (same cache key) are skipped.",
                  "haze-bake"};
-    app.set_version_flag("--version",
-                         std::string("haze-bake ") + haze::kHazeVersion + "\nwrites haze-field " +
-                             std::to_string(haze::kFieldFormatMajor) + "." +
-                             std::to_string(haze::kFieldFormatMinor));
+    app.set_version_flag("-V,--version", haze::versionText("haze-bake"));
     auto* sceneOption = app.add_option("scene", scenePath, "Scene: .gltf, .glb, .obj, .ply, .off or .stl");
     auto* manifestOption = app.add_option("--manifest", manifestPath,
                                           "Job manifest (schemas/bake-jobs.schema.json); job J's assets go to DIR/J/");
     sceneOption->excludes(manifestOption);
     app.add_option("-o,--output", outputDirectory, "Output folder (created if missing)")->required();
-    app.add_option("--sigma-t", sigmaT,
-                   "Extinction σt in 1/m (default: the scene's extras.haze.medium.sigma_t; required with lights)");
-    app.add_option("--shells", parameters.nShells, "Number of shells")->default_val(32)->check(CLI::Range(2, 1024));
-    app.add_option("--theta", parameters.nTheta, "Polar samples per shell")->default_val(32)->check(CLI::Range(1, 1024));
-    app.add_option("--phi", parameters.nPhi, "Azimuth samples per shell")->default_val(32)->check(CLI::Range(1, 2048));
-    app.add_option("--sh-order", parameters.shOrder, "SH order L (N = L² coefficients)")
-        ->default_val(4)
-        ->check(CLI::Range(2, 8));
-    app.add_option("--rays", parameters.raysPerSample,
-                   "Rays per sample (0: automatic, enough for --noise-target; else 16..4194304)")
-        ->default_val(0)
-        ->check(CLI::Range(0, 1 << 22));
-    app.add_option("--noise-target", parameters.noiseTarget,
-                   "Automatic rays: RMS projection noise / RMS DC to reach")
-        ->default_val(1e-3)
-        ->check(CLI::Range(1e-6, 1.0));
-    app.add_option("--r-min", rMin, "Innermost shell radius in m (default: 0.2 × bounding radius)");
-    app.add_option("--r-max", rMax, "Outermost shell radius in m (default: 8 × R for OOFs, from --srf-cutoff for SRFs)");
-    app.add_option("--srf-cutoff", parameters.srfCutoff, "SRF r_max: fraction of the peak left beyond it")
-        ->default_val(1e-3)
-        ->check(CLI::Range(1e-9, 0.5));
+    addParameterOptions(app, parameters);
     std::string storage = "quantized";
     app.add_option("--storage", storage,
                    "Coefficient storage: quantized (error ≤ --tolerance × each shell's mean |DC|, half rounding "
                    "included; per coefficient grid float16 where that holds, else float32; Blosc), float16 (plain half: |error| ≤ "
-                   "2^-11·|x|) or float32 (lossless)")
-        ->default_val("quantized")
+                   "2^-11·|x|) or float32 (lossless) [manifest: storage_tolerance, half]")
+        ->capture_default_str()
         ->check(CLI::IsMember({"quantized", "float16", "float32"}));
-    app.add_option("--tolerance", parameters.storageTolerance,
-                   "--storage quantized: largest error relative to the shell's mean |DC|")
-        ->default_val(1e-3)
-        ->check(CLI::Range(1e-6, 1e-2));
     bool half = false;
     app.add_flag("--half", half, "Same as --storage float16");
     std::string format = "2.0";
     app.add_option("--format", format,
                    "Asset format: 2.0 stores the SRF of a light of one emission colour as colour x scalar field (a "
-                   "third of the size); 1.0 writes RGB SRFs that 1.x readers can read. OOFs are 1.0 files either way")
-        ->default_val("2.0")
+                   "third of the size); 1.0 writes RGB SRFs that 1.x readers can read. OOFs are 1.0 files either way "
+                   "[manifest: scalar_srf]")
+        ->capture_default_str()
         ->check(CLI::IsMember({"1.0", "2.0"}));
     app.add_option("--only", parameters.only, "Bake only these objects (names as in the manifest)");
-    app.add_flag("--no-repair", noRepair, "Bake the meshes as they are (no CGAL repair)");
-    app.add_option("--threads", run.threads, "Worker threads in all (0: all cores)")->default_val(0)->check(CLI::Range(0, 1024));
+    app.add_option("-j,--threads", run.threads, "Worker threads in all (0: the CPUs this process may use)")
+        ->capture_default_str()
+        ->check(CLI::Range(0, 1024));
     app.add_option("--jobs", run.jobs, "Assets baked concurrently (threads are shared among them)")
-        ->default_val(1)
+        ->capture_default_str()
         ->check(CLI::Range(1, 256));
     app.add_option("--shard", shard, "Bake only shard I of N (0 <= I < N), balanced by estimated cost");
     app.add_flag("--force", run.force, "Rebake assets whose cache key is unchanged");
     double maxMemoryGiB = 0;
     app.add_option("--max-memory", maxMemoryGiB,
-                   "Memory budget in GiB; assets that would need more are refused (0: half the physical memory)")
-        ->default_val(0)
+                   "Memory budget in GiB; assets that would need more are refused (0: half the memory this process "
+                   "may use, physical memory capped by the cgroup limit)")
+        ->capture_default_str()
         ->check(CLI::Range(0.0, 1e6));
     app.add_flag("-v,--verbose", terminal.verbose, "More detail");
     app.add_flag("-q,--quiet", terminal.quiet, "Errors and warnings only");
     app.add_flag("--json", terminal.json, "Print one JSON event per line on stdout (job started/failed, asset written/skipped/failed)");
     app.footer("With --manifest, the bake parameter flags are ignored: the manifest's defaults and per-job\n"
-               "overrides apply. Shard manifests are named manifest.shard-I-of-N.json.\n\n"
-               "Exit codes: 0 success, 1 bad input or some job failed, 2 usage error.\n\n"
+               "overrides apply (its keys are the [manifest: ...] names above). Shard manifests are named\n"
+               "manifest.shard-I-of-N.json.\n\n"
+               "Exit codes: 0 success, 1 bad input or some job failed, 2 usage error (a bad flag value among them).\n\n"
                "Examples:\n"
                "  haze-bake examples/table/scene.gltf -o out/table\n"
                "  haze-bake lamp.glb -o out --sigma-t 0.1 --shells 16 --theta 16 --phi 32 --storage float32\n"
@@ -161,6 +175,8 @@ int main(int argc, char** argv) {
         if (scenePath.empty() && manifestPath.empty()) throw CLI::RequiredError("scene or --manifest");
         if (!shard.empty() && !parseShard(shard, run))
             throw CLI::ValidationError("--shard", "must be I/N with 0 <= I < N (got " + shard + ")");
+        if (parameters.rMin && parameters.rMax && !(*parameters.rMin < *parameters.rMax))
+            throw CLI::ValidationError("--r-min", "must be smaller than --r-max");
     } catch (const CLI::ParseError& e) {
         const int code = app.exit(e);
         return code == 0 ? kExitOk : kExitUsage;
@@ -170,10 +186,6 @@ int main(int argc, char** argv) {
     if (storage != "quantized") parameters.storageTolerance = 0;
     parameters.halfStorage = storage == "float16";
     parameters.scalarSrf = format == "2.0";
-    if (sigmaT >= 0) parameters.sigmaT = sigmaT;
-    if (rMin > 0) parameters.rMin = rMin;
-    if (rMax > 0) parameters.rMax = rMax;
-    parameters.repair = !noRepair;
 
     std::signal(SIGINT, onSignal);
     std::signal(SIGTERM, onSignal);

@@ -14,6 +14,7 @@
 #include "bench_runs.h"
 #include "bench_scenes.h"
 #include "haze/format/error.h"
+#include "haze/format/parallel.h"
 #include "haze/format/version.h"
 
 namespace {
@@ -47,15 +48,15 @@ int main(int argc, char** argv) {
     bool quick = false, noScaling = false;
     app.add_option("scene", scenePath, "the example scene (default: examples/table/scene.gltf)");
     app.add_option("-o,--output", outputDir, "output folder (default: out/bench)");
-    app.add_option("-j,--threads", threads, "threads, 0: all cores (default: 0)")->check(CLI::Range(0, 4096));
+    app.add_option("-j,--threads", threads, "threads, 0: the CPUs this process may use (default: 0)")->check(CLI::Range(0, 4096));
     app.add_flag("--quick", quick, "small sweeps and few frames: a smoke test, not the table");
     app.add_flag("--no-scaling", noScaling, "skip the scaling sweeps");
     std::string frameOnlyDir;
     app.add_option("--frame-only", frameOnlyDir,
                    "only time fields frames with the assets already baked in DIR (no bake, no reference)");
-    app.set_version_flag("--version", std::string("haze-bench ") + haze::kHazeVersion);
+    app.set_version_flag("-V,--version", haze::versionText("haze-bench"));
     CLI11_PARSE(app, argc, argv);
-    if (threads == 0) threads = int(std::max(1u, std::thread::hardware_concurrency()));
+    threads = haze::resolveThreadCount(threads);
 
     try {
         std::filesystem::create_directories(outputDir);

@@ -236,10 +236,13 @@ TEST(BakeCli, UsageErrorsExitTwoAndHelpExitsZero) {
     EXPECT_EQ(help.exitCode, 0);
     EXPECT_NE(help.out.find("Examples:"), std::string::npos);
     EXPECT_NE(help.out.find("--sigma-t"), std::string::npos);
-    const RunResult version = run("--version");
-    EXPECT_EQ(version.exitCode, 0);
-    EXPECT_NE(version.out.find("haze-field " + std::to_string(haze::kFieldFormatMajor) + "."), std::string::npos)
-        << version.out;
+    for (const char* flag : {"--version", "-V"}) { // alone: no scene, no -o
+        const RunResult version = run(flag);
+        EXPECT_EQ(version.exitCode, 0) << flag << ": " << version.err;
+        EXPECT_EQ(version.out, haze::versionText("haze-bake") + "\n") << flag;
+        EXPECT_NE(version.out.find("haze-field " + std::to_string(haze::kFieldFormatMajor) + "."), std::string::npos)
+            << version.out;
+    }
 }
 
 } // namespace

@@ -480,7 +480,7 @@ TEST(BakeErrors, RefusesBadParametersAndScenesBeforeWriting) {
     p.sigmaT = 0.1;
     bake::BakeParameters bad = p;
     bad.shOrder = 9;
-    expectError(bad, scene, "bake parameters.sh_order: must be 2..8 (got 9)");
+    expectError(bad, scene, "bake parameters.sh_order: must be 1..8 (got 9)");
     bad = p;
     bad.nShells = 1;
     expectError(bad, scene, "n_shells: must be 2..1024 (got 1)");

@@ -126,7 +126,7 @@ TEST(JobManifest, ErrorsNameTheJsonPath) {
         }
     };
     const std::string head = R"({"schema_version": 1, "jobs": [{"scene": "a.gltf"}, {"scene": "b.gltf", )";
-    expectError(head + R"("sh_order": 9}]})", "jobs.json: jobs[1].sh_order: must be 2..8 (got 9)");
+    expectError(head + R"("sh_order": 9}]})", "jobs.json: jobs[1].sh_order: must be 1..8 (got 9)");
     expectError(head + R"("sh_order": 4.5}]})", "jobs.json: jobs[1].sh_order: must be an integer");
     expectError(head + R"("shells": 4}]})",
                 "jobs.json: jobs[1].shells: unknown key (known: sigma_t, n_shells, n_theta, n_phi, sh_order, "

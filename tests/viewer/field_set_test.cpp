@@ -337,9 +337,9 @@ TEST_F(RenderCommand, BadInputExitsOneWithTheReason) {
         << r.err;
 
     // Usage errors exit 2.
-    r = run(test::shellQuote(scenePath) + " --bogus");
+    r = run(test::shellQuote(scenePath) + " --bogus" + out);
     EXPECT_EQ(r.exitCode, 2);
-    EXPECT_NE(r.err.find("unknown option \"--bogus\""), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("not expected: --bogus"), std::string::npos) << r.err;
 }
 
 // FieldSet::integrate against the fields evaluated one by one (Field::evaluate)

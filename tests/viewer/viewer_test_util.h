@@ -10,6 +10,8 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "test_util.h"
+
 namespace haze::test {
 
 /// An empty folder under the system temp dir, unique to this process.
@@ -19,34 +21,6 @@ inline std::filesystem::path freshTestDir(const std::string& name) {
     std::filesystem::remove_all(dir);
     std::filesystem::create_directories(dir);
     return dir;
-}
-
-inline std::string readTextFile(const std::filesystem::path& path) {
-    std::ifstream in(path, std::ios::binary);
-    return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-}
-
-/// Single-quotes `text` for /bin/sh.
-inline std::string shellQuote(const std::string& text) {
-    std::string out = "'";
-    for (const char c : text) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
-    return out + "'";
-}
-
-struct CommandResult {
-    int exitCode = -1; ///< -1 when the command did not exit normally
-    std::string out, err;
-};
-
-/// Runs `command` through /bin/sh with stdout and stderr captured in `dir`.
-inline CommandResult runCommand(const std::string& command, const std::filesystem::path& dir) {
-    const std::filesystem::path out = dir / "cmd.stdout", err = dir / "cmd.stderr";
-    const int status = std::system((command + " >" + shellQuote(out.string()) + " 2>" + shellQuote(err.string())).c_str());
-    CommandResult result;
-    if (status != -1 && WIFEXITED(status)) result.exitCode = WEXITSTATUS(status);
-    result.out = readTextFile(out);
-    result.err = readTextFile(err);
-    return result;
 }
 
 /// Validates the JSON file `document` against `schema` with Debian's

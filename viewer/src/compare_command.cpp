@@ -27,7 +27,7 @@ int runCompare(int argc, char** argv) {
     app.add_option("A", pathA, "test image (EXR)")->required();
     app.add_option("B", pathB, "reference image (EXR)")->required();
     app.add_option("--layer,-l", layers, "layer to compare (repeatable; default: every layer, which must match)");
-    app.add_option("--mask,-m", maskPath, "EXR mask: compare pixels whose first channel > 0.5 (default: all pixels)");
+    app.add_option("--mask", maskPath, "EXR mask: compare pixels whose first channel > 0.5 (default: all pixels)");
     app.add_option("--diff,-d", diffPath, "write |A-B| per layer to this EXR");
     app.add_flag("--half", half, "write the --diff EXR as half floats (default: float)");
     app.add_option("--epsilon", epsilon, "eps of the mean relative error, absolute, in image units")

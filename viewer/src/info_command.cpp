@@ -16,9 +16,9 @@ int runInfo(int argc, char** argv) {
                  "channel), coefficient ranges and file size, and validate it.",
                  "haze-view info");
     app.add_option("FILE", path, "field asset (.srf.vdb / .oof.vdb)")->required();
-    app.add_flag("--json,-j", options.json,
+    app.add_flag("--json", options.json,
                  "print JSON (schemas/field-metadata.schema.json) instead of text (default: text)");
-    app.add_flag("--metadata-only,-m", options.metadataOnly,
+    app.add_flag("--metadata-only", options.metadataOnly,
                  "read metadata and grid descriptors only: instant, no statistics, coefficients not checked "
                  "(default: read everything)");
     app.footer("Examples:\n"

@@ -15,6 +15,7 @@
 #include "haze/format/error.h"
 #include "haze/scene/scene.h"
 #include "haze/view/qa.h"
+#include "render_cli.h"
 
 namespace haze::view {
 
@@ -37,8 +38,8 @@ int runQa(int argc, char** argv) {
                  "layer must not exceed --max-rel-error.",
                  "haze-view qa");
     app.add_option("SCENE", scenePath, "scene (.gltf, .glb, ...)")->required();
-    app.add_option("--fields,-f", fieldsDir, "folder with the scene's <object>.srf.vdb / .oof.vdb assets")->required();
     app.add_option("--output,-o", reportDir, "report folder (created if missing)")->required();
+    detail::addRenderOptions(app, render, fieldsDir, true);
     app.add_option("--max-rel-error", qa.maxRelativeError, "gate threshold on the relative RMSE (> 0)")
         ->capture_default_str()
         ->check(CLI::PositiveNumber);
@@ -51,32 +52,14 @@ int runQa(int argc, char** argv) {
     CLI::Option* exposure =
         app.add_option("--exposure,-e", exposureEv, "PNG exposure in stops (default: auto, reference p99 -> 0.8)");
     app.add_flag("--half", qa.halfExr, "write the EXRs as half floats (default: float)");
-    app.add_option("--width,-W", render.width, "image width in pixels")->capture_default_str()->check(CLI::Range(1, 16384));
-    app.add_option("--height,-H", render.height, "image height in pixels")->capture_default_str()->check(CLI::Range(1, 16384));
-    app.add_option("--camera,-c", render.camera, "camera name or index (default: the first)");
-    app.add_option("--planes", render.planes, "fields method: sample planes")->capture_default_str()->check(CLI::Range(1, 65536));
-    app.add_option("--lattice-width", render.latticeWidth, "fields method: lattice width per plane")
-        ->capture_default_str()
-        ->check(CLI::Range(1, 16384));
-    app.add_option("--lattice-height", render.latticeHeight, "fields method: lattice height per plane")
-        ->capture_default_str()
-        ->check(CLI::Range(1, 16384));
-    app.add_option("--spp", render.spp, "reference: samples per pixel")->capture_default_str()->check(CLI::Range(1, 1 << 20));
-    app.add_option("--seed", render.seed, "reference: random seed")->capture_default_str();
-    double sigmaTValue = 0, sigmaSValue = 0, gValue = 0;
-    CLI::Option* sigmaT = app.add_option("--sigma-t", sigmaTValue, "extinction sigma_t, 1/m (default: the scene's, else 0.1)");
-    CLI::Option* sigmaS = app.add_option("--sigma-s", sigmaSValue, "scattering sigma_s, 1/m (default: the scene's, else sigma_t)");
-    CLI::Option* g = app.add_option("-g,--g", gValue, "Henyey-Greenstein g, -1 < g < 1 (default: the scene's, else 0)");
-    app.add_flag("--allow-sigma-mismatch", render.allowSigmaMismatch,
-                 "warn instead of failing when an SRF was baked with another sigma_t");
-    app.add_option("--threads,-j", render.threads, "worker threads (0: all cores)")->capture_default_str()->check(CLI::NonNegativeNumber);
     app.add_flag("--json", json, "print report.json to stdout");
     app.add_flag("--quiet,-q", quiet, "errors only");
     app.footer("Examples:\n"
                "  haze-view qa scene.gltf --fields assets/ -o qa/\n"
                "  haze-view qa scene.gltf --fields assets/ -o qa/ --max-rel-error 0.05 --spp 256\n"
                "  haze-view qa scene.gltf --fields assets/ -o qa/ --gate-layer combined --json\n"
-               "Exit codes: 0 gate passed, 1 gate failed or bad input (scene, assets, renders, report), 2 usage error.");
+               "Exit codes: 0 gate passed, 1 gate failed or bad input (scene, assets, renders, report), 2 usage error "
+               "(a bad flag value among them).");
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
@@ -84,9 +67,6 @@ int runQa(int argc, char** argv) {
         return code == 0 ? 0 : 2;
     }
     if (*exposure) qa.exposureEv = exposureEv;
-    if (*sigmaT) render.sigmaT = sigmaTValue;
-    if (*sigmaS) render.sigmaS = sigmaSValue;
-    if (*g) render.g = gValue;
 
     try {
         scene::LoadOptions load;

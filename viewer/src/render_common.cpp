@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "haze/format/error.h"
+#include "haze/view/render_options.h"
 #include "render_internal.h"
 
 namespace haze::view {
@@ -95,24 +96,7 @@ Image render(const scene::Scene& scene, const std::string& fieldsDir, const Rend
 
 namespace detail {
 
-void checkSettings(const RenderSettings& s) {
-    auto positive = [](int v, int maxValue, const char* what) {
-        if (v < 1 || v > maxValue)
-            throw Error(std::string("render: ") + what + " = " + std::to_string(v) + " must be between 1 and " +
-                        std::to_string(maxValue));
-    };
-    positive(s.width, 32768, "width");
-    positive(s.height, 32768, "height");
-    positive(s.planes, 65536, "planes");
-    positive(s.latticeWidth, 32768, "lattice width");
-    positive(s.latticeHeight, 32768, "lattice height");
-    positive(s.spp, 1 << 24, "spp");
-    if (s.surfaceSpacing < 0 || s.surfaceSpacing > 32768)
-        throw Error("render: surface spacing = " + std::to_string(s.surfaceSpacing) +
-                    " must be between 0 (the lattice spacing) and 32768");
-    if (s.threads < 0 || s.threads > 4096)
-        throw Error("render: threads = " + std::to_string(s.threads) + " must be between 0 and 4096");
-}
+void checkSettings(const RenderSettings& s) { checkRenderSettings(s); }
 
 ParallelOptions stageOptions(int threads, std::size_t grain, const RenderCallbacks& callbacks,
                              const std::string& stage) {

@@ -56,11 +56,7 @@ int main(int argc, char** argv) {
         return 0;
     }
     if (first == "-V" || first == "--version") {
-        std::printf("haze-view %s\n", haze::kHazeVersion);
-        std::printf("reads  %s %d.0 .. %d.x (newer minors: unknown keys kept)\n", haze::kFieldFormatName,
-                    haze::kFieldFormatMajor, haze::kFieldFormatMajor);
-        std::printf("writes %s %d.%d\n", haze::kFieldFormatName, haze::kFieldFormatMajor, haze::kFieldFormatMinor);
-        std::printf("JSON schema_version %d\n", haze::kJsonSchemaVersion);
+        std::printf("%s\n", haze::versionText("haze-view").c_str());
         return 0;
     }
     for (const Command& c : kCommands) {

@@ -57,15 +57,14 @@ std::optional<double> BakeParameterSpec::defaultValue() const {
 }
 
 std::string BakeParameterSpec::rangeText() const {
-    // 9 digits: every limit prints as written ("4194304", "1e-09").
-    const std::string range = formatNumber(minNonZero > 0 ? minNonZero : lo, 9) + ".." + formatNumber(hi, 9);
-    return minNonZero > 0 ? formatNumber(lo, 9) + " or " + range : range;
+    const std::string range = formatLimit(minNonZero > 0 ? minNonZero : lo) + ".." + formatLimit(hi);
+    return minNonZero > 0 ? formatLimit(lo) + " or " + range : range;
 }
 
 std::string BakeParameterSpec::problem(double value) const {
     const bool inRange = value >= lo && value <= hi && (minNonZero <= 0 || value == 0 || value >= minNonZero);
-    if (!inRange) return "must be " + rangeText() + " (got " + formatNumber(value) + ")";
-    if (type == Type::Integer && value != std::floor(value)) return "must be an integer (got " + formatNumber(value) + ")";
+    if (!inRange) return "must be " + rangeText() + " (got " + formatLimit(value) + ")";
+    if (type == Type::Integer && value != std::floor(value)) return "must be an integer (got " + formatLimit(value) + ")";
     return {};
 }
 

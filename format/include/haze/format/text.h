@@ -11,4 +11,8 @@ namespace haze {
 /// needs. 9 digits round-trip a float, 17 a double.
 std::string formatNumber(double v, int significant = 6);
 
+/// A limit or a value in a range message: an integer in full ("1000000000",
+/// "4194304"), anything else with 9 significant digits ("1e-09", "0.5").
+std::string formatLimit(double v);
+
 } // namespace haze

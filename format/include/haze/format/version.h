@@ -3,6 +3,8 @@
 /// Tool and asset-format versions. Named constants for the features that
 /// introduced them; never bare numbers in version branches.
 
+#include <string>
+
 namespace haze {
 
 /// haze release (tools print it with --version).
@@ -28,5 +30,17 @@ constexpr int kFieldFormatMajorScalarSrf = 2;
 
 /// Schema version written into every JSON document a haze tool prints.
 constexpr int kJsonSchemaVersion = 1;
+
+/// What `TOOL -V` / `TOOL --version` prints, the same in every tool: the tool
+/// version and the asset format and JSON versions it reads and writes
+/// (four lines, no final newline).
+inline std::string versionText(const std::string& tool) {
+    const std::string major = std::to_string(kFieldFormatMajor);
+    return tool + " " + kHazeVersion + "\nreads  " + kFieldFormatName + " " + std::to_string(kFieldFormatMajorInitial) +
+           ".0 .. " + major + ".x (newer minors: unknown keys kept)\nwrites " + kFieldFormatName + " " + major + "." +
+           std::to_string(kFieldFormatMinor) + " (" + std::to_string(kFieldFormatMajorInitial) + "." +
+           std::to_string(kFieldFormatMinorInitial) + " for every field 1.0 can hold)\nJSON schema_version " +
+           std::to_string(kJsonSchemaVersion);
+}
 
 } // namespace haze
