@@ -1,300 +1,27 @@
+// A bake run: jobs → objects → assets; shards, cache hits, concurrency
+// (one haze::parallelFor over the assets), then the records. The pieces are
+// preparation.cpp, asset_bake.cpp and records.cpp (bake_internal.h).
 #include "haze/bake/bake.h"
 
-#include <signal.h>
-#include <unistd.h>
-
 #include <algorithm>
-#include <chrono>
 #include <cmath>
-#include <filesystem>
-#include <fstream>
 #include <map>
-#include <memory>
-#include <mutex>
 #include <set>
 
-#include <nlohmann/json.hpp>
-
+#include "bake_internal.h"
 #include "haze/bake/job_manifest.h"
 #include "haze/format/asset_name.h"
 #include "haze/format/atomic_file.h"
 #include "haze/format/error.h"
 #include "haze/format/field_io.h"
-#include "haze/format/hash.h"
 #include "haze/format/parallel.h"
 #include "haze/format/resources.h"
-#include "haze/format/scalar_srf.h"
-#include "haze/format/sh.h"
 #include "haze/format/text.h"
-#include "haze/format/version.h"
-#include "haze/scene/ray_tracer.h"
-#include "projection.h"
 
 namespace haze::bake {
 namespace {
 
-namespace fs = std::filesystem;
-using Clock = std::chrono::steady_clock;
-using Json = nlohmann::json;
-
-constexpr const char* kCacheKeyMetadata = "haze:cache_key";
-
-double secondsSince(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
-
-/// One object ready to bake: repaired, in world space, with its bounds.
-struct PreparedObject {
-    scene::Object repaired;
-    scene::RepairReport repair;
-    std::vector<Vec3> worldPositions;
-    Vec3 centre;
-    double radius = 0;
-};
-
-double triangleArea(const Vec3& a, const Vec3& b, const Vec3& c) { return 0.5 * length(cross(b - a, c - a)); }
-
-PreparedObject prepare(const scene::Scene& scene, const scene::Object& object, const BakeParameters& parameters,
-                       const BakeCallbacks& callbacks, std::mutex& callbackMutex) {
-    const std::string where = scene.sourcePath + ": object \"" + object.name + "\"";
-    PreparedObject prepared;
-    prepared.repaired = object;
-    if (parameters.repair) prepared.repair = scene::repairObject(prepared.repaired, scene.sourcePath);
-    const scene::Object& mesh = prepared.repaired;
-    const bool isLight = mesh.isLight(scene.materials);
-    prepared.worldPositions = scene::worldPositions(mesh);
-
-    // Area-weighted centroid of the surface (DESIGN.md §4).
-    double area = 0, emissiveArea = 0;
-    Vec3 weighted;
-    for (std::size_t t = 0; t < mesh.triangles.size(); ++t) {
-        const auto& tri = mesh.triangles[t];
-        const Vec3 &a = prepared.worldPositions[tri[0]], &b = prepared.worldPositions[tri[1]],
-                   &c = prepared.worldPositions[tri[2]];
-        const double triArea = triangleArea(a, b, c);
-        area += triArea;
-        weighted += (a + b + c) * (triArea / 3);
-        const std::uint32_t m = mesh.triangleMaterials[t];
-        if (m < scene.materials.size() && scene.materials[m].isEmissive()) emissiveArea += triArea;
-    }
-    if (isLight && !(emissiveArea > 0))
-        throw Error(where + ": emitter has zero area (its emissive triangles are degenerate)");
-    if (!(area > 0) || !std::isfinite(area)) throw Error(where + ": mesh has zero surface area");
-    prepared.centre = weighted / area;
-    for (const auto& tri : mesh.triangles)
-        for (std::uint32_t v : tri)
-            prepared.radius = std::max(prepared.radius, length(prepared.worldPositions[v] - prepared.centre));
-    if (!(prepared.radius > 0)) throw Error(where + ": mesh has zero extent");
-
-    if (callbacks.log && parameters.repair) {
-        const scene::RepairReport& r = prepared.repair;
-        char text[512];
-        std::snprintf(text, sizeof text,
-                      "%s: repair: %lld vertices merged, %lld degenerate and %lld duplicate faces removed, %lld faces "
-                      "flipped; %lld non-manifold edges, %lld holes, %lld self-intersections; %s",
-                      where.c_str(), (long long)r.mergedVertices, (long long)r.removedDegenerateFaces,
-                      (long long)r.removedDuplicateFaces, (long long)r.flippedFaces, (long long)r.nonManifoldEdges,
-                      (long long)r.holes, (long long)r.selfIntersections, r.closed ? "closed" : "open");
-        std::lock_guard lock(callbackMutex);
-        callbacks.log(r.anyChange() ? LogLevel::Info : LogLevel::Detail, text);
-        if (isLight && r.orientationChanged)
-            callbacks.log(LogLevel::Warning,
-                          where + ": repair flipped " + std::to_string(r.flippedFaces) +
-                              " faces of an emitter: this changes which side emits (use --no-repair to keep the "
-                              "file's winding)");
-    }
-    return prepared;
-}
-
-/// SRF r_max (DESIGN.md §4): the smallest r where an upper bound of the DC
-/// term, relative to its peak, falls below the cutoff. The bound is the
-/// bounding sphere's cap fully lit and attenuated from its surface:
-/// f(r) = (1 − √(1 − (R/r)²)) · e^(−σt·(r − R)).
-double srfOuterRadius(double radius, double sigmaT, double cutoff) {
-    auto fraction = [&](double r) {
-        const double s = radius / r;
-        return (1 - std::sqrt(std::max(0.0, 1 - s * s))) * std::exp(-sigmaT * (r - radius));
-    };
-    double lo = radius, hi = radius * 2;
-    while (fraction(hi) > cutoff && hi < radius * 1e6) hi *= 2;
-    for (int iteration = 0; iteration < 200 && hi - lo > 1e-12 * hi; ++iteration) {
-        const double mid = 0.5 * (lo + hi);
-        (fraction(mid) > cutoff ? lo : hi) = mid;
-    }
-    return hi;
-}
-
-/// The rays per sample as given (0, automatic, counts as kDefaultRaysPerSample
-/// for cost estimates).
-int effectiveRays(const BakeParameters& p) {
-    const int rays = p.raysPerSample > 0 ? p.raysPerSample : kDefaultRaysPerSample;
-    return (rays + 3) / 4 * 4; // two replicates of two strategies (projection.cpp)
-}
-
-/// The canonical parameters of one asset, as recorded in it. Derived layout
-/// numbers are included so the record is complete.
-Json parametersJson(FieldKind kind, const BakeParameters& p, const ShellLayout& layout, double sigmaT, int rays) {
-    Json j;
-    // The newest format the asset may be written in (an SRF of one colour is
-    // 2.0 unless scalar_srf is off), so both settings have their own cache key.
-    j["format_version"] = p.scalarSrf ? std::to_string(kFieldFormatMajor) + "." + std::to_string(kFieldFormatMinor)
-                                      : std::to_string(kFieldFormatMajorInitial) + "." +
-                                            std::to_string(kFieldFormatMinorInitial);
-    j["kind"] = std::string(toString(kind));
-    j["sh_order"] = p.shOrder;
-    j["n_shells"] = layout.nShells;
-    j["n_theta"] = layout.nTheta;
-    j["n_phi"] = layout.nPhi;
-    j["r_min"] = layout.rMin;
-    j["r_max"] = layout.rMax;
-    j["rays_per_sample"] = rays;
-    j["rays_auto"] = p.raysPerSample == 0;
-    if (p.raysPerSample == 0) j["noise_target"] = p.noiseTarget;
-    j["repair"] = p.repair;
-    j["storage"] = p.storageTolerance > 0 ? "quantized" : (p.halfStorage ? "float16" : "float32");
-    if (p.storageTolerance > 0) j["storage_tolerance"] = p.storageTolerance;
-    j["direction_set"] = "spherical-fibonacci-bounding-cone";
-    if (kind == FieldKind::SourceRadiance) {
-        j["sigma_t"] = sigmaT;
-        j["srf_cutoff"] = p.srfCutoff;
-    }
-    return j;
-}
-
-/// A light whose emitting triangles all have one emission e has an SRF that
-/// is e times one scalar field (paper eq. 1: L_e is constant over the
-/// emitter). The projection sums each channel separately, so its channels
-/// agree with that only to float rounding; they are made exactly colour[c] ·
-/// s (s: the channel of e's largest component, colour = e / that component
-/// in float32, SPEC §6.8), a change of one rounding (~6e-8 relative), and
-/// the colour recorded, so the writer can store s once.
-void makeMonochrome(Field& field, const ProjectionTarget& target) {
-    const Vec3* emission = nullptr;
-    for (const Vec3& e : target.triangleEmission) {
-        if (e == Vec3{}) continue;
-        if (emission && !(e == *emission)) return; // several colours: RGB
-        emission = &e;
-    }
-    if (!emission) return;
-    int reference = 0;
-    const std::optional<std::array<float, 3>> colour = srfColourOfEmission(*emission, reference);
-    if (!colour) return;
-    const std::vector<float> scalar = srfScalarChannel(field, reference);
-    setSrfChannels(field, *colour, scalar.data());
-    field.metadata.srfColour = *colour;
-}
-
-/// The cache key of an asset (format/SPEC.md, `haze:cache_key`): everything
-/// its bytes depend on, known before repair or ray casting, so a cache hit
-/// costs one metadata read.
-std::string cacheKey(FieldKind kind, const std::string& meshHash, const Affine& worldFromObject,
-                     const BakeParameters& p, double sigmaT, const std::string& objectName,
-                     const std::string& scenePath) {
-    Json j;
-    j["format"] = std::to_string(kFieldFormatMajor) + "." + std::to_string(kFieldFormatMinor);
-    j["generator"] = kHazeVersion;
-    j["kind"] = std::string(toString(kind));
-    j["mesh"] = meshHash;
-    j["object"] = objectName;
-    j["scene"] = scenePath;
-    j["world_from_object"] = worldFromObject.toMatrix4();
-    j["sh_order"] = p.shOrder;
-    j["n_shells"] = p.nShells;
-    j["n_theta"] = p.nTheta;
-    j["n_phi"] = p.nPhi;
-    j["rays"] = p.raysPerSample == 0 ? Json("auto") : Json(effectiveRays(p));
-    if (p.raysPerSample == 0) j["noise_target"] = p.noiseTarget;
-    j["r_min"] = p.rMin ? Json(*p.rMin) : Json();
-    j["r_max"] = p.rMax ? Json(*p.rMax) : Json();
-    j["repair"] = p.repair;
-    j["half"] = p.halfStorage;
-    j["storage_tolerance"] = p.storageTolerance;
-    if (kind == FieldKind::SourceRadiance) {
-        j["sigma_t"] = sigmaT;
-        j["srf_cutoff"] = p.srfCutoff;
-        j["scalar_srf"] = p.scalarSrf;
-    } else {
-        // OOFs baked before the cone-only estimator (projection.h
-        // OofEstimator) have other bytes: a new key rebakes them.
-        j["estimator"] = "cone-occlusion";
-    }
-    return sha256Hex(j.dump());
-}
-
-std::string fileSha256(const std::string& path, std::int64_t& size) {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) throw Error(path + ": cannot read back the written file");
-    Sha256 hash;
-    std::vector<char> buffer(1 << 16);
-    size = 0;
-    while (in) {
-        in.read(buffer.data(), std::streamsize(buffer.size()));
-        hash.update(buffer.data(), static_cast<std::size_t>(in.gcount()));
-        size += in.gcount();
-    }
-    return hash.hexDigest();
-}
-
-Json repairJson(const scene::RepairReport& r, bool enabled) {
-    return {{"enabled", enabled},
-            {"merged_vertices", r.mergedVertices},
-            {"removed_degenerate_faces", r.removedDegenerateFaces},
-            {"removed_duplicate_faces", r.removedDuplicateFaces},
-            {"flipped_faces", r.flippedFaces},
-            {"non_manifold_edges", r.nonManifoldEdges},
-            {"boundary_edges", r.boundaryEdges},
-            {"holes", r.holes},
-            {"self_intersections", r.selfIntersections},
-            {"closed", r.closed},
-            {"orientation_changed", r.orientationChanged}};
-}
-
-/// Removes temporaries left in `folder` by processes that no longer run
-/// (a killed bake); a live process's temporaries are left alone, so two
-/// bakers can share a folder.
-void removeStaleTemporaries(const std::string& folder) {
-    std::error_code ec;
-    if (!fs::is_directory(folder, ec)) return;
-    for (const auto& entry : fs::directory_iterator(folder, ec)) {
-        const std::string name = entry.path().filename().string();
-        const auto at = name.rfind(".tmp-");
-        if (at == std::string::npos) continue;
-        const long pid = std::strtol(name.c_str() + at + 5, nullptr, 10);
-        if (pid <= 0) continue;
-        if (::kill(static_cast<pid_t>(pid), 0) == 0 || errno == EPERM) continue; // still running
-        fs::remove(entry.path(), ec);
-    }
-}
-
-// ---------------------------------------------------------------------------
-// A run: jobs → objects → assets.
-
-struct JobState {
-    BakeJob job;
-    scene::Scene ownedScene;        ///< batch jobs load their own scene
-    const scene::Scene* scene = nullptr;
-    double sigmaT = 0;
-    std::string error;              ///< the first failure of this job
-    bool prepareFailed = false;     ///< an object could not be prepared: nothing of this job is baked
-    bool failureReported = false;
-};
-
-struct ObjectState {
-    JobState* job = nullptr;
-    const scene::Object* object = nullptr;
-    std::string meshHash;
-    std::once_flag once;
-    std::unique_ptr<PreparedObject> prepared;
-    std::string error;
-};
-
-struct AssetTask {
-    ObjectState* object = nullptr;
-    FieldKind kind = FieldKind::ObjectOcclusion;
-    std::string path;
-    std::string cacheKey;
-    double cost = 0;
-    ShellLayout layout;          ///< planned before anything is written
-    AssetRecord record;
-};
+using namespace detail;
 
 class Run {
 public:
@@ -372,10 +99,10 @@ public:
                 if (kind == FieldKind::SourceRadiance && !object->object->isLight(scene.materials)) continue;
                 AssetTask task;
                 task.object = object;
-                task.kind = kind;
+                task.recipe = {kind, p, job.sigmaT, object->meshHash, object->object->name, job.job.scenePath,
+                               object->object->worldFromObject};
                 task.path = assetPath(job.job.outputDirectory, object->object->name, kind);
-                task.cacheKey = cacheKey(kind, object->meshHash, object->object->worldFromObject, p, job.sigmaT,
-                                         object->object->name, job.job.scenePath);
+                task.cacheKey = task.recipe.cacheKey();
                 // Ray casting dominates: samples × rays × BVH depth.
                 task.cost = samples * effectiveRays(p) * (1 + std::log2(1.0 + object->object->triangles.size()));
                 task.record.jobName = job.job.name;
@@ -428,9 +155,11 @@ public:
             if (o.job->prepareFailed || !o.error.empty()) continue;
             try {
                 if (!o.prepared)
-                    o.prepared = std::make_unique<PreparedObject>(
-                        prepare(*o.job->scene, *o.object, o.job->job.parameters, mCallbacks, mCallbackMutex));
-                t.layout = planLayout(t);
+                    o.prepared = std::make_unique<PreparedObject>(prepareObject(
+                        *o.job->scene, *o.object, o.job->job.parameters,
+                        [this](LogLevel level, const std::string& message) { log(level, message); }));
+                t.layout = planLayout(*o.prepared, o.job->job.parameters, t.recipe.kind, o.job->sigmaT,
+                                      o.job->scene->sourcePath + ": object \"" + o.object->name + "\"");
                 checkMemory(t);
             } catch (const Error& e) {
                 if (throwOnError) throw;
@@ -445,36 +174,14 @@ public:
         const std::uint64_t budget = memoryBudget(mOptions.maxMemoryBytes);
         const PreparedObject& object = *t.object->prepared;
         const std::uint64_t need =
-            estimateBakeMemory(t.layout, t.kind, t.object->job->job.parameters.shOrder,
+            estimateBakeMemory(t.layout, t.recipe.kind, t.object->job->job.parameters.shOrder,
                                object.repaired.triangles.size(), object.repaired.positions.size()) *
             std::uint64_t(mOptions.jobs);
         if (need > budget)
             throw Error(t.object->job->scene->sourcePath + ": object \"" + t.object->object->name + "\": " +
-                        std::string(toString(t.kind)) + " needs " + formatGiB(need) + " to bake (" +
+                        std::string(toString(t.recipe.kind)) + " needs " + formatGiB(need) + " to bake (" +
                         std::to_string(mOptions.jobs) + " concurrent), above the memory budget of " +
                         formatGiB(budget) + " (--max-memory)");
-    }
-
-    /// The shells of one asset (DESIGN.md §4 defaults); throws for a bad layout.
-    static ShellLayout planLayout(const AssetTask& t) {
-        const PreparedObject& object = *t.object->prepared;
-        const BakeParameters& p = t.object->job->job.parameters;
-        const std::string where = t.object->job->scene->sourcePath + ": object \"" + t.object->object->name + "\"";
-        ShellLayout layout;
-        layout.centre = object.centre;
-        layout.boundingRadius = object.radius;
-        layout.nShells = p.nShells;
-        layout.nTheta = p.nTheta;
-        layout.nPhi = p.nPhi;
-        layout.rMin = p.rMin.value_or(0.2 * object.radius);
-        layout.rMax = p.rMax.value_or(t.kind == FieldKind::SourceRadiance
-                                          ? srfOuterRadius(object.radius, t.object->job->sigmaT, p.srfCutoff)
-                                          : 8 * object.radius);
-        if (!(layout.rMin < layout.rMax))
-            throw Error(where + ": r_min " + formatNumber(layout.rMin) + " m is not below r_max " +
-                        formatNumber(layout.rMax) + " m");
-        layout.check(where);
-        return layout;
     }
 
     void bakeAll() {
@@ -523,7 +230,7 @@ private:
             return finish(t);
         }
         try {
-            bakeAsset(t);
+            bakeAsset(t, contextFor(t));
             t.record.status = "written";
         } catch (const Error& e) {
             if (cancelled()) return;
@@ -536,74 +243,23 @@ private:
         finish(t);
     }
 
-    /// Rays per sample: as given, or chosen by a pilot bake of every 16th
-    /// sample at kPilotRays so that the full bake's estimated projection
-    /// noise meets the noise target (randomised QMC error falls at least
-    /// like N^−0.75 for these discontinuous integrands: we assume that rate
-    /// for an SRF (MIS: measured 0.84–1.07 on examples/table, so it errs
-    /// towards more rays) and N^−0.7 for an OOF, whose cone-only estimator
-    /// measured 0.75–0.78: at 0.75 the pilot's own scatter left Table at
-    /// 8 × 16 × 16 at 1.05e-3 for a 1e-3 target).
-    int raysFor(Field& field, const ProjectionTarget& target, const BakeParameters& p, double sigmaT,
-                const std::string& where) {
-        if (p.raysPerSample > 0) return effectiveRays(p);
-        constexpr int kPilotRays = 1024, kPilotStride = 16, kMaxAutoRays = 1 << 16;
-        ProjectionStatistics pilot;
-        if (!projectField(field, target, kPilotRays, sigmaT, mThreadsPerAsset, {}, mCallbacks.cancel, pilot,
-                          kPilotStride))
-            throw Error(where + ": bake cancelled");
-        const double rate = field.kind == FieldKind::SourceRadiance ? 0.75 : 0.7;
-        const double ratio = pilot.relativeNoise / p.noiseTarget;
-        double rays = kPilotRays * (ratio > 1 ? std::pow(ratio, 1 / rate) : 1.0);
-        rays = std::clamp(std::ceil(rays / 256) * 256, double(kPilotRays), double(kMaxAutoRays));
-        return int(rays);
-    }
-
-    void bakeAsset(AssetTask& t) {
-        const auto assetStart = Clock::now();
-        const ObjectState& o = *t.object;
-        const PreparedObject& object = *o.prepared;
-        const JobState& job = *o.job;
-        const BakeParameters& p = job.job.parameters;
-        const scene::Scene& scene = *job.scene;
-        const bool srf = t.kind == FieldKind::SourceRadiance;
-        const std::string where = scene.sourcePath + ": object \"" + o.object->name + "\"";
-
-        Field field;
-        field.kind = t.kind;
-        field.shOrder = p.shOrder;
-        field.layout = t.layout;
-        const ShellLayout& layout = field.layout;
-        field.allocate();
-
-        scene::RayTracer tracer;
-        tracer.addMesh(0, object.worldPositions, object.repaired.triangles);
-        tracer.commit();
-        ProjectionTarget target;
-        target.tracer = &tracer;
-        target.positions = object.worldPositions;
-        target.triangles = object.repaired.triangles;
-        target.centre = object.centre;
-        target.radius = object.radius;
-        for (std::uint32_t m : object.repaired.triangleMaterials) {
-            const scene::Material& material = scene.materials.at(m);
-            target.triangleEmission.push_back(material.emission);
-            target.triangleDoubleSided.push_back(material.doubleSided ? 1 : 0);
-        }
-
-        const int rays = raysFor(field, target, p, srf ? job.sigmaT : 0.0, where);
-        const double samples = double(layout.sampleCount());
-        auto onProgress = [&](std::int64_t done) {
-            const double fraction = done / samples;
+    /// The run's side of one asset's bake: its progress in the run's
+    /// progress, its log lines under the callback lock.
+    AssetBakeContext contextFor(const AssetTask& t) {
+        AssetBakeContext context;
+        context.threads = mThreadsPerAsset;
+        context.cancel = mCallbacks.cancel;
+        context.log = [this](LogLevel level, const std::string& message) { log(level, message); };
+        context.progress = [this, &t](double fraction) {
             std::lock_guard lock(mCallbackMutex);
             mAssetFractions[&t] = fraction;
             if (!mCallbacks.progress) return;
             double costDone = 0;
             for (const auto& [task, f] : mAssetFractions) costDone += f * task->cost;
             Progress progress;
-            progress.jobName = job.job.name;
-            progress.objectName = o.object->name;
-            progress.kind = t.kind;
+            progress.jobName = t.object->job->job.name;
+            progress.objectName = t.object->object->name;
+            progress.kind = t.recipe.kind;
             progress.assetsDone = mDone.load();
             progress.assetCount = int(mTasks.size());
             progress.assetFraction = fraction;
@@ -611,71 +267,7 @@ private:
             progress.elapsedSeconds = secondsSince(mStart);
             mCallbacks.progress(progress);
         };
-        ProjectionStatistics statistics;
-        if (!projectField(field, target, rays, srf ? job.sigmaT : 0.0, mThreadsPerAsset, onProgress, mCallbacks.cancel,
-                          statistics))
-            throw Error(where + ": bake cancelled before " + t.path + " was written");
-        onProgress(std::int64_t(samples));
-        if (srf) makeMonochrome(field, target);
-        const double bakeSeconds = secondsSince(assetStart);
-
-        FieldMetadata& meta = field.metadata;
-        meta.generator = std::string("haze-bake ") + kHazeVersion;
-        meta.sourceFile = scene.sourcePath;
-        meta.nodeName = o.object->name;
-        meta.sourceMeshHash = o.meshHash;
-        meta.bakeParametersJson = parametersJson(t.kind, p, layout, job.sigmaT, rays).dump();
-        meta.bakeParametersHash = sha256Hex(meta.bakeParametersJson);
-        meta.worldFromObject = o.object->worldFromObject;
-        meta.sigmaT = srf ? job.sigmaT : 0.0;
-        meta.raysPerSample = rays;
-        meta.projectionNoise = statistics.relativeNoise;
-        meta.extra[kCacheKeyMetadata] = t.cacheKey;
-        if (!srf) {
-            // Far field (format/SPEC.md): a sphere whose solid angle matches
-            // the mean occlusion of the outermost shell, so the DC term is
-            // continuous across r_max.
-            const int outer = layout.nShells - 1;
-            double occludedSolidAngle = 0;
-            for (int j = 0; j < layout.nTheta; ++j)
-                for (int k = 0; k < layout.nPhi; ++k)
-                    occludedSolidAngle += 4 * M_PI - field.sample(outer, j, k)[0] * sh::kSqrt4Pi;
-            occludedSolidAngle = std::clamp(occludedSolidAngle / (layout.nTheta * layout.nPhi), 0.0, 2 * M_PI);
-            const double c = 1 - occludedSolidAngle / (2 * M_PI);
-            meta.farField = FarField::Cap;
-            meta.farFieldRadius = layout.rMax * std::sqrt(std::max(0.0, 1 - c * c));
-        }
-
-        if (cancelled()) throw Error(where + ": bake cancelled before " + t.path + " was written");
-        const auto writeStart = Clock::now();
-        FieldWriteOptions options;
-        // Quantised storage asks for float16; the writer keeps float32 for
-        // each grid where half rounding alone would break the bound somewhere.
-        options.precision = p.halfStorage || p.storageTolerance > 0 ? StoragePrecision::Float16
-                                                                    : StoragePrecision::Float32;
-        options.relativeTolerance = p.storageTolerance;
-        options.scalarSrf = p.scalarSrf;
-        writeField(field, t.path, options);
-
-        AssetRecord& record = t.record;
-        record.fileSha256 = fileSha256(t.path, record.fileSizeBytes);
-        record.parametersHash = meta.bakeParametersHash;
-        record.parametersJson = meta.bakeParametersJson;
-        record.repair = object.repair;
-        record.raysPerSample = rays;
-        record.raysTraced = statistics.raysTraced;
-        record.projectionNoise = statistics.relativeNoise;
-        record.bakeSeconds = bakeSeconds;
-        record.writeSeconds = secondsSince(writeStart);
-        char text[512];
-        std::snprintf(text, sizeof text, "%s: %lld rays in %.2f s (%.1f M rays/s), projection noise %.2e of DC",
-                      t.path.c_str(), (long long)record.raysTraced, bakeSeconds,
-                      record.raysTraced / std::max(bakeSeconds, 1e-9) * 1e-6, record.projectionNoise);
-        log(LogLevel::Info, text);
-        if (record.projectionNoise > p.noiseTarget)
-            log(LogLevel::Warning, t.path + ": projection noise " + formatNumber(record.projectionNoise) +
-                                       " of the DC term is above the target " + formatNumber(p.noiseTarget) +
-                                       (p.raysPerSample > 0 ? "; raise --rays" : " (the automatic ray count is capped at 65536)"));
+        return context;
     }
 
     RunOptions mOptions;
@@ -690,69 +282,7 @@ private:
     Clock::time_point mStart = Clock::now();
 };
 
-Json manifestJson(const std::vector<JobState*>& jobs, const std::vector<AssetTask>& tasks, const RunOptions& options,
-                  double totalSeconds, bool batch) {
-    Json manifest;
-    manifest["generator"] = std::string("haze-bake ") + kHazeVersion;
-    manifest["schema_version"] = kJsonSchemaVersion;
-    if (options.shardCount > 1) manifest["shard"] = {{"index", options.shardIndex}, {"count", options.shardCount}};
-    manifest["jobs"] = Json::array();
-    for (const JobState* job : jobs) {
-        Json j;
-        j["name"] = job->job.name;
-        j["scene"] = job->job.scenePath;
-        // A scene built in memory by a caller has no file to hash.
-        if (fs::is_regular_file(job->job.scenePath)) {
-            std::int64_t size = 0;
-            j["scene_sha256"] = fileSha256(job->job.scenePath, size);
-        }
-        j["output"] = batch ? job->job.name : ".";
-        j["sigma_t"] = job->sigmaT;
-        j["status"] = job->error.empty() ? "ok" : "failed";
-        if (!job->error.empty()) j["error"] = job->error;
-        j["assets"] = Json::array();
-        for (const AssetTask& t : tasks)
-            if (t.object->job == job) j["assets"].push_back(Json::parse(assetRecordJson(t.record)));
-        manifest["jobs"].push_back(j);
-    }
-    manifest["total_seconds"] = totalSeconds;
-    return manifest;
-}
-
-BakeReport report(const std::vector<JobState*>& jobs, const std::vector<AssetTask>& tasks) {
-    BakeReport r;
-    for (const JobState* job : jobs) {
-        JobResult result;
-        result.name = job->job.name;
-        result.scenePath = job->job.scenePath;
-        result.error = job->error;
-        result.sigmaT = job->sigmaT;
-        for (const AssetTask& t : tasks)
-            if (t.object->job == job) {
-                result.assets.push_back(t.record);
-                r.written += t.record.status == "written";
-                r.skipped += t.record.status == "skipped";
-                r.failed += t.record.status == "failed";
-            }
-        if (!job->error.empty() && result.assets.empty()) ++r.failed;
-        r.jobs.push_back(std::move(result));
-    }
-    return r;
-}
-
 } // namespace
-
-std::uint64_t estimateBakeMemory(const ShellLayout& layout, FieldKind kind, int shOrder, std::size_t triangles,
-                                 std::size_t vertices) {
-    const std::uint64_t samples = layout.sampleCount();
-    const std::uint64_t channels = kind == FieldKind::SourceRadiance ? 3 : 1;
-    const std::uint64_t coefficients = samples * channels * std::uint64_t(shOrder) * shOrder;
-    // float coefficients, twice (the field and the writer's grids), two
-    // double noise sums per sample, and the mesh copies plus Embree's BVH
-    // (~200 bytes a triangle is generous for Embree 3's high-quality build).
-    return coefficients * 4 * 2 + samples * 16 + std::uint64_t(triangles) * 256 + std::uint64_t(vertices) * 64 +
-           (64u << 20);
-}
 
 std::vector<int> assignShards(const std::vector<double>& costs, int shardCount) {
     if (shardCount < 1) throw Error("assignShards: shard count must be >= 1");
@@ -767,49 +297,6 @@ std::vector<int> assignShards(const std::vector<double>& costs, int shardCount) 
         load[target] += costs[i];
     }
     return shard;
-}
-
-std::string assetRecordJson(const AssetRecord& a) {
-    Json j = {{"name", a.objectName},
-              {"node", a.nodeName},
-              {"kind", std::string(toString(a.kind))},
-              {"path", fs::path(a.path).filename().string()},
-              {"status", a.status},
-              {"cache_key", a.cacheKey},
-              {"mesh_hash", a.meshHash}};
-    if (a.status == "failed") {
-        j["error"] = a.error;
-        return j.dump();
-    }
-    if (!a.fileSha256.empty()) j["file_sha256"] = a.fileSha256;
-    j["file_size_bytes"] = a.fileSizeBytes;
-    j["parameters_hash"] = a.parametersHash;
-    j["parameters"] = a.parametersJson.empty() ? Json::object() : Json::parse(a.parametersJson);
-    if (a.status == "written") j["repair"] = repairJson(a.repair, a.repairEnabled);
-    j["rays_per_sample"] = a.raysPerSample;
-    j["rays_traced"] = a.raysTraced;
-    j["projection_noise"] = a.projectionNoise;
-    j["bake_seconds"] = a.bakeSeconds;
-    j["write_seconds"] = a.writeSeconds;
-    return j.dump();
-}
-
-std::string eventJson(const BakeEvent& e) {
-    Json j;
-    switch (e.type) {
-    case BakeEvent::Type::JobStarted: j["event"] = "job_started"; break;
-    case BakeEvent::Type::JobFailed: j["event"] = "job_failed"; break;
-    case BakeEvent::Type::AssetWritten: j["event"] = "asset_written"; break;
-    case BakeEvent::Type::AssetSkipped: j["event"] = "asset_skipped"; break;
-    case BakeEvent::Type::AssetFailed: j["event"] = "asset_failed"; break;
-    }
-    j["generator"] = std::string("haze-bake ") + kHazeVersion;
-    j["schema_version"] = kJsonSchemaVersion;
-    j["job"] = e.jobName;
-    j["scene"] = e.scenePath;
-    if (!e.error.empty()) j["error"] = e.error;
-    if (e.asset) j["asset"] = Json::parse(assetRecordJson(*e.asset));
-    return j.dump();
 }
 
 BakeReport bake(const scene::Scene& scene, const BakeParameters& parameters, const std::string& outputDirectory,
