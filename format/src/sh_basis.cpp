@@ -1,4 +1,4 @@
-// Real SH basis evaluation, quadrature and projection (DESIGN.md §3).
+// Real SH basis evaluation, quadrature and projection (format/SPEC.md §3).
 #include <algorithm>
 #include <array>
 #include <cmath>

@@ -1,4 +1,4 @@
-// The real-SH Gaunt tensor and the products built on it (DESIGN.md §3;
+// The real-SH Gaunt tensor and the products built on it (docs/method.md §3;
 // Zhou et al. 2005, §4 "triple product").
 #include <algorithm>
 #include <array>

@@ -239,7 +239,7 @@ TEST(FieldEvaluate, FarFieldCapMatchesTheAnalyticSphere) {
 
     const double sinAlpha = 2.0 / 20.0, cosAlpha = std::sqrt(1 - sinAlpha * sinAlpha);
     const Vec3 axis = normalize(-offset); // toward the centre
-    // Bands 0 and 1 in closed form with DESIGN §3's constants:
+    // Bands 0 and 1 in closed form with the constants of format/SPEC.md §3:
     // c0 = √(4π) − √π(1 − cos α), c_1m = −π sin²α · y_1m(axis).
     EXPECT_NEAR(out[0], std::sqrt(4 * kPi) - std::sqrt(kPi) * (1 - cosAlpha), 1e-6);
     const double c1 = 0.48860251 * kPi * sinAlpha * sinAlpha;

@@ -1,4 +1,4 @@
-// The module rules of STYLE.md, checked on the source tree: which module may
+// The module rules (README.md "Library"), checked on the source tree: which module may
 // include which third-party library, and that public headers carry none.
 #include <gtest/gtest.h>
 

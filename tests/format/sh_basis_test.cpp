@@ -63,7 +63,7 @@ std::vector<double> gramMatrix(int order, const QuadratureRule& rule) {
 }
 
 TEST(ShBasis, MatchesDesignTestVectors) {
-    // DESIGN.md §3, written out as constants (8 significant digits, so
+    // format/SPEC.md §3, written out as constants (8 significant digits, so
     // |error| ≤ 5e-9 · |polynomial| ≤ 1e-8).
     for (const Vec3& d : testDirections(20, 1)) {
         const double x = d.x, y = d.y, z = d.z;

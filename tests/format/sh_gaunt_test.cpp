@@ -47,7 +47,7 @@ QuadratureRule fejerRule(int nTheta, int nPhi) {
 }
 
 TEST(ShGaunt, CountsMatchDesign) {
-    // DESIGN.md §7 for L = 3..6. L = 1: only Γ_000; L = 2: Γ_000 and the
+    // docs/method.md §6 for L = 3..6. L = 1: only Γ_000; L = 2: Γ_000 and the
     // three permutations of (0, j, j) for j = 1..3 (band-1 triples vanish by
     // parity).
     const std::pair<int, size_t> expected[] = {{1, 1}, {2, 10}, {3, 83}, {4, 353}, {5, 1158}, {6, 2907}};

@@ -3,7 +3,7 @@
 /// What every fuzz target shares: the loaders take paths, not bytes, so each
 /// input goes through one temporary file per process; and the contract every
 /// target checks: a loader either succeeds or throws haze::Error whose message
-/// names the file (STYLE.md "Errors"). Any other exception, a crash or a
+/// names the file (haze/format/error.h). Any other exception, a crash or a
 /// sanitizer report is a finding.
 ///
 /// The same one-input functions run in two places: the libFuzzer targets

@@ -1,4 +1,4 @@
-// The fields method (DESIGN.md §5) against the reference (DESIGN.md §6) on
+// The fields method (docs/method.md §4) against the reference (docs/method.md §5) on
 // the example scene (examples/table: a one-sided 0.6 m area light above a
 // table on a floor, σt = 0.1, σs = 0.08, g = 0.3), baked in-process by
 // haze::bake. Unlike render_fields_test.cpp (exact projections of spheres),
@@ -199,7 +199,7 @@ TEST_F(ExampleScene, AirlightErrorFallsWithOrder) {
     EXPECT_LT(air[2], air[1]) << "L = 6 vs L = 4";
 }
 
-// The band limit of light × phase (DESIGN.md §7): the same assets, the
+// The band limit of light × phase (docs/method.md §6): the same assets, the
 // phase's g swept. The reference is two seeds of kSpp at every g.
 TEST_F(ExampleScene, AirlightErrorVersusG) {
     std::vector<double> e4;
@@ -276,7 +276,7 @@ TEST_F(ExampleScene, ShadowShaftFactorMatchesReference) {
     const double fieldsFactor = darkening(image, imageOpen, "fields L = 4");
     std::printf("shadow shaft: %d pixels behind the table, %d beside; fields/reference %.3f\n", nBehind, nBeside,
                 fieldsFactor / refFactor);
-    // Surfaces lit from the fields leak light into the umbra (DESIGN.md §7):
+    // Surfaces lit from the fields leak light into the umbra (docs/method.md §6):
     // printed, not asserted.
     int n = 0;
     std::printf("floor under the table, surface: fields %.4g, reference %.4g; beside: fields %.4g, reference %.4g\n",

@@ -1,7 +1,7 @@
-// The fields method (DESIGN.md §5) against the reference (DESIGN.md §6) on
+// The fields method (docs/method.md §4) against the reference (docs/method.md §5) on
 // scenes whose assets are exact SH projections of spheres (analytic_fields.h):
 // what remains is the method's own error (band limit, interpolation between
-// shells, sample planes), to be compared with the floors of DESIGN.md §7.
+// shells, sample planes), to be compared with the floors of docs/method.md §6.
 
 #include <gtest/gtest.h>
 
@@ -100,7 +100,7 @@ double blockMean(const Image& image, const PinholeCamera& camera, const scene::C
     return sum / 9;
 }
 
-// L_in at single points against direct quadrature of DESIGN.md §2's inner
+// L_in at single points against direct quadrature of docs/method.md §2's inner
 // integral; pins the phase convention (μ = ω·v, g > 0 forward) and the
 // SH chain. At L = 8 the HG band limit at g = 0.5 is 0.5^8 ≈ 0.4%; linear
 // interpolation of the high bands of a 10° cap between 5.6° cells adds ~2%.
@@ -156,7 +156,7 @@ std::vector<double> orderSweep(double g, const std::vector<int>& orders, int res
 }
 
 TEST(RenderFields, ErrorAgainstReferenceFallsWithOrder) {
-    // g = 0.3: DESIGN.md §7 (area light, exact projections): 3.5% at L = 2, 1.6% at L = 4.
+    // g = 0.3: docs/method.md §6 (area light, exact projections): 3.5% at L = 2, 1.6% at L = 4.
     const std::vector<double> e = orderSweep(0.3, {2, 4, 6}, 32);
     EXPECT_LT(e[1], 0.03);
     EXPECT_GT(e[0], e[1]);
@@ -193,7 +193,7 @@ TEST(RenderFields, ErrorAgainstReferenceVersusG) {
         errors.push_back(relativeRmse(image, reference, "airlight"));
         std::printf("sphere light, L = 4, g = %.1f: airlight relative RMSE %.2f%%\n", g, 100 * errors.back());
     }
-    // The band limit of light × phase grows with g (DESIGN.md §7: 41% at g = 0.9 for an area light).
+    // The band limit of light × phase grows with g (docs/method.md §6: 41% at g = 0.9 for an area light).
     EXPECT_LT(errors[0], 0.03);
     EXPECT_GT(errors[3], errors[1]);
 }

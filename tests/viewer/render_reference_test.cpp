@@ -1,5 +1,5 @@
 // The reference renderer against independent quadrature: a spherical emitter
-// in fog, no occluder (DESIGN.md §6).
+// in fog, no occluder (docs/method.md §5).
 
 #include <gtest/gtest.h>
 
@@ -91,7 +91,7 @@ TEST(RenderReference, UvSphereIsOutwardFacing) {
 
 // Spherical emitter in fog, seen from 4 m: the airlight of a ray that passes
 // beside it and of one that ends on it, against nested Gauss–Legendre
-// quadrature of DESIGN.md §2. 8 seeds × 1024 spp per pixel.
+// quadrature of docs/method.md §2. 8 seeds × 1024 spp per pixel.
 TEST(RenderReference, MatchesQuadratureForSphericalEmitter) {
     const double sigmaT = 0.2, sigmaS = 0.16, g = 0.3;
     const Vec3 emission(2, 1, 0.5);

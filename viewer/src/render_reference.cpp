@@ -1,5 +1,5 @@
-// The reference method (DESIGN.md §6): Monte Carlo single scattering with
-// Embree, the integrand of DESIGN.md §2 without any field.
+// The reference method (docs/method.md §5): Monte Carlo single scattering with
+// Embree, the integrand of docs/method.md §2 without any field.
 //
 // Per pixel (one primary ray through the pixel centre), spp samples, each:
 // - airlight, two strategies combined by the balance heuristic (Veach 1997):

@@ -1,6 +1,6 @@
 #pragma once
-// The per-sample SH projection of the bake (DESIGN.md §4, §7): what a sample
-// point sees of one object, projected onto SH by deterministic quasi-Monte
+// The per-sample SH projection of the bake (format/SPEC.md §4, docs/method.md
+// §6): what a sample point sees of one object, projected onto SH by deterministic quasi-Monte
 // Carlo. An SRF combines two strategies by multiple importance sampling
 // (Veach 1997, balance heuristic): directions stratified over the bounding
 // cone of the object (exact outside it), and points stratified over its
@@ -43,22 +43,9 @@ struct ProjectionStatistics {
 };
 
 /// How an OOF is estimated; an SRF always uses both strategies with MIS.
-///
-/// Measured on examples/table (one thread, 16 × 32 × 32 samples, the two
-/// estimators run alternately; seconds to noise 1e-3 interpolated log-log
-/// between the bracketing ray counts of 2048, 8192, 32768):
-///
-///   OOF        estimator  noise @ 8192 rays  noise ∝ N^−a  M rays/s  s to 1e-3
-///   Floor      cone       1.11e-3            a = 0.76      96        1.6
-///              MIS        4.77e-4            a = 1.04      23        2.9
-///   Table      cone       1.55e-3            a = 0.77      60        3.9
-///              MIS        1.10e-3            a = 0.84      25        6.0
-///   AreaLight  cone       1.11e-3            a = 0.76      99        1.6
-///              MIS        4.78e-4            a = 1.04      22        3.0
-///
-/// (8 × 16 × 16 gives the same ratios.) MIS converges faster with N, so it
-/// wins again at noise targets near 1e-4 and below; at the default 1e-3
-/// the cone-only estimator is 1.5–1.9× faster.
+/// Cone-only is the default: it reaches the default noise target (1e-3)
+/// sooner on the example scene, MIS wins at targets near 1e-4 and below
+/// (the measurements: bench/results/notes.md).
 enum class OofEstimator {
     /// Cone directions only, traced with occluded(): (solid angle / N) · y(ω)
     /// summed over the occluded ones. No hit distance or normal is needed,

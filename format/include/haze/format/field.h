@@ -2,7 +2,7 @@
 /// \file field.h
 /// The in-memory field asset: a Source Radiance Field (SRF, RGB) or an
 /// Object Occlusion Field (OOF, one channel), SH coefficients sampled on
-/// concentric shells (format/SPEC.md §4, DESIGN.md §4).
+/// concentric shells (format/SPEC.md §4).
 
 #include <array>
 #include <cstddef>

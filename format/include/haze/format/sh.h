@@ -2,7 +2,7 @@
 /// \file sh.h
 /// Real spherical harmonics: the one convention every haze asset uses.
 ///
-/// Convention (format/SPEC.md §3, DESIGN.md §3): real, orthonormal SH on S²
+/// Convention (format/SPEC.md §3): real, orthonormal SH on S²
 /// with the Condon–Shortley phase, index i = l(l+1)+m, bands l = 0..L−1,
 /// N = L² coefficients, evaluated as polynomials of the unit vector (x, y, z)
 /// with +z the polar axis of the basis:
@@ -95,7 +95,7 @@ struct GauntEntry {
 };
 
 /// The exact sparse Gaunt tensor for one order: every ordered triple (i, j, k),
-/// all < N, with Γ_ijk ≠ 0, sorted by (k, i, j). Counts (DESIGN.md §7):
+/// all < N, with Γ_ijk ≠ 0, sorted by (k, i, j). Counts (docs/method.md §6):
 /// 83 for L = 3, 353 for L = 4, 1158 for L = 5, 2907 for L = 6.
 class GauntTensor {
 public:
@@ -147,7 +147,7 @@ private:
 struct ZonalKernel {
     std::vector<double> lambda; // one per band
 };
-/// Henyey–Greenstein phase function ρ(μ) (DESIGN.md §2): λ_l = g^l.
+/// Henyey–Greenstein phase function ρ(μ) (docs/method.md §2): λ_l = g^l.
 ZonalKernel henyeyGreensteinKernel(int order, double g);
 /// Indicator of the cap {ω : ω·a ≥ cosHalfAngle}: λ_l = 2π ∫_{cosα}^{1} P_l.
 ZonalKernel capKernel(int order, double cosHalfAngle);

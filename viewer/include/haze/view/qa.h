@@ -12,7 +12,7 @@
 /// visible emitters and directly lit surfaces dominate the reference RMS and
 /// hide airlight errors: on examples/table a 29% airlight error showed as 4.8%
 /// in `combined`. 0.15 leaves room above the method's own floor (1.6% at
-/// L = 4, g = 0.3, DESIGN.md §7) for the reference's Monte Carlo noise and
+/// L = 4, g = 0.3, docs/method.md §6) for the reference's Monte Carlo noise and
 /// the bake's projection noise (the default bake of examples/table measured
 /// 9% at 256 spp); strongly forward-scattering media (g ≥ 0.6, where the
 /// floor itself is tens of percent) need an explicit, higher threshold.

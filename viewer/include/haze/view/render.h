@@ -2,16 +2,16 @@
 /// \file render.h
 /// The two renderers of `haze-view render`:
 ///
-/// - the **fields** method (DESIGN.md §5, the paper's sample planes): the
+/// - the **fields** method (docs/method.md §4, the paper's sample planes): the
 ///   airlight of paper eq. (1) integrated over view-aligned planes whose
 ///   lattice points read every Source Radiance Field (SRF) and Object
 ///   Occlusion Field (OOF) and combine them with the Henyey–Greenstein phase
 ///   function by SH triple products (Zhou et al. 2005);
-/// - the **reference** method (DESIGN.md §6): Monte Carlo single scattering
+/// - the **reference** method (docs/method.md §5): Monte Carlo single scattering
 ///   with Embree, the ground truth the fields method is measured against.
 ///
 /// Both produce the same layers (all linear RGB radiance, W/(m²·sr) per unit
-/// emission): `airlight` (the integral term of DESIGN.md §2), `surface`
+/// emission): `airlight` (the integral term of docs/method.md §2), `surface`
 /// (e^(−σt·t_hit)·L_surf, including visible emitters), `combined` (their sum)
 /// and `depth` (one channel: distance in metres from the camera along the
 /// pixel's ray to the first surface, +inf where the ray leaves the scene).
@@ -41,7 +41,7 @@ namespace haze::view {
 
 enum class RenderMethod { Fields, Reference };
 
-/// The homogeneous medium of DESIGN.md §2.
+/// The homogeneous medium of docs/method.md §2.
 struct Medium {
     double sigmaT = 0.1; ///< extinction σt (1/m), ≥ 0
     double sigmaS = 0.1; ///< scattering σs (1/m), 0 ≤ σs ≤ σt
@@ -130,7 +130,7 @@ struct NamedField {
 };
 
 /// The assets of one scene, matched to its objects, with the rigid motion of
-/// every object since its bake, and the per-point evaluation of DESIGN.md §5.
+/// every object since its bake, and the per-point evaluation of docs/method.md §4.
 ///
 /// Matching: every object needs an OOF (`<name>.oof.vdb`), every light (an
 /// object with an emissive material) also an SRF (`<name>.srf.vdb`), where
@@ -199,7 +199,7 @@ public:
     };
 
     /// ∫ Σ_lights S(x, ω) · Π_objects O(x, ω) · k(ω) dω, the triple product of
-    /// DESIGN.md §3 for a kernel k given by its N SH coefficients (world
+    /// docs/method.md §3 for a kernel k given by its N SH coefficients (world
     /// frame). Each light's own OOF is not applied to its own SRF (its
     /// self-occlusion is inside the SRF); `excludeObject` (a scene object
     /// index, or −1) drops that object's OOF and, if it is a light, its SRF.
@@ -228,13 +228,13 @@ public:
                        Scratch& scratch, Vec3* out, const int* kernelOf = nullptr) const;
 
     /// Henyey–Greenstein phase coefficients for view direction v (unit,
-    /// camera → x): ρ_lm = g^l · y_lm(v) (DESIGN.md §3), N floats.
+    /// camera → x): ρ_lm = g^l · y_lm(v) (docs/method.md §3), N floats.
     void phaseCoefficients(const Vec3& viewDirection, double g, float* out) const;
     /// Clamped-cosine coefficients max(0, ω·n) about the unit normal n.
     void cosineCoefficients(const Vec3& normal, float* out) const;
 
     /// In-scattered radiance L_in(x, v) = σs · Σ_lights ∫ S·ΠO·ρ(ω·v) dω of
-    /// DESIGN.md §2 (paper eq. (1), inner integral), clamped at 0.
+    /// docs/method.md §2 (paper eq. (1), inner integral), clamped at 0.
     /// Convenience for tests: allocates its scratch.
     Vec3 inScattering(const Vec3& x, const Vec3& viewDirection, const Medium& medium) const;
     /// Irradiance ∫ L(x, ω) max(0, ω·n) dω from the fields, excluding
