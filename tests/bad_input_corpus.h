@@ -20,6 +20,8 @@
 #include <string>
 #include <vector>
 
+#include "test_util.h"
+
 namespace haze::test::corpus {
 
 namespace fs = std::filesystem;
@@ -73,12 +75,7 @@ inline std::string replaceAll(std::string s, const std::string& from, const std:
     return s;
 }
 
-inline std::string slurp(const fs::path& path) {
-    std::ifstream in(path, std::ios::binary);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
+using haze::test::slurp;
 
 struct Outcome {
     int exitCode = -1;

@@ -3,12 +3,17 @@
 
 #include <sys/wait.h>
 
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <functional>
 #include <fstream>
 #include <iterator>
 #include <sstream>
 #include <string>
+
+#include "haze/format/error.h"
+#include "haze/format/field.h"
 
 namespace haze::test {
 
@@ -29,6 +34,37 @@ inline std::string slurp(const std::filesystem::path& path) {
 }
 
 inline std::string readTextFile(const std::filesystem::path& path) { return slurp(path); }
+
+/// A shell layout in one line (format/SPEC.md §4).
+inline ShellLayout shellLayout(Vec3 centre, double boundingRadius, int nShells, int nTheta, int nPhi, double rMin,
+                               double rMax) {
+    ShellLayout g;
+    g.centre = centre;
+    g.boundingRadius = boundingRadius;
+    g.nShells = nShells;
+    g.nTheta = nTheta;
+    g.nPhi = nPhi;
+    g.rMin = rMin;
+    g.rMax = rMax;
+    return g;
+}
+
+/// The message of the haze::Error that `f` throws, "(no error)" if none.
+inline std::string errorOf(const std::function<void()>& f) {
+    try {
+        f();
+    } catch (const Error& e) {
+        return e.what();
+    }
+    return "(no error)";
+}
+
+/// `v` printed so that it reads back to the same double ("%.17g").
+inline std::string formatExact(double v) {
+    char text[64];
+    std::snprintf(text, sizeof text, "%.17g", v);
+    return text;
+}
 
 /// Single-quotes `text` for /bin/sh.
 inline std::string shellQuote(const std::string& text) {

@@ -13,7 +13,7 @@ file(GLOB HAZE_VIEW_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.
 list(REMOVE_ITEM HAZE_VIEW_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/src/image_io.cpp)
 add_library(haze_view STATIC ${HAZE_VIEW_SOURCES})
 add_library(haze::view ALIAS haze_view)
-target_include_directories(haze_view PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(haze_view PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include PRIVATE ${CMAKE_SOURCE_DIR}/cli)
 target_link_libraries(haze_view PUBLIC haze_format haze_scene haze_view_image
   PRIVATE CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb Threads::Threads)
 haze_target_defaults(haze_view)

@@ -12,6 +12,8 @@
 
 #include <CLI/CLI.hpp>
 
+#include "haze_cli.h"
+
 #include "haze/bake/bake.h"
 #include "haze/bake/job_manifest.h"
 #include "haze/bake/parameters.h"
@@ -20,7 +22,9 @@
 
 namespace {
 
-constexpr int kExitOk = 0, kExitBadInput = 1, kExitUsage = 2;
+using haze::cli::kExitOk;
+using haze::cli::kExitUsage;
+constexpr int kExitBadInput = haze::cli::kExitFailure;
 
 std::atomic<bool> gCancel{false};
 extern "C" void onSignal(int) { gCancel.store(true); }
@@ -71,13 +75,7 @@ bool parseShard(const std::string& text, haze::bake::RunOptions& options) {
 
 /// A CLI11 check of one table row: the manifest's wording, naming the flag.
 CLI::Validator specCheck(const haze::bake::BakeParameterSpec& spec) {
-    return CLI::Validator(
-        [&spec](std::string& text) -> std::string {
-            double value = 0;
-            if (!CLI::detail::lexical_cast(text, value)) return "\"" + text + "\" is not a number";
-            return spec.problem(value);
-        },
-        spec.rangeText());
+    return haze::cli::numberCheck([&spec](double v) { return spec.problem(v); }, spec.rangeText());
 }
 
 /// The bake parameters' flags, from the table (haze/bake/parameters.h).
@@ -107,93 +105,14 @@ void addParameterOptions(CLI::App& app, haze::bake::BakeParameters& parameters) 
     }
 }
 
-int main(int argc, char** argv) {
-    std::setlocale(LC_ALL, "C");
+/// The terminal's side of a bake: log lines, the progress bar, --json events.
+haze::bake::BakeCallbacks terminalCallbacks(Terminal& terminal) {
     namespace bake = haze::bake;
-    bake::BakeParameters parameters;
-    bake::RunOptions run;
-    std::string scenePath, manifestPath, outputDirectory, shard;
-    Terminal terminal;
-
-    CLI::App app{"haze-bake: bakes scenes into field assets, one Source Radiance Field (SRF) per light and one "
-                 "Object Occlusion Field (OOF) per object: <DIR>/<name>.srf.vdb, <name>.oof.vdb, then "
-                 "<DIR>/manifest.json. Unchanged assets (same cache key) are skipped.",
-                 "haze-bake"};
-    app.set_version_flag("-V,--version", haze::versionText("haze-bake"));
-    auto* sceneOption = app.add_option("scene", scenePath, "Scene: .gltf, .glb, .obj, .ply, .off or .stl");
-    auto* manifestOption = app.add_option("--manifest", manifestPath,
-                                          "Job manifest (schemas/bake-jobs.schema.json); job J's assets go to DIR/J/");
-    sceneOption->excludes(manifestOption);
-    app.add_option("-o,--output", outputDirectory, "Output folder (created if missing)")->required();
-    addParameterOptions(app, parameters);
-    std::string storage = "quantized";
-    app.add_option("--storage", storage,
-                   "Coefficient storage: quantized (error ≤ --tolerance × each shell's mean |DC|, half rounding "
-                   "included; per coefficient grid float16 where that holds, else float32; Blosc), float16 (plain half: |error| ≤ "
-                   "2^-11·|x|) or float32 (lossless) [manifest: storage_tolerance, half]")
-        ->capture_default_str()
-        ->check(CLI::IsMember({"quantized", "float16", "float32"}));
-    bool half = false;
-    app.add_flag("--half", half, "Same as --storage float16");
-    std::string format = "2.0";
-    app.add_option("--format", format,
-                   "Asset format: 2.0 stores the SRF of a light of one emission colour as colour x scalar field (a "
-                   "third of the size); 1.0 writes RGB SRFs that 1.x readers can read. OOFs are 1.0 files either way "
-                   "[manifest: scalar_srf]")
-        ->capture_default_str()
-        ->check(CLI::IsMember({"1.0", "2.0"}));
-    app.add_option("--only", parameters.only, "Bake only these objects (names as in the manifest)");
-    app.add_option("-j,--threads", run.threads, "Worker threads in all (0: the CPUs this process may use)")
-        ->capture_default_str()
-        ->check(CLI::Range(0, 1024));
-    app.add_option("--jobs", run.jobs, "Assets baked concurrently (threads are shared among them)")
-        ->capture_default_str()
-        ->check(CLI::Range(1, 256));
-    app.add_option("--shard", shard, "Bake only shard I of N (0 <= I < N), balanced by estimated cost");
-    app.add_flag("--force", run.force, "Rebake assets whose cache key is unchanged");
-    double maxMemoryGiB = 0;
-    app.add_option("--max-memory", maxMemoryGiB,
-                   "Memory budget in GiB; assets that would need more are refused (0: half the memory this process "
-                   "may use, physical memory capped by the cgroup limit)")
-        ->capture_default_str()
-        ->check(CLI::Range(0.0, 1e6));
-    app.add_flag("-v,--verbose", terminal.verbose, "More detail");
-    app.add_flag("-q,--quiet", terminal.quiet, "Errors and warnings only");
-    app.add_flag("--json", terminal.json, "Print one JSON event per line on stdout (job started/failed, asset written/skipped/failed)");
-    app.footer("With --manifest, the bake parameter flags are ignored: the manifest's defaults and per-job\n"
-               "overrides apply (its keys are the [manifest: ...] names above). Shard manifests are named\n"
-               "manifest.shard-I-of-N.json.\n\n"
-               "Exit codes: 0 success, 1 bad input or some job failed, 2 usage error (a bad flag value among them).\n\n"
-               "Examples:\n"
-               "  haze-bake examples/table/scene.gltf -o out/table\n"
-               "  haze-bake lamp.glb -o out --sigma-t 0.1 --shells 16 --theta 16 --phi 32 --storage float32\n"
-               "  haze-bake scene.gltf -o out --only AreaLight Table --json\n"
-               "  haze-bake --manifest examples/batch/jobs.json -o out/batch --jobs 2\n"
-               "  haze-bake --manifest jobs.json -o out --shard 3/8      # one task of an array of 8");
-    try {
-        app.parse(argc, argv);
-        if (scenePath.empty() && manifestPath.empty()) throw CLI::RequiredError("scene or --manifest");
-        if (!shard.empty() && !parseShard(shard, run))
-            throw CLI::ValidationError("--shard", "must be I/N with 0 <= I < N (got " + shard + ")");
-        if (parameters.rMin && parameters.rMax && !(*parameters.rMin < *parameters.rMax))
-            throw CLI::ValidationError("--r-min", "must be smaller than --r-max");
-    } catch (const CLI::ParseError& e) {
-        const int code = app.exit(e);
-        return code == 0 ? kExitOk : kExitUsage;
-    }
-    run.maxMemoryBytes = std::uint64_t(maxMemoryGiB * 1073741824.0);
-    if (half) storage = "float16";
-    if (storage != "quantized") parameters.storageTolerance = 0;
-    parameters.halfStorage = storage == "float16";
-    parameters.scalarSrf = format == "2.0";
-
-    std::signal(SIGINT, onSignal);
-    std::signal(SIGTERM, onSignal);
     bake::BakeCallbacks callbacks;
     callbacks.cancel = &gCancel;
-    callbacks.log = [&](bake::LogLevel level, const std::string& message) { terminal.log(level, message); };
-    callbacks.progress = [&](const bake::Progress& p) { terminal.progress(p); };
-    callbacks.event = [&](const bake::BakeEvent& event) {
+    callbacks.log = [&terminal](bake::LogLevel level, const std::string& message) { terminal.log(level, message); };
+    callbacks.progress = [&terminal](const bake::Progress& p) { terminal.progress(p); };
+    callbacks.event = [&terminal](const bake::BakeEvent& event) {
         if (terminal.json) {
             terminal.clearBar();
             std::printf("%s\n", bake::eventJson(event).c_str());
@@ -204,6 +123,14 @@ int main(int argc, char** argv) {
         if (event.type == bake::BakeEvent::Type::AssetFailed && event.asset)
             terminal.log(bake::LogLevel::Warning, event.asset->path + ": not written: " + event.asset->error);
     };
+    return callbacks;
+}
+
+/// Bakes the scene or the manifest; the exit code.
+int runBake(const std::string& scenePath, const std::string& manifestPath, const std::string& outputDirectory,
+            const haze::bake::BakeParameters& parameters, const haze::bake::RunOptions& run, Terminal& terminal) {
+    namespace bake = haze::bake;
+    const bake::BakeCallbacks callbacks = terminalCallbacks(terminal);
     try {
         bake::BakeReport report;
         if (!manifestPath.empty()) {
@@ -241,4 +168,86 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "haze-bake: internal error: %s\n", e.what());
         return kExitBadInput;
     }
+}
+
+int main(int argc, char** argv) {
+    std::setlocale(LC_ALL, "C");
+    namespace bake = haze::bake;
+    bake::BakeParameters parameters;
+    bake::RunOptions run;
+    std::string scenePath, manifestPath, outputDirectory, shard;
+    Terminal terminal;
+
+    CLI::App app{"haze-bake: bakes scenes into field assets, one Source Radiance Field (SRF) per light and one "
+                 "Object Occlusion Field (OOF) per object: <DIR>/<name>.srf.vdb, <name>.oof.vdb, then "
+                 "<DIR>/manifest.json. Unchanged assets (same cache key) are skipped.",
+                 "haze-bake"};
+    app.set_version_flag("-V,--version", haze::versionText("haze-bake"));
+    auto* sceneOption = app.add_option("scene", scenePath, "Scene: .gltf, .glb, .obj, .ply, .off or .stl");
+    auto* manifestOption = app.add_option("--manifest", manifestPath,
+                                          "Job manifest (schemas/bake-jobs.schema.json); job J's assets go to DIR/J/");
+    sceneOption->excludes(manifestOption);
+    app.add_option("-o,--output", outputDirectory, "Output folder (created if missing)")->required();
+    addParameterOptions(app, parameters);
+    std::string storage = "quantized";
+    haze::cli::addChoice(app, "--storage", storage, {"quantized", "float16", "float32"},
+                         "Coefficient storage: quantized (error ≤ --tolerance × each shell's mean |DC|, half rounding "
+                         "included; per coefficient grid float16 where that holds, else float32; Blosc), float16 (plain "
+                         "half: |error| ≤ 2^-11·|x|) or float32 (lossless) [manifest: storage_tolerance, half]");
+    bool half = false;
+    app.add_flag("--half", half, "Same as --storage float16");
+    std::string format = "2.0";
+    haze::cli::addChoice(app, "--format", format, {"1.0", "2.0"},
+                         "Asset format: 2.0 stores the SRF of a light of one emission colour as colour x scalar field "
+                         "(a third of the size); 1.0 writes RGB SRFs that 1.x readers can read. OOFs are 1.0 files "
+                         "either way [manifest: scalar_srf]");
+    app.add_option("--only", parameters.only, "Bake only these objects (names as in the manifest)");
+    app.add_option("-j,--threads", run.threads, "Worker threads in all (0: the CPUs this process may use)")
+        ->capture_default_str()
+        ->check(CLI::Range(0, 1024));
+    app.add_option("--jobs", run.jobs, "Assets baked concurrently (threads are shared among them)")
+        ->capture_default_str()
+        ->check(CLI::Range(1, 256));
+    app.add_option("--shard", shard, "Bake only shard I of N (0 <= I < N), balanced by estimated cost");
+    app.add_flag("--force", run.force, "Rebake assets whose cache key is unchanged");
+    double maxMemoryGiB = 0;
+    app.add_option("--max-memory", maxMemoryGiB,
+                   "Memory budget in GiB; assets that would need more are refused (0: half the memory this process "
+                   "may use, physical memory capped by the cgroup limit)")
+        ->capture_default_str()
+        ->check(CLI::Range(0.0, 1e6));
+    app.add_flag("-v,--verbose", terminal.verbose, "More detail");
+    app.add_flag("-q,--quiet", terminal.quiet, "Errors and warnings only");
+    app.add_flag("--json", terminal.json, "Print one JSON event per line on stdout (job started/failed, asset written/skipped/failed)");
+    app.footer("With --manifest, the bake parameter flags are ignored: the manifest's defaults and per-job\n"
+               "overrides apply (its keys are the [manifest: ...] names above). Shard manifests are named\n"
+               "manifest.shard-I-of-N.json.\n\n"
+               "Exit codes: 0 success, 1 bad input or some job failed, 2 usage error (a bad flag value among them).\n\n"
+               "Examples:\n"
+               "  haze-bake examples/table/scene.gltf -o out/table\n"
+               "  haze-bake lamp.glb -o out --sigma-t 0.1 --shells 16 --theta 16 --phi 32 --storage float32\n"
+               "  haze-bake scene.gltf -o out --only AreaLight Table --json\n"
+               "  haze-bake --manifest examples/batch/jobs.json -o out/batch --jobs 2\n"
+               "  haze-bake --manifest jobs.json -o out --shard 3/8      # one task of an array of 8");
+    try {
+        if (int code = 0; !haze::cli::parse(app, argc, argv, code)) return code;
+        if (scenePath.empty() && manifestPath.empty()) throw CLI::RequiredError("scene or --manifest");
+        if (!shard.empty() && !parseShard(shard, run))
+            throw CLI::ValidationError("--shard", "must be I/N with 0 <= I < N (got " + shard + ")");
+        if (parameters.rMin && parameters.rMax && !(*parameters.rMin < *parameters.rMax))
+            throw CLI::ValidationError("--r-min", "must be smaller than --r-max");
+    } catch (const CLI::ParseError& e) {
+        const int code = app.exit(e);
+        return code == 0 ? kExitOk : kExitUsage;
+    }
+    run.maxMemoryBytes = std::uint64_t(maxMemoryGiB * 1073741824.0);
+    if (half) storage = "float16";
+    if (storage != "quantized") parameters.storageTolerance = 0;
+    parameters.halfStorage = storage == "float16";
+    parameters.scalarSrf = format == "2.0";
+
+    std::signal(SIGINT, onSignal);
+    std::signal(SIGTERM, onSignal);
+    return runBake(scenePath, manifestPath, outputDirectory, parameters, run, terminal);
+
 }

@@ -266,7 +266,7 @@ Section paperBake(const RunConfig& config) {
                 " s. Ceiling: the same sample points and cone-stratified directions (every k-th sample, ~4 M rays "
                 "per asset, twice; the best of three such runs), each sample's rays built in cache just before they are traced, as in the bake, "
                 "and only the tracing timed: rtcOccluded16 (OOF) / rtcIntersect16 (SRF) in a bare loop on the same "
-                "threads (scene/embree_ceiling.h). The bake's rate includes everything else it does (ray generation, "
+                "threads (baker/src/scene/embree_ceiling.h). The bake's rate includes everything else it does (ray generation, "
                 "SH projection, for the SRF also its MIS surface-point rays).";
     size.rows.push_back({"SRF + OOF (one light: AreaLight)", mb(lightFloat), mb(lightHalf), mb(lightQuantized), mb(lightZip), mb(lightRgb), "",
                          "", "", "", ""});

@@ -18,6 +18,7 @@
 #include <nlohmann/json.hpp>
 
 #include "bake_fixtures.h"
+#include "test_util.h"
 #include "haze/format/version.h"
 
 namespace {
@@ -29,12 +30,7 @@ struct RunResult {
     std::string out, err;
 };
 
-std::string readText(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
+std::string readText(const std::string& path) { return haze::test::slurp(path); }
 
 RunResult run(const std::string& arguments) {
     // CTest runs test cases as parallel processes: one capture file each.

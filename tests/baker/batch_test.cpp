@@ -2,6 +2,8 @@
 // resuming after SIGKILL.
 #include <gtest/gtest.h>
 
+#include "test_util.h"
+
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
@@ -29,12 +31,7 @@ namespace {
 namespace fs = std::filesystem;
 using Json = nlohmann::json;
 
-std::string readText(const fs::path& path) {
-    std::ifstream in(path, std::ios::binary);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
+std::string readText(const fs::path& path) { return haze::test::slurp(path); }
 
 struct BakeRun {
     int exitCode = -1;

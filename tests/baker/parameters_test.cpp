@@ -22,11 +22,7 @@ namespace {
 
 using Type = BakeParameterSpec::Type;
 
-std::string exact(double v) {
-    char text[64];
-    std::snprintf(text, sizeof text, "%.17g", v);
-    return text;
-}
+std::string exact(double v) { return test::formatExact(v); }
 
 /// Values just outside [lo, hi]: the next integer, or 1e-9 relative (at
 /// least 1e-9 absolute) beyond, printed exactly.

@@ -9,6 +9,8 @@
 // rewrites them.
 #include <gtest/gtest.h>
 
+#include "test_util.h"
+
 #include <cstdio>
 
 #include <openvdb/io/File.h>
@@ -40,13 +42,7 @@ Field smallField(FieldKind kind, int order = 2, int nShells = 2, int nTheta = 2,
     Field f;
     f.kind = kind;
     f.shOrder = order;
-    f.layout.centre = haze::Vec3(0, 1, 0);
-    f.layout.boundingRadius = 0.5;
-    f.layout.nShells = nShells;
-    f.layout.nTheta = nTheta;
-    f.layout.nPhi = nPhi;
-    f.layout.rMin = 0.25;
-    f.layout.rMax = 4;
+    f.layout = haze::test::shellLayout(haze::Vec3(0, 1, 0), 0.5, nShells, nTheta, nPhi, 0.25, 4);
     f.metadata.generator = "haze bad_asset_corpus_test";
     f.metadata.sourceFile = "corpus.gltf";
     f.metadata.nodeName = kind == FieldKind::SourceRadiance ? "Lamp" : "Table";

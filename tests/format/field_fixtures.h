@@ -5,6 +5,7 @@
 #include <functional>
 
 #include "haze/format/field.h"
+#include "test_util.h"
 
 namespace haze::testing {
 
@@ -15,13 +16,7 @@ inline Field makeField(FieldKind kind, int order, int nShells, int nTheta, int n
     Field f;
     f.kind = kind;
     f.shOrder = order;
-    f.layout.centre = Vec3(0.5, -1.25, 2.0);
-    f.layout.boundingRadius = 0.75;
-    f.layout.nShells = nShells;
-    f.layout.nTheta = nTheta;
-    f.layout.nPhi = nPhi;
-    f.layout.rMin = 0.8;
-    f.layout.rMax = 12.5;
+    f.layout = haze::test::shellLayout(Vec3(0.5, -1.25, 2.0), 0.75, nShells, nTheta, nPhi, 0.8, 12.5);
     f.metadata.generator = "haze format tests";
     f.metadata.sourceFile = "scenes/test.gltf";
     f.metadata.nodeName = kind == FieldKind::SourceRadiance ? "Lamp" : "Table";

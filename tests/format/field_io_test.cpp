@@ -42,14 +42,7 @@ void spit(const fs::path& p, const std::string& bytes) {
 
 bool sameBits(float a, float b) { return std::memcmp(&a, &b, sizeof a) == 0; }
 
-std::string errorOf(const std::function<void()>& f) {
-    try {
-        f();
-    } catch (const Error& e) {
-        return e.what();
-    }
-    return "(no error)";
-}
+using test::errorOf;
 
 /// Test-only OpenVDB rewrite (a "future" or damaged asset the writer would
 /// refuse), with the grid hashes of what it wrote unless `resealGridHashes`
@@ -487,13 +480,7 @@ Field goldenField(FieldKind kind) {
     Field f;
     f.kind = kind;
     f.shOrder = 2;
-    f.layout.centre = Vec3(0.5, 1.0, -2.0);
-    f.layout.boundingRadius = 0.5;
-    f.layout.nShells = 3;
-    f.layout.nTheta = 2;
-    f.layout.nPhi = 4;
-    f.layout.rMin = 0.25;
-    f.layout.rMax = 4.0;
+    f.layout = haze::test::shellLayout(Vec3(0.5, 1.0, -2.0), 0.5, 3, 2, 4, 0.25, 4.0);
     FieldMetadata& m = f.metadata;
     m.generator = "haze golden generator 0.1.0 (tests/format/field_io_test.cpp)";
     m.sourceFile = "golden.gltf";

@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <functional>
 #include <cstring>
 #include <limits>
 
@@ -70,40 +71,25 @@ TEST(ShellLayout, CheckRejectsBadNumbers) {
             EXPECT_EQ(std::string(e.what()).rfind("f.oof.vdb: ", 0), 0u) << e.what();
         }
     };
-    ShellLayout ok;
-    ok.nShells = 2;
-    ok.nTheta = 1;
-    ok.nPhi = 1;
-    ok.rMin = 1;
-    ok.rMax = 2;
+    const ShellLayout ok = haze::test::shellLayout(Vec3(), 0, 2, 1, 1, 1, 2);
     EXPECT_NO_THROW(ok.check("x"));
-    auto g = ok;
-    g.nShells = 1;
-    expectMessage(g, "n_shells = 1 outside [2, 1024]");
-    g = ok;
-    g.nShells = 1025;
-    expectMessage(g, "n_shells = 1025");
-    g = ok;
-    g.nTheta = 0;
-    expectMessage(g, "n_theta = 0 outside [1, 1024]");
-    g = ok;
-    g.nPhi = 2049;
-    expectMessage(g, "n_phi = 2049 outside [1, 2048]");
-    g = ok;
-    g.rMin = 0;
-    expectMessage(g, "r_min");
-    g = ok;
-    g.rMax = 1;
-    expectMessage(g, "r_max");
-    g = ok;
-    g.rMax = std::numeric_limits<double>::infinity();
-    expectMessage(g, "r_max");
-    g = ok;
-    g.centre.x = std::nan("");
-    expectMessage(g, "centre");
-    g = ok;
-    g.boundingRadius = -1;
-    expectMessage(g, "bounding_radius");
+    const double inf = std::numeric_limits<double>::infinity();
+    const std::pair<std::function<void(ShellLayout&)>, const char*> cases[] = {
+        {[](ShellLayout& g) { g.nShells = 1; }, "n_shells = 1 outside [2, 1024]"},
+        {[](ShellLayout& g) { g.nShells = 1025; }, "n_shells = 1025"},
+        {[](ShellLayout& g) { g.nTheta = 0; }, "n_theta = 0 outside [1, 1024]"},
+        {[](ShellLayout& g) { g.nPhi = 2049; }, "n_phi = 2049 outside [1, 2048]"},
+        {[](ShellLayout& g) { g.rMin = 0; }, "r_min"},
+        {[](ShellLayout& g) { g.rMax = 1; }, "r_max"},
+        {[inf](ShellLayout& g) { g.rMax = inf; }, "r_max"},
+        {[](ShellLayout& g) { g.centre.x = std::nan(""); }, "centre"},
+        {[](ShellLayout& g) { g.boundingRadius = -1; }, "bounding_radius"},
+    };
+    for (const auto& [change, fragment] : cases) {
+        ShellLayout g = ok;
+        change(g);
+        expectMessage(g, fragment);
+    }
 }
 
 TEST(FieldEvaluate, SamplePointsReturnStoredValuesExactly) {

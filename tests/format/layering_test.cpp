@@ -59,6 +59,11 @@ const std::vector<Rule> kRules = {
     {"Imath/", {"viewer/src/"}},
     {"Imf", {"viewer/src/"}},
     {"png.h", {"viewer/src/"}},
+    // One parallel loop (haze/format/parallel.h): oneTBB and threads of our
+    // own only there.
+    {"tbb/", {"format/src/parallel.cpp"}},
+    {"oneapi/", {"format/src/parallel.cpp"}},
+    {"thread", {"format/src/parallel.cpp"}},
 };
 
 TEST(Layering, ThirdPartyHeadersStayInTheirModule) {
@@ -80,6 +85,14 @@ TEST(Layering, PublicHeadersIncludeOnlyTheStandardLibraryAndHaze) {
             EXPECT_TRUE(haze || standard) << inc.file << " includes " << inc.header
                                           << " (no third-party type in a public header)";
         }
+}
+
+// The throughput ceiling includes Embree for haze-bench only: no public
+// header of haze::scene declares it.
+TEST(Layering, EmbreeCeilingIsNotPublic) {
+    for (const char* folder : {"format/include", "baker/include", "viewer/include"})
+        for (const auto& entry : fs::recursive_directory_iterator(fs::path(HAZE_SOURCE_DIR) / folder))
+            EXPECT_NE(entry.path().filename(), "embree_ceiling.h") << entry.path();
 }
 
 TEST(Layering, ModulesDependOnlyDownward) {

@@ -146,10 +146,11 @@ void writeFile(const std::filesystem::path& path, const std::string& text) {
 // parent, a tighter memory limit on the leaf; "max" means none.
 TEST(Resources, CgroupV2LimitsOfTheCgroupAndItsAncestors) {
     const std::filesystem::path root = test::freshDir("resources", "v2");
-    writeFile(root / "kubepods/cpu.max", "150000 100000\n");
-    writeFile(root / "kubepods/memory.max", "max\n");
-    writeFile(root / "kubepods/pod1/cpu.max", "max 100000\n");
-    writeFile(root / "kubepods/pod1/memory.max", "2147483648\n");
+    for (const auto& [file, text] : {std::pair<const char*, const char*>{"kubepods/cpu.max", "150000 100000\n"},
+                                     {"kubepods/memory.max", "max\n"},
+                                     {"kubepods/pod1/cpu.max", "max 100000\n"},
+                                     {"kubepods/pod1/memory.max", "2147483648\n"}})
+        writeFile(root / file, text);
     const std::string mountInfo = "30 20 0:26 / " + root.string() + " rw,nosuid - cgroup2 cgroup2 rw\n";
     const CgroupLimits limits = readCgroupLimits("0::/kubepods/pod1\n", mountInfo);
     ASSERT_TRUE(limits.cpus);
@@ -166,12 +167,13 @@ TEST(Resources, CgroupV2LimitsOfTheCgroupAndItsAncestors) {
 // controller's limit, "no limit" as −1 and as the huge page-counter value.
 TEST(Resources, CgroupV1QuotaAndMemoryLimit) {
     const std::filesystem::path root = test::freshDir("resources", "v1");
-    writeFile(root / "cpu/slurm/job7/cpu.cfs_quota_us", "50000\n");
-    writeFile(root / "cpu/slurm/job7/cpu.cfs_period_us", "100000\n");
-    writeFile(root / "cpu/slurm/cpu.cfs_quota_us", "-1\n");
-    writeFile(root / "cpu/slurm/cpu.cfs_period_us", "100000\n");
-    writeFile(root / "memory/slurm/job7/memory.limit_in_bytes", "1073741824\n");
-    writeFile(root / "memory/slurm/memory.limit_in_bytes", "9223372036854771712\n");
+    for (const auto& [file, text] : {std::pair<const char*, const char*>{"cpu/slurm/job7/cpu.cfs_quota_us", "50000\n"},
+                                     {"cpu/slurm/job7/cpu.cfs_period_us", "100000\n"},
+                                     {"cpu/slurm/cpu.cfs_quota_us", "-1\n"},
+                                     {"cpu/slurm/cpu.cfs_period_us", "100000\n"},
+                                     {"memory/slurm/job7/memory.limit_in_bytes", "1073741824\n"},
+                                     {"memory/slurm/memory.limit_in_bytes", "9223372036854771712\n"}})
+        writeFile(root / file, text);
     const std::string mountInfo = "33 32 0:30 / " + (root / "cpu").string() + " rw - cgroup cgroup rw,cpu\n" +
                                   "36 32 0:33 / " + (root / "memory").string() + " rw - cgroup cgroup rw,memory\n";
     const CgroupLimits limits = readCgroupLimits("4:memory:/slurm/job7\n1:cpu:/slurm/job7\n", mountInfo);

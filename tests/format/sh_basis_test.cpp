@@ -10,9 +10,12 @@
 
 #include "haze/format/error.h"
 #include "haze/format/sh.h"
+#include "sh_test_util.h"
 
 namespace haze::sh {
 namespace {
+
+using test::fejerRule;
 
 constexpr double kPi = std::numbers::pi;
 
@@ -23,29 +26,6 @@ std::vector<Vec3> testDirections(int randomCount, unsigned seed) {
     std::normal_distribution<double> normal;
     for (int n = 0; n < randomCount; ++n) dirs.push_back(normalize(Vec3(normal(rng), normal(rng), normal(rng))));
     return dirs;
-}
-
-// Fejér's first rule on the cell-centred latitude–longitude grid:
-// θ_j = (j + ½)π/n, w_j = (2/n)[1 − 2 Σ_{k=1}^{⌊n/2⌋} cos(2kθ_j)/(4k² − 1)],
-// exact for polynomials in cos θ of degree ≤ n − 1 (Fejér 1933; Waldvogel
-// 2006). Times nPhi azimuths φ_k = 2πk/nPhi (not offset like the GL rule's),
-// exact for degree ≤ min(nTheta − 1, nPhi − 1) on S². Shares nothing with
-// gaussLegendreRule (no Newton iteration, different nodes and weights).
-QuadratureRule fejerRule(int nTheta, int nPhi) {
-    QuadratureRule rule;
-    for (int j = 0; j < nTheta; ++j) {
-        const double theta = (j + 0.5) * kPi / nTheta;
-        double s = 0;
-        for (int k = 1; k <= nTheta / 2; ++k) s += std::cos(2 * k * theta) / (4.0 * k * k - 1);
-        const double w = 2.0 / nTheta * (1 - 2 * s);
-        for (int k = 0; k < nPhi; ++k) {
-            const double phi = 2 * kPi * k / nPhi;
-            rule.directions.emplace_back(std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi),
-                                         std::cos(theta));
-            rule.weights.push_back(w * 2 * kPi / nPhi);
-        }
-    }
-    return rule;
 }
 
 // Gram matrix G_ij = Σ_n w_n y_i(ω_n) y_j(ω_n).

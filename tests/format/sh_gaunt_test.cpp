@@ -12,39 +12,15 @@
 
 #include "haze/format/error.h"
 #include "haze/format/sh.h"
+#include "sh_test_util.h"
 
 namespace haze::sh {
 namespace {
 
 constexpr double kPi = std::numbers::pi;
 
-std::vector<double> randomCoefficients(int order, unsigned seed) {
-    std::mt19937 rng(seed);
-    std::uniform_real_distribution<double> uniform(-1, 1);
-    std::vector<double> f(static_cast<size_t>(coefficientCount(order)));
-    for (double& v : f) v = uniform(rng);
-    return f;
-}
-
-// Fejér's first rule in cos θ (exact to degree nTheta − 1) × nPhi azimuths
-// φ_k = 2πk/nPhi (exact to degree nPhi − 1): a different rule from the
-// Gauss–Legendre one the tensor is built with.
-QuadratureRule fejerRule(int nTheta, int nPhi) {
-    QuadratureRule rule;
-    for (int j = 0; j < nTheta; ++j) {
-        const double theta = (j + 0.5) * kPi / nTheta;
-        double s = 0;
-        for (int k = 1; k <= nTheta / 2; ++k) s += std::cos(2 * k * theta) / (4.0 * k * k - 1);
-        const double w = 2.0 / nTheta * (1 - 2 * s);
-        for (int k = 0; k < nPhi; ++k) {
-            const double phi = 2 * kPi * k / nPhi;
-            rule.directions.emplace_back(std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi),
-                                         std::cos(theta));
-            rule.weights.push_back(w * 2 * kPi / nPhi);
-        }
-    }
-    return rule;
-}
+using test::fejerRule;
+using test::randomCoefficients;
 
 TEST(ShGaunt, CountsMatchDesign) {
     // docs/method.md §6 for L = 3..6. L = 1: only Γ_000; L = 2: Γ_000 and the

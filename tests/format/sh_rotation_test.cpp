@@ -9,6 +9,7 @@
 
 #include "haze/format/error.h"
 #include "haze/format/sh.h"
+#include "sh_test_util.h"
 
 namespace haze::sh {
 namespace {
@@ -30,13 +31,7 @@ Mat3 randomRotation(std::mt19937& rng) {
     return axisAngle(Vec3(normal(rng), normal(rng), normal(rng)), angle(rng));
 }
 
-std::vector<double> randomCoefficients(int order, unsigned seed) {
-    std::mt19937 rng(seed);
-    std::uniform_real_distribution<double> uniform(-1, 1);
-    std::vector<double> f(static_cast<size_t>(coefficientCount(order)));
-    for (double& v : f) v = uniform(rng);
-    return f;
-}
+using test::randomCoefficients;
 
 std::vector<Mat3> testRotations() {
     std::mt19937 rng(11);

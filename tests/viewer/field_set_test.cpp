@@ -53,14 +53,7 @@ FieldSet::Options options(double sigmaT = 0.25) {
     return o;
 }
 
-std::string errorOf(const std::function<void()>& f) {
-    try {
-        f();
-    } catch (const Error& e) {
-        return e.what();
-    }
-    return "(no error)";
-}
+using haze::test::errorOf;
 
 TEST(FieldSet, MatchesAssetsToObjects) {
     const scene::Scene s = twoSpheres();

@@ -46,13 +46,7 @@ Field knownSrf() {
     Field f;
     f.kind = FieldKind::SourceRadiance;
     f.shOrder = 3;
-    f.layout.centre = Vec3(0, 1, 0);
-    f.layout.boundingRadius = 0.2;
-    f.layout.nShells = 3;
-    f.layout.nTheta = 2;
-    f.layout.nPhi = 4;
-    f.layout.rMin = 0.5;
-    f.layout.rMax = 4;
+    f.layout = haze::test::shellLayout(Vec3(0, 1, 0), 0.2, 3, 2, 4, 0.5, 4);
     f.metadata.generator = "info test";
     f.metadata.nodeName = "Lamp";
     f.metadata.sourceMeshHash = "abc123";

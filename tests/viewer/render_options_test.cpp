@@ -17,11 +17,7 @@ namespace {
 
 using Type = RenderOption::Type;
 
-std::string exact(double v) {
-    char text[64];
-    std::snprintf(text, sizeof text, "%.17g", v);
-    return text;
-}
+std::string exact(double v) { return test::formatExact(v); }
 
 bool ranged(const RenderOption& o) { return o.type == Type::Integer || o.type == Type::Number || o.type == Type::Gibibytes; }
 

@@ -32,13 +32,7 @@ Field makeField(haze::FieldKind kind) {
     Field field;
     field.kind = kind;
     field.shOrder = 2;
-    field.layout.centre = {0.5, 1, -2};
-    field.layout.boundingRadius = 0.4;
-    field.layout.nShells = 3;
-    field.layout.nTheta = 4;
-    field.layout.nPhi = 6;
-    field.layout.rMin = 0.5;
-    field.layout.rMax = 4;
+    field.layout = haze::test::shellLayout(haze::Vec3(0.5, 1, -2), 0.4, 3, 4, 6, 0.5, 4);
     field.metadata.generator = "slice_test";
     field.metadata.nodeName = "Lamp";
     field.metadata.sourceMeshHash = "0123456789abcdef";

@@ -8,6 +8,8 @@
 
 #include <CLI/CLI.hpp>
 
+#include "haze_cli.h"
+
 #include "haze/format/error.h"
 #include "haze/view/compare.h"
 #include "haze/view/image.h"
@@ -39,12 +41,7 @@ int runCompare(int argc, char** argv) {
                "  haze-view compare fields.exr reference.exr --layer airlight --json\n"
                "  haze-view compare a.exr b.exr --mask inside.exr --diff diff.exr\n"
                "Exit codes: 0 compared, 1 unreadable or mismatched images, 2 usage error.");
-    try {
-        app.parse(argc, argv);
-    } catch (const CLI::ParseError& e) {
-        const int code = app.exit(e); // prints help (stdout) or the usage error (stderr)
-        return code == 0 ? 0 : 2;
-    }
+    if (int code = 0; !cli::parse(app, argc, argv, code)) return code; // --help, --version or a usage error
 
     try {
         const Image a = readExr(pathA);

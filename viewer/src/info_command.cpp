@@ -5,6 +5,8 @@
 
 #include <CLI/CLI.hpp>
 
+#include "haze_cli.h"
+
 #include "haze/view/info.h"
 
 namespace haze::view {
@@ -25,11 +27,7 @@ int runInfo(int argc, char** argv) {
                "  haze-view info lamp.srf.vdb\n"
                "  haze-view info --json table.oof.vdb > table.json\n"
                "Exit codes: 0 valid, 1 unreadable or invalid asset, 2 usage error.");
-    try {
-        app.parse(argc, argv);
-    } catch (const CLI::ParseError& e) {
-        return app.exit(e) == 0 ? 0 : 2;
-    }
+    if (int code = 0; !cli::parse(app, argc, argv, code)) return code; // --help, --version or a usage error
     const InfoReport report = describeFieldFile(path, options);
     std::fwrite(report.output.data(), 1, report.output.size(), stdout);
     std::fflush(stdout);

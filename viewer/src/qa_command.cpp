@@ -43,9 +43,8 @@ int runQa(int argc, char** argv) {
     app.add_option("--max-rel-error", qa.maxRelativeError, "gate threshold on the relative RMSE (> 0)")
         ->capture_default_str()
         ->check(CLI::PositiveNumber);
-    app.add_option("--gate-layer", qa.gateLayer, "layer the gate reads: airlight, combined or surface")
-        ->capture_default_str()
-        ->check(CLI::IsMember({"airlight", "combined", "surface"}));
+    cli::addChoice(app, "--gate-layer", qa.gateLayer, {"airlight", "combined", "surface"},
+                   "layer the gate reads: airlight, combined or surface");
     app.add_option("--epsilon", qa.epsilon, "eps of the mean relative error, absolute, image units")
         ->capture_default_str()
         ->check(CLI::PositiveNumber);
@@ -60,12 +59,7 @@ int runQa(int argc, char** argv) {
                "  haze-view qa scene.gltf --fields assets/ -o qa/ --gate-layer combined --json\n"
                "Exit codes: 0 gate passed, 1 gate failed or bad input (scene, assets, renders, report), 2 usage error "
                "(a bad flag value among them).");
-    try {
-        app.parse(argc, argv);
-    } catch (const CLI::ParseError& e) {
-        const int code = app.exit(e);
-        return code == 0 ? 0 : 2;
-    }
+    if (int code = 0; !cli::parse(app, argc, argv, code)) return code; // --help, --version or a usage error
     if (*exposure) qa.exposureEv = exposureEv;
 
     try {

@@ -6,13 +6,7 @@ namespace haze::view::detail {
 namespace {
 
 CLI::Validator rangeCheck(const RenderOption& option) {
-    return CLI::Validator(
-        [&option](std::string& text) -> std::string {
-            double value = 0;
-            if (!CLI::detail::lexical_cast(text, value)) return "\"" + text + "\" is not a number";
-            return option.problem(value);
-        },
-        option.rangeText());
+    return cli::numberCheck([&option](double v) { return option.problem(v); }, option.rangeText());
 }
 
 /// "WxH" into two lattice sizes checked like --lattice-width/--lattice-height.

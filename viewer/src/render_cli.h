@@ -7,6 +7,8 @@
 
 #include <CLI/CLI.hpp>
 
+#include "haze_cli.h"
+
 #include "haze/view/render.h"
 
 namespace haze::view::detail {

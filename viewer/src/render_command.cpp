@@ -72,13 +72,9 @@ int runRender(int argc, char** argv) {
     app.add_option("SCENE", options.scenePath, "scene (.gltf, .glb, ...)")->required();
     app.add_option("-o,--output", options.output, "multi-layer EXR: airlight, surface, combined (RGB) and depth")
         ->required();
-    app.add_option_function<std::string>(
-           "-m,--method",
-           [&options](const std::string& v) {
-               options.settings.method = v == "reference" ? RenderMethod::Reference : RenderMethod::Fields;
-           },
-           "fields (the paper's sample planes) or reference (Monte Carlo) (default: fields)")
-        ->check(CLI::IsMember({"fields", "reference"}));
+    std::string method = "fields";
+    cli::addChoice(app, "-m,--method", method, {"fields", "reference"},
+                   "fields (the paper's sample planes) or reference (Monte Carlo)");
     detail::addRenderOptions(app, options.settings, options.fieldsDir, false);
     app.add_option("--png", options.png, "also write a tone-mapped sRGB preview of the combined layer");
     app.add_option("-e,--exposure", options.exposure, "preview exposure in stops")->capture_default_str();
@@ -91,11 +87,8 @@ int runRender(int argc, char** argv) {
                "  haze-view render scene.gltf -f baked/ --planes 128 --lattice 256x256 --g 0.6 -o out.exr\n"
                "Exit codes: 0 success, 1 failure (bad scene, missing/stale/mismatched asset, I/O), 2 usage error "
                "(a bad flag value among them).");
-    try {
-        app.parse(argc, argv);
-    } catch (const CLI::ParseError& e) {
-        return app.exit(e) == 0 ? 0 : 2;
-    }
+    if (int code = 0; !cli::parse(app, argc, argv, code)) return code; // --help, --version or a usage error
+    options.settings.method = method == "reference" ? RenderMethod::Reference : RenderMethod::Fields;
 
     const bool quiet = options.quiet;
     try {

@@ -192,6 +192,166 @@ double henyeyGreenstein(double g, double mu) {
     return (1 - g * g) / (4 * kPi * denom * std::sqrt(denom));
 }
 
+/// What every sample of every pixel shares.
+struct ReferenceScene {
+    const detail::SceneGeometry& geometry;
+    const Emitters& emitters;
+    Vec3 origin;
+    double sigmaT, sigmaS, g;
+};
+
+/// One pixel's primary ray: direction v, surface at tHit (∞ when none).
+struct PixelRay {
+    Vec3 v;
+    double tHit;
+};
+
+// Airlight, strategy A: y by area, t equiangular toward y; MIS with B.
+Vec3 airlightByArea(const ReferenceScene& r, const PixelRay& ray, const EmitterTriangle& e, const Vec3& y,
+                    double pdfY, double u3) {
+    const Equiangular eq(r.origin, ray.v, y, ray.tHit);
+    if (!eq.valid()) return {};
+    const double t = eq.sample(u3);
+    const Vec3 x = r.origin + ray.v * t;
+    Vec3 w = y - x;
+    const double dist = length(w);
+    if (!(dist > 0 && std::isfinite(t))) return {};
+    w = w / dist;
+    double cosE = -dot(e.normal, w);
+    if (e.doubleSided) cosE = std::abs(cosE);
+    if (!(cosE > 0) || r.geometry.tracer().occluded(detail::makeRay(x, w, 0.f, float(dist * (1 - 1e-4))))) return {};
+    const LightBound& lb = r.emitters.lights[e.light];
+    const double pA = eq.pdf(t) * pdfY * dist * dist / cosE;
+    const double pB = lb.probability * Equiangular(r.origin, ray.v, lb.centre, ray.tHit).pdf(t) * coneDensity(lb, x, w);
+    const double f = r.sigmaS * henyeyGreenstein(r.g, dot(w, ray.v)) * std::exp(-r.sigmaT * (t + dist)) / (pA + pB);
+    return e.emission * f;
+}
+
+// A direction in the cone the bounding sphere of `lb` subtends from x (any
+// direction from inside it), from two uniform numbers.
+Vec3 coneDirection(const LightBound& lb, const Vec3& x, double u1, double u2) {
+    const Vec3 toC = lb.centre - x;
+    const double r2 = dot(toC, toC);
+    const double phi = 2 * kPi * u2;
+    if (r2 <= lb.radius * lb.radius) {
+        const double z = 1 - 2 * u1, sr = std::sqrt(std::max(0.0, 1 - z * z));
+        return Vec3(sr * std::cos(phi), sr * std::sin(phi), z);
+    }
+    const double cosMax = std::sqrt(1 - lb.radius * lb.radius / r2);
+    const double z = 1 - u1 * (1 - cosMax), sr = std::sqrt(std::max(0.0, 1 - z * z));
+    const Vec3 axis = toC / std::sqrt(r2);
+    const Vec3 helper = std::abs(axis.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0);
+    const Vec3 b1 = normalize(cross(helper, axis)), b2 = cross(axis, b1);
+    return normalize(axis * z + b1 * (sr * std::cos(phi)) + b2 * (sr * std::sin(phi)));
+}
+
+// Airlight, strategy B: a light by power, t equiangular toward its bounding
+// sphere, a direction in the cone it subtends; MIS with A.
+Vec3 airlightByCone(const ReferenceScene& r, const PixelRay& ray, const double u[kDimensions]) {
+    const LightBound& lb = r.emitters.lights[r.emitters.pickLight(u[0])];
+    const Equiangular eq(r.origin, ray.v, lb.centre, ray.tHit);
+    if (!eq.valid()) return {};
+    const double t = eq.sample(u[3]);
+    const Vec3 x = r.origin + ray.v * t;
+    const Vec3 w = coneDirection(lb, x, u[1], u[2]);
+    const scene::Hit lh =
+        std::isfinite(t) ? r.geometry.tracer().intersect(detail::makeRay(x, w, 0.f, detail::kInfinity)) : scene::Hit{};
+    if (!lh.hit() || lh.geometryId != lb.object) return {};
+    const std::int32_t ei = r.emitters.triangleIndex[lh.geometryId][lh.primitiveId];
+    if (ei < 0) return {};
+    const EmitterTriangle& eh = r.emitters.triangles[std::size_t(ei)];
+    const double dist = double(lh.t);
+    double cosE = -dot(eh.normal, w);
+    if (eh.doubleSided) cosE = std::abs(cosE);
+    if (!(cosE > 0 && (lh.frontFacing || eh.doubleSided))) return {};
+    const Vec3 yh = x + w * dist;
+    const double pA = Equiangular(r.origin, ray.v, yh, ray.tHit).pdf(t) * r.emitters.probability[std::size_t(ei)] /
+                      eh.area * dist * dist / cosE;
+    const double pB = lb.probability * eq.pdf(t) * coneDensity(lb, x, w);
+    const double f = r.sigmaS * henyeyGreenstein(r.g, dot(w, ray.v)) * std::exp(-r.sigmaT * (t + dist)) / (pA + pB);
+    return eh.emission * f;
+}
+
+// Surface: direct light from y at the surface point xs (unscaled by albedo).
+Vec3 surfaceFromPoint(const ReferenceScene& r, const Vec3& xs, const Vec3& normal, double eps,
+                      const EmitterTriangle& e, const Vec3& y, double pdfY) {
+    // From the offset origin, so that the shadow ray ends exactly at y.
+    const Vec3 o = xs + normal * eps;
+    Vec3 w = y - o;
+    const double dist = length(w);
+    if (!(dist > 0)) return {};
+    w = w / dist;
+    const double cosS = dot(normal, w);
+    double cosE = -dot(e.normal, w);
+    if (e.doubleSided) cosE = std::abs(cosE);
+    if (!(cosS > 0 && cosE > 0)) return {};
+    const float tFar = float(dist * (1 - 1e-4));
+    if (r.geometry.tracer().occluded(detail::makeRay(o, w, 0.f, tFar))) return {};
+    const double f = cosS * cosE * std::exp(-r.sigmaT * dist) / (kPi * dist * dist * pdfY);
+    return e.emission * f;
+}
+
+/// The four layers of one pixel.
+struct PixelValue {
+    Vec3 airlight, surface;
+    float depth = detail::kInfinity;
+};
+
+PixelValue shadePixel(const ReferenceScene& r, const PinholeCamera& camera, int px, int py, std::size_t pixel,
+                      int spp, std::uint64_t seedHash) {
+    const Vec3 v = camera.pixelDirection(px, py);
+    const scene::Hit h = r.geometry.tracer().intersect(detail::makeRay(r.origin, v, 0.f, detail::kInfinity));
+    PrimaryHit hit;
+    if (h.hit() && std::isfinite(h.t)) {
+        hit.t = h.t;
+        hit.object = h.geometryId;
+        hit.triangle = h.primitiveId;
+        hit.frontFacing = h.frontFacing;
+    }
+    const bool surfaceHit = hit.object != scene::Hit::kInvalidId;
+    const PixelRay ray{v, double(hit.t)};
+    Vec3 xs, normal, albedo, sDirect;
+    double eps = 0;
+    if (surfaceHit) {
+        xs = r.origin + v * ray.tHit;
+        normal = detail::shadingNormal(r.geometry, hit, v);
+        const scene::Material& m = r.geometry.material(hit.object, hit.triangle);
+        albedo = m.baseColor;
+        eps = 1e-4 * (1 + std::max({std::abs(xs.x), std::abs(xs.y), std::abs(xs.z)}));
+        if (detail::seesEmittingSide(m, hit.frontFacing)) sDirect = m.emission;
+    }
+    double shift[kDimensions];
+    for (int k = 0; k < kDimensions; ++k) shift[k] = toUnit(mix64(seedHash ^ mix64(pixel * kDimensions + std::uint64_t(k))));
+
+    Vec3 air, surf;
+    if (!r.emitters.empty())
+        for (int s = 0; s < spp; ++s) {
+            double u[kDimensions];
+            for (int k = 0; k < kDimensions; ++k) {
+                const double x = shift[k] + double(s + 1) * kAlpha[k];
+                u[k] = x - std::floor(x);
+            }
+            double rest;
+            const std::size_t ti = r.emitters.pick(u[0], rest);
+            const EmitterTriangle& e = r.emitters.triangles[ti];
+            const double su = std::sqrt(u[1]);
+            const Vec3 y = e.p0 + e.e1 * (su * (1 - u[2])) + e.e2 * (su * u[2]);
+            const double pdfY = r.emitters.probability[ti] / e.area;
+            air += airlightByArea(r, ray, e, y, pdfY, u[3]);
+            air += airlightByCone(r, ray, u);
+            if (surfaceHit) surf += surfaceFromPoint(r, xs, normal, eps, e, y, pdfY);
+        }
+    const double invSpp = 1.0 / spp;
+    PixelValue out;
+    out.airlight = air * invSpp;
+    if (surfaceHit) {
+        out.surface = Vec3(surf.x * albedo.x, surf.y * albedo.y, surf.z * albedo.z) * invSpp + sDirect;
+        out.surface *= std::exp(-r.sigmaT * ray.tHit);
+    }
+    out.depth = hit.t;
+    return out;
+}
+
 } // namespace
 
 Image renderReference(const scene::Scene& scene, const RenderSettings& settings, const RenderCallbacks& callbacks) {
@@ -201,10 +361,7 @@ Image renderReference(const scene::Scene& scene, const RenderSettings& settings,
     const int width = settings.width, height = settings.height;
     const detail::SceneGeometry geometry(scene);
     const Emitters emitters = collectEmitters(geometry);
-    const Vec3 origin = camera.origin();
-    const int spp = settings.spp;
-    const double invSpp = 1.0 / spp;
-    const double sigmaT = medium.sigmaT, sigmaS = medium.sigmaS, g = medium.g;
+    const ReferenceScene r{geometry, emitters, camera.origin(), medium.sigmaT, medium.sigmaS, medium.g};
     const std::uint64_t seedHash = mix64(settings.seed ^ 0x68617a652d726566ull); // "haze-ref"
 
     Image image = detail::makeImage(width, height);
@@ -212,165 +369,20 @@ Image renderReference(const scene::Scene& scene, const RenderSettings& settings,
     float* surface = image.find("surface")->pixels.data();
     float* combined = image.find("combined")->pixels.data();
     float* depth = image.find("depth")->pixels.data();
-
-    parallelFor(
-        std::size_t(height), detail::stageOptions(settings.threads, 1, callbacks, "reference"),
-        [&](std::size_t begin, std::size_t end, int) {
-            for (std::size_t py = begin; py < end; ++py)
-                for (int px = 0; px < width; ++px) {
-                    const std::size_t pixel = py * std::size_t(width) + std::size_t(px);
-                    const Vec3 v = camera.pixelDirection(px, int(py));
-                    const scene::Hit h = geometry.tracer().intersect(detail::makeRay(origin, v, 0.f, detail::kInfinity));
-                    PrimaryHit hit;
-                    if (h.hit() && std::isfinite(h.t)) {
-                        hit.t = h.t;
-                        hit.object = h.geometryId;
-                        hit.triangle = h.primitiveId;
-                        hit.frontFacing = h.frontFacing;
-                    }
-                    const bool surfaceHit = hit.object != scene::Hit::kInvalidId;
-                    const double tHit = double(hit.t);
-                    Vec3 xs, normal, albedo;
-                    double eps = 0;
-                    Vec3 sDirect;
-                    if (surfaceHit) {
-                        xs = origin + v * tHit;
-                        normal = detail::shadingNormal(geometry, hit, v);
-                        const scene::Material& m = geometry.material(hit.object, hit.triangle);
-                        albedo = m.baseColor;
-                        eps = 1e-4 * (1 + std::max({std::abs(xs.x), std::abs(xs.y), std::abs(xs.z)}));
-                        if (detail::seesEmittingSide(m, hit.frontFacing)) sDirect = m.emission;
-                    }
-
-                    double shift[kDimensions];
-                    for (int k = 0; k < kDimensions; ++k)
-                        shift[k] = toUnit(mix64(seedHash ^ mix64(pixel * kDimensions + std::uint64_t(k))));
-
-                    Vec3 air, surf;
-                    if (!emitters.empty())
-                        for (int s = 0; s < spp; ++s) {
-                            double u[kDimensions];
-                            for (int k = 0; k < kDimensions; ++k) {
-                                const double x = shift[k] + double(s + 1) * kAlpha[k];
-                                u[k] = x - std::floor(x);
-                            }
-                            double rest;
-                            const std::size_t ti = emitters.pick(u[0], rest);
-                            const EmitterTriangle& e = emitters.triangles[ti];
-                            const double su = std::sqrt(u[1]);
-                            const Vec3 y = e.p0 + e.e1 * (su * (1 - u[2])) + e.e2 * (su * u[2]);
-                            const double pdfY = emitters.probability[ti] / e.area;
-
-                            // Airlight, strategy A: y by area, t equiangular toward y.
-                            {
-                                const Equiangular eq(origin, v, y, tHit);
-                                if (eq.valid()) {
-                                    const double t = eq.sample(u[3]);
-                                    const Vec3 x = origin + v * t;
-                                    Vec3 w = y - x;
-                                    const double dist = length(w);
-                                    if (dist > 0 && std::isfinite(t)) {
-                                        w = w / dist;
-                                        double cosE = -dot(e.normal, w);
-                                        if (e.doubleSided) cosE = std::abs(cosE);
-                                        if (cosE > 0 &&
-                                            !geometry.tracer().occluded(
-                                                detail::makeRay(x, w, 0.f, float(dist * (1 - 1e-4))))) {
-                                            const LightBound& lb = emitters.lights[e.light];
-                                            const double pA = eq.pdf(t) * pdfY * dist * dist / cosE;
-                                            const double pB = lb.probability *
-                                                              Equiangular(origin, v, lb.centre, tHit).pdf(t) *
-                                                              coneDensity(lb, x, w);
-                                            const double f = sigmaS * henyeyGreenstein(g, dot(w, v)) *
-                                                             std::exp(-sigmaT * (t + dist)) / (pA + pB);
-                                            air += e.emission * f;
-                                        }
-                                    }
-                                }
-                            }
-                            // Airlight, strategy B: a light by power, t equiangular toward its
-                            // bounding sphere, a direction in the cone it subtends.
-                            {
-                                const LightBound& lb = emitters.lights[emitters.pickLight(u[0])];
-                                const Equiangular eq(origin, v, lb.centre, tHit);
-                                if (eq.valid()) {
-                                    const double t = eq.sample(u[3]);
-                                    const Vec3 x = origin + v * t;
-                                    const Vec3 toC = lb.centre - x;
-                                    const double r2 = dot(toC, toC);
-                                    Vec3 w;
-                                    const double phi = 2 * kPi * u[2];
-                                    if (r2 <= lb.radius * lb.radius) {
-                                        const double z = 1 - 2 * u[1], sr = std::sqrt(std::max(0.0, 1 - z * z));
-                                        w = Vec3(sr * std::cos(phi), sr * std::sin(phi), z);
-                                    } else {
-                                        const double cosMax = std::sqrt(1 - lb.radius * lb.radius / r2);
-                                        const double z = 1 - u[1] * (1 - cosMax), sr = std::sqrt(std::max(0.0, 1 - z * z));
-                                        const Vec3 axis = toC / std::sqrt(r2);
-                                        const Vec3 helper = std::abs(axis.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0);
-                                        const Vec3 b1 = normalize(cross(helper, axis)), b2 = cross(axis, b1);
-                                        w = normalize(axis * z + b1 * (sr * std::cos(phi)) + b2 * (sr * std::sin(phi)));
-                                    }
-                                    const scene::Hit lh =
-                                        std::isfinite(t) ? geometry.tracer().intersect(detail::makeRay(x, w, 0.f, detail::kInfinity))
-                                                         : scene::Hit{};
-                                    if (lh.hit() && lh.geometryId == lb.object) {
-                                        const std::int32_t ei = emitters.triangleIndex[lh.geometryId][lh.primitiveId];
-                                        if (ei >= 0) {
-                                            const EmitterTriangle& eh = emitters.triangles[std::size_t(ei)];
-                                            const double dist = double(lh.t);
-                                            double cosE = -dot(eh.normal, w);
-                                            if (eh.doubleSided) cosE = std::abs(cosE);
-                                            if (cosE > 0 && (lh.frontFacing || eh.doubleSided)) {
-                                                const Vec3 yh = x + w * dist;
-                                                const double pA = Equiangular(origin, v, yh, tHit).pdf(t) *
-                                                                  emitters.probability[std::size_t(ei)] / eh.area *
-                                                                  dist * dist / cosE;
-                                                const double pB = lb.probability * eq.pdf(t) * coneDensity(lb, x, w);
-                                                const double f = sigmaS * henyeyGreenstein(g, dot(w, v)) *
-                                                                 std::exp(-sigmaT * (t + dist)) / (pA + pB);
-                                                air += eh.emission * f;
-                                            }
-                                        }
-                                    }
-                                }
-                            }
-                            // Surface: direct light from y.
-                            if (surfaceHit) {
-                                // From the offset origin, so that the shadow ray ends exactly at y.
-                                const Vec3 o = xs + normal * eps;
-                                Vec3 w = y - o;
-                                const double dist = length(w);
-                                if (dist > 0) {
-                                    w = w / dist;
-                                    const double cosS = dot(normal, w);
-                                    double cosE = -dot(e.normal, w);
-                                    if (e.doubleSided) cosE = std::abs(cosE);
-                                    if (cosS > 0 && cosE > 0) {
-                                        const float tFar = float(dist * (1 - 1e-4));
-                                        if (!geometry.tracer().occluded(detail::makeRay(o, w, 0.f, tFar))) {
-                                            const double f = cosS * cosE * std::exp(-sigmaT * dist) /
-                                                             (kPi * dist * dist * pdfY);
-                                            surf += e.emission * f;
-                                        }
-                                    }
-                                }
-                            }
-                        }
-                    air *= invSpp;
-                    Vec3 s;
-                    if (surfaceHit) {
-                        s = Vec3(surf.x * albedo.x, surf.y * albedo.y, surf.z * albedo.z) * invSpp + sDirect;
-                        s *= std::exp(-sigmaT * tHit);
-                    }
-                    for (int k = 0; k < 3; ++k) {
-                        airlight[pixel * 3 + k] = float(air[k]);
-                        surface[pixel * 3 + k] = float(s[k]);
-                        combined[pixel * 3 + k] = float(air[k] + s[k]);
-                    }
-                    depth[pixel] = hit.t;
+    parallelFor(std::size_t(height), detail::stageOptions(settings.threads, 1, callbacks, "reference"),
+                [&](std::size_t begin, std::size_t end, int) {
+        for (std::size_t py = begin; py < end; ++py)
+            for (int px = 0; px < width; ++px) {
+                const std::size_t pixel = py * std::size_t(width) + std::size_t(px);
+                const PixelValue value = shadePixel(r, camera, px, int(py), pixel, settings.spp, seedHash);
+                for (int k = 0; k < 3; ++k) {
+                    airlight[pixel * 3 + k] = float(value.airlight[k]);
+                    surface[pixel * 3 + k] = float(value.surface[k]);
+                    combined[pixel * 3 + k] = float(value.airlight[k] + value.surface[k]);
                 }
-        });
+                depth[pixel] = value.depth;
+            }
+    });
     return image;
 }
 

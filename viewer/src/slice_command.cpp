@@ -7,6 +7,8 @@
 
 #include <CLI/CLI.hpp>
 
+#include "haze_cli.h"
+
 #include "haze/format/error.h"
 #include "haze/format/field_io.h"
 #include "haze/view/slice.h"
@@ -53,12 +55,7 @@ int runSlice(int argc, char** argv) {
                "  haze-view slice lamp.srf.vdb --shell 0 -o lamp_dc.exr\n"
                "  haze-view slice table.oof.vdb --shell 12 --dir 0,-1,0 -o table_down.png\n"
                "Exit codes: 0 written, 1 unreadable asset, bad shell or failed write, 2 usage error.");
-    try {
-        app.parse(argc, argv);
-    } catch (const CLI::ParseError& e) {
-        const int code = app.exit(e);
-        return code == 0 ? 0 : 2;
-    }
+    if (int code = 0; !cli::parse(app, argc, argv, code)) return code; // --help, --version or a usage error
 
     SliceOptions options;
     options.shell = shell;

@@ -272,6 +272,99 @@ struct Worker {
         }
     }
 
+    /// The MIS weight of a ray of either strategy (balance heuristic over
+    /// all rays of both replicates; p_surface(ω) = d² / (|cos θ| · area)).
+    struct MisWeight {
+        int coneRays, surfaceRays;
+        double conePdf, area;
+        double operator()(double d, double cosine) const {
+            const double surfacePdf = surfaceRays > 0 && cosine > 0 ? d * d / (cosine * area) : 0.0;
+            return 1 / (2 * coneRays * conePdf + 2 * surfaceRays * surfacePdf);
+        }
+    };
+
+    /// MIS, strategy 1 of one replicate: the cone directions, intersected.
+    void accumulateConeMis(const Vec3& point, const Cone& cone, const Frame& frame, double cosOffset, double sinOffset,
+                           double shiftStratum, const MisWeight& misWeight, double* bucket) {
+        const int coneRays = int(local.stratum.size());
+        for (int first = 0; first < coneRays; first += kRayBatch) {
+            const int count = std::min(kRayBatch, coneRays - first);
+            for (int b = 0; b < count; ++b) {
+                const int n = first + b;
+                double stratum = local.stratum[n] + shiftStratum / coneRays;
+                if (stratum >= 1) stratum -= 1;
+                const double z = 1 - (1 - cone.cosHalfAngle) * stratum;
+                const double sinTheta = std::sqrt(std::max(0.0, 1 - z * z));
+                const double c = local.cosPhi[n] * cosOffset - local.sinPhi[n] * sinOffset;
+                const double s = local.sinPhi[n] * cosOffset + local.cosPhi[n] * sinOffset;
+                // Unit by construction (orthonormal frame, z^2 + sin^2 = 1):
+                // no normalize per ray.
+                directions[b] = frame.toWorld(sinTheta * c, sinTheta * s, z);
+                setRay(rayBatch[b], point, directions[b], 1e30f);
+            }
+            target.tracer->intersect(std::span<const scene::Ray>(rayBatch.data(), count),
+                                     std::span<scene::Hit>(hits.data(), count));
+            for (int b = 0; b < count; ++b) {
+                const scene::Hit& hit = hits[b];
+                if (!hit.hit()) continue;
+                double v[3];
+                if (!value(hit.primitiveId, hit.t, hit.frontFacing, v)) continue;
+                const Vec3& d = directions[b];
+                const double cosine = std::abs(dot(normals.unit[hit.primitiveId], d));
+                addContribution(d, v, misWeight(hit.t, cosine));
+            }
+            accumulateBatch(bucket);
+        }
+
+    }
+
+    /// MIS, strategy 2 of one replicate: points on the surface, a rank-1
+    /// lattice in the unit square, traced for visibility.
+    void accumulateSurfaceMis(const Vec3& point, int surfaceRays, double shiftU, double shiftV,
+                              const MisWeight& misWeight, double* bucket) {
+        std::size_t cursor = SurfaceSampler::kNoCursor;
+        for (int first = 0; first < surfaceRays; first += kRayBatch) {
+            const int count = std::min(kRayBatch, surfaceRays - first);
+            int live = 0;
+            for (int b = 0; b < count; ++b) {
+                // A rank-1 lattice in the unit square (Fibonacci / Korobov).
+                const int n = first + b;
+                double u = (n + 0.5) / surfaceRays + shiftU;
+                double v = n * 0.6180339887498948482 + shiftV;
+                u -= std::floor(u);
+                v -= std::floor(v);
+                Vec3 x;
+                const std::size_t t = surface.locate(u, v, x, cursor);
+                // The offset in float, as the ray is traced: one float
+                // square root and one division per ray (the divider is
+                // what this loop waits on; double costs twice as much).
+                const float ox = float(x.x - point.x), oy = float(x.y - point.y), oz = float(x.z - point.z);
+                const float squared = ox * ox + oy * oy + oz * oz;
+                if (!(squared > 1e-18f)) continue;
+                const float inverse = 1.0f / std::sqrt(squared);
+                const double d = double(squared * inverse);
+                directions[live] = Vec3(ox * inverse, oy * inverse, oz * inverse);
+                distances[live] = d;
+                sampled[live] = std::uint32_t(t);
+                // Visible when nothing lies between the sample and the point.
+                setRay(rayBatch[live], point, directions[live], float(d * (1 - 1e-4)));
+                ++live;
+            }
+            target.tracer->occluded(std::span<const scene::Ray>(rayBatch.data(), live),
+                                    std::span<std::uint8_t>(occluded.data(), live));
+            for (int b = 0; b < live; ++b) {
+                if (occluded[b]) continue;
+                const std::size_t t = sampled[b];
+                const Vec3& d = directions[b];
+                const double cosine = dot(surface.normal[t], d);
+                double v[3];
+                if (!value(surface.triangle[t], distances[b], cosine < 0, v)) continue;
+                addContribution(d, v, misWeight(distances[b], std::abs(cosine)));
+            }
+            accumulateBatch(bucket);
+        }
+    }
+
     void projectSample(int i, int j, int k, float* out, double& deltaSquared, double& dcSquared) {
         const ShellLayout& layout = field.layout;
         const Vec3 point = layout.samplePosition(i, j, k);
@@ -288,13 +381,7 @@ struct Worker {
         // quasi-Monte Carlo, Owen 1997) at no extra cost.
         const int coneRays = int(local.stratum.size());        // per replicate
         const int surfaceRays = surface.empty() ? 0 : rays / 4; // per replicate
-        const double conePdf = 1 / cone.solidAngle();
-        auto misWeight = [&](double d, double cosine) {
-            // Balance heuristic over all rays of both replicates;
-            // p_surface(ω) = d² / (|cos θ| · area).
-            const double surfacePdf = surfaceRays > 0 && cosine > 0 ? d * d / (cosine * surface.area) : 0.0;
-            return 1 / (2 * coneRays * conePdf + 2 * surfaceRays * surfacePdf);
-        };
+        const MisWeight misWeight{coneRays, surfaceRays, 1 / cone.solidAngle(), surface.area};
         std::array<double, 2 * 3 * sh::kMaxOrder * sh::kMaxOrder> sums{};
         const int stride = channels * coefficientCount;
 
@@ -313,76 +400,8 @@ struct Worker {
                 continue;
             }
 
-            for (int first = 0; first < coneRays; first += kRayBatch) {
-                const int count = std::min(kRayBatch, coneRays - first);
-                for (int b = 0; b < count; ++b) {
-                    const int n = first + b;
-                    double stratum = local.stratum[n] + shiftStratum / coneRays;
-                    if (stratum >= 1) stratum -= 1;
-                    const double z = 1 - (1 - cone.cosHalfAngle) * stratum;
-                    const double sinTheta = std::sqrt(std::max(0.0, 1 - z * z));
-                    const double c = local.cosPhi[n] * cosOffset - local.sinPhi[n] * sinOffset;
-                    const double s = local.sinPhi[n] * cosOffset + local.cosPhi[n] * sinOffset;
-                    // Unit by construction (orthonormal frame, z^2 + sin^2 = 1):
-                    // no normalize per ray.
-                    directions[b] = frame.toWorld(sinTheta * c, sinTheta * s, z);
-                    setRay(rayBatch[b], point, directions[b], 1e30f);
-                }
-                target.tracer->intersect(std::span<const scene::Ray>(rayBatch.data(), count),
-                                         std::span<scene::Hit>(hits.data(), count));
-                for (int b = 0; b < count; ++b) {
-                    const scene::Hit& hit = hits[b];
-                    if (!hit.hit()) continue;
-                    double v[3];
-                    if (!value(hit.primitiveId, hit.t, hit.frontFacing, v)) continue;
-                    const Vec3& d = directions[b];
-                    const double cosine = std::abs(dot(normals.unit[hit.primitiveId], d));
-                    addContribution(d, v, misWeight(hit.t, cosine));
-                }
-                accumulateBatch(bucket);
-            }
-
-            std::size_t cursor = SurfaceSampler::kNoCursor;
-            for (int first = 0; first < surfaceRays; first += kRayBatch) {
-                const int count = std::min(kRayBatch, surfaceRays - first);
-                int live = 0;
-                for (int b = 0; b < count; ++b) {
-                    // A rank-1 lattice in the unit square (Fibonacci / Korobov).
-                    const int n = first + b;
-                    double u = (n + 0.5) / surfaceRays + shiftU;
-                    double v = n * 0.6180339887498948482 + shiftV;
-                    u -= std::floor(u);
-                    v -= std::floor(v);
-                    Vec3 x;
-                    const std::size_t t = surface.locate(u, v, x, cursor);
-                    // The offset in float, as the ray is traced: one float
-                    // square root and one division per ray (the divider is
-                    // what this loop waits on; double costs twice as much).
-                    const float ox = float(x.x - point.x), oy = float(x.y - point.y), oz = float(x.z - point.z);
-                    const float squared = ox * ox + oy * oy + oz * oz;
-                    if (!(squared > 1e-18f)) continue;
-                    const float inverse = 1.0f / std::sqrt(squared);
-                    const double d = double(squared * inverse);
-                    directions[live] = Vec3(ox * inverse, oy * inverse, oz * inverse);
-                    distances[live] = d;
-                    sampled[live] = std::uint32_t(t);
-                    // Visible when nothing lies between the sample and the point.
-                    setRay(rayBatch[live], point, directions[live], float(d * (1 - 1e-4)));
-                    ++live;
-                }
-                target.tracer->occluded(std::span<const scene::Ray>(rayBatch.data(), live),
-                                        std::span<std::uint8_t>(occluded.data(), live));
-                for (int b = 0; b < live; ++b) {
-                    if (occluded[b]) continue;
-                    const std::size_t t = sampled[b];
-                    const Vec3& d = directions[b];
-                    const double cosine = dot(surface.normal[t], d);
-                    double v[3];
-                    if (!value(surface.triangle[t], distances[b], cosine < 0, v)) continue;
-                    addContribution(d, v, misWeight(distances[b], std::abs(cosine)));
-                }
-                accumulateBatch(bucket);
-            }
+            accumulateConeMis(point, cone, frame, cosOffset, sinOffset, shiftStratum, misWeight, bucket);
+            accumulateSurfaceMis(point, surfaceRays, shiftU, shiftV, misWeight, bucket);
         }
 
         const double* even = sums.data();

@@ -116,11 +116,25 @@ std::optional<BuiltMesh> buildMesh(const std::vector<Point>& points, const std::
     return out;
 }
 
-} // namespace
+/// The triangle soup through the repair steps: points (merged, and
+/// extended by orientation at singular vertices), the surviving faces, the
+/// input triangle each came from and its corners as they were input.
+struct Soup {
+    std::vector<Point> points;
+    std::vector<Polygon> polygons;
+    std::vector<std::size_t> origin;                    // surviving face → input triangle
+    std::vector<std::array<std::size_t, 3>> inputOrder; // its merged corners in input order
+    std::vector<std::size_t> canonical;                 // point → the merged point it copies
 
-RepairReport repairObject(Object& object, const std::string& context) {
-    const std::string where = context + ": object \"" + object.name + "\"";
-    RepairReport report;
+    bool flippedAgainstInput(std::size_t f) const {
+        const std::array<std::size_t, 3> now{canonical[polygons[f][0]], canonical[polygons[f][1]],
+                                             canonical[polygons[f][2]]};
+        return compareCyclic(now, inputOrder[f]) == 1;
+    }
+    void reverse(std::size_t f) { std::swap(polygons[f][1], polygons[f][2]); }
+};
+
+void checkIndices(const Object& object, const std::string& where) {
     const std::size_t nIn = object.positions.size();
     if (object.triangleMaterials.size() != object.triangles.size())
         throw Error(where + ": " + std::to_string(object.triangleMaterials.size()) + " triangle materials for " +
@@ -130,148 +144,141 @@ RepairReport repairObject(Object& object, const std::string& context) {
             if (i >= nIn)
                 throw Error(where + ": triangle " + std::to_string(t) + ": index " + std::to_string(i) +
                             " out of range (" + std::to_string(nIn) + " vertices)");
+}
 
-    // 1. Merge vertices with exactly equal positions (first occurrence wins, order kept).
+// 1. Merge vertices with exactly equal positions (first occurrence wins,
+//    order kept). 2–3. Drop degenerate faces (repeated index or exactly
+//    collinear corners, an exact predicate) and faces with the vertex set of
+//    an earlier face.
+Soup cleanSoup(const Object& object, RepairReport& report, const std::string& where) {
+    Soup soup;
+    const std::size_t nIn = object.positions.size();
     std::vector<std::size_t> remap(nIn);
-    std::vector<Point> points;
-    {
-        std::map<std::array<double, 3>, std::size_t> seen;
-        for (std::size_t i = 0; i < nIn; ++i) {
-            const Vec3& p = object.positions[i];
-            // +0.0 avoids −0 and 0 being told apart by the map's ordering.
-            const std::array<double, 3> key{p.x + 0.0, p.y + 0.0, p.z + 0.0};
-            auto [it, inserted] = seen.emplace(key, points.size());
-            if (inserted) points.emplace_back(p.x, p.y, p.z);
-            remap[i] = it->second;
-        }
-        report.mergedVertices = std::int64_t(nIn - points.size());
+    std::map<std::array<double, 3>, std::size_t> seen;
+    for (std::size_t i = 0; i < nIn; ++i) {
+        const Vec3& p = object.positions[i];
+        // +0.0 avoids −0 and 0 being told apart by the map's ordering.
+        const std::array<double, 3> key{p.x + 0.0, p.y + 0.0, p.z + 0.0};
+        auto [it, inserted] = seen.emplace(key, soup.points.size());
+        if (inserted) soup.points.emplace_back(p.x, p.y, p.z);
+        remap[i] = it->second;
     }
+    report.mergedVertices = std::int64_t(nIn - soup.points.size());
 
-    // 2–3. Drop degenerate faces (repeated index or exactly collinear corners,
-    // an exact predicate) and faces with the vertex set of an earlier face.
-    std::vector<Polygon> polygons;
-    std::vector<std::size_t> origin; // surviving face → input triangle
-    std::vector<std::array<std::size_t, 3>> inputOrder;
-    {
-        std::map<std::array<std::size_t, 3>, std::size_t> faceSets;
-        for (std::size_t t = 0; t < object.triangles.size(); ++t) {
-            const std::array<std::size_t, 3> v{remap[object.triangles[t][0]], remap[object.triangles[t][1]],
-                                               remap[object.triangles[t][2]]};
-            if (v[0] == v[1] || v[1] == v[2] || v[0] == v[2] || CGAL::collinear(points[v[0]], points[v[1]], points[v[2]])) {
-                ++report.removedDegenerateFaces;
-                continue;
-            }
-            std::array<std::size_t, 3> key = v;
-            std::sort(key.begin(), key.end());
-            if (!faceSets.emplace(key, t).second) {
-                ++report.removedDuplicateFaces;
-                continue;
-            }
-            polygons.push_back({v[0], v[1], v[2]});
-            origin.push_back(t);
-            inputOrder.push_back(v);
+    std::map<std::array<std::size_t, 3>, std::size_t> faceSets;
+    const std::vector<Point>& points = soup.points;
+    for (std::size_t t = 0; t < object.triangles.size(); ++t) {
+        const std::array<std::size_t, 3> v{remap[object.triangles[t][0]], remap[object.triangles[t][1]],
+                                           remap[object.triangles[t][2]]};
+        if (v[0] == v[1] || v[1] == v[2] || v[0] == v[2] || CGAL::collinear(points[v[0]], points[v[1]], points[v[2]])) {
+            ++report.removedDegenerateFaces;
+            continue;
         }
+        std::array<std::size_t, 3> key = v;
+        std::sort(key.begin(), key.end());
+        if (!faceSets.emplace(key, t).second) {
+            ++report.removedDuplicateFaces;
+            continue;
+        }
+        soup.polygons.push_back({v[0], v[1], v[2]});
+        soup.origin.push_back(t);
+        soup.inputOrder.push_back(v);
     }
-    if (polygons.empty()) throw Error(where + ": no triangles left after removing degenerate and duplicate faces");
+    if (soup.polygons.empty()) throw Error(where + ": no triangles left after removing degenerate and duplicate faces");
+    return soup;
+}
 
-    // 4. Topology of the cleaned soup, before orientation may split vertices.
-    {
-        const auto counts = edgeFaceCounts(polygons);
-        UnionFind loops(points.size());
-        std::vector<bool> onBoundary(points.size(), false);
-        for (const auto& [e, n] : counts) {
-            if (n > 2) ++report.nonManifoldEdges;
-            if (n == 1) {
-                ++report.boundaryEdges;
-                loops.unite(e.first, e.second);
-                onBoundary[e.first] = onBoundary[e.second] = true;
-            }
+// 4. Topology of the cleaned soup, before orientation may split vertices.
+void countTopology(const Soup& soup, RepairReport& report) {
+    const auto counts = edgeFaceCounts(soup.polygons);
+    UnionFind loops(soup.points.size());
+    std::vector<bool> onBoundary(soup.points.size(), false);
+    for (const auto& [e, n] : counts) {
+        if (n > 2) ++report.nonManifoldEdges;
+        if (n == 1) {
+            ++report.boundaryEdges;
+            loops.unite(e.first, e.second);
+            onBoundary[e.first] = onBoundary[e.second] = true;
         }
-        // Holes are counted as connected components of the boundary-edge
-        // graph: exact for manifold borders; two holes touching at a vertex count once.
-        for (std::size_t v = 0; v < points.size(); ++v)
-            if (onBoundary[v] && loops.find(v) == v) ++report.holes;
     }
+    // Holes are counted as connected components of the boundary-edge
+    // graph: exact for manifold borders; two holes touching at a vertex count once.
+    for (std::size_t v = 0; v < soup.points.size(); ++v)
+        if (onBoundary[v] && loops.find(v) == v) ++report.holes;
+}
 
-    // 5. Consistent orientation. CGAL keeps the polygon order and may append
-    // copies of points at singular (non-manifold) vertices.
-    std::vector<std::size_t> canonical(points.size());
-    std::iota(canonical.begin(), canonical.end(), std::size_t(0));
-    {
-        DuplicationVisitor visitor;
-        visitor.canonical = &canonical;
-        PMP::orient_polygon_soup(points, polygons, CGAL::parameters::visitor(visitor));
-        canonical.resize(points.size());
-        if (polygons.size() != origin.size())
-            throw Error(where + ": internal error: orient_polygon_soup changed the number of faces");
-    }
-    auto flippedAgainstInput = [&](std::size_t f) {
-        const std::array<std::size_t, 3> now{canonical[polygons[f][0]], canonical[polygons[f][1]],
-                                             canonical[polygons[f][2]]};
-        return compareCyclic(now, inputOrder[f]) == 1;
-    };
-    auto reverse = [&](std::size_t f) { std::swap(polygons[f][1], polygons[f][2]); };
+// 5. Consistent orientation. CGAL keeps the polygon order and may append
+//    copies of points at singular (non-manifold) vertices.
+void orientConsistently(Soup& soup, const std::string& where) {
+    soup.canonical.resize(soup.points.size());
+    std::iota(soup.canonical.begin(), soup.canonical.end(), std::size_t(0));
+    DuplicationVisitor visitor;
+    visitor.canonical = &soup.canonical;
+    PMP::orient_polygon_soup(soup.points, soup.polygons, CGAL::parameters::visitor(visitor));
+    soup.canonical.resize(soup.points.size());
+    if (soup.polygons.size() != soup.origin.size())
+        throw Error(where + ": internal error: orient_polygon_soup changed the number of faces");
+}
 
-    // 6. Closed parts face outward. For a closed mesh, CGAL's
-    // orient_to_bound_a_volume also handles nested shells (a cavity's surface
-    // faces inward); otherwise each closed component gets a positive signed
-    // volume, and each open component keeps the orientation that flips fewer
-    // of its input faces (no "outside" is defined for it).
-    bool oriented = false;
-    if (auto built = buildMesh(points, polygons); built && CGAL::is_closed(built->mesh)) {
-        Mesh& mesh = built->mesh;
-        PMP::orient_to_bound_a_volume(mesh);
-        std::vector<int> verdict(polygons.size(), -1);
-        std::size_t f = 0;
-        for (Mesh::Face_index fi : mesh.faces()) {
-            std::array<std::size_t, 3> vs{};
-            std::size_t k = 0;
-            for (Mesh::Vertex_index vi : CGAL::vertices_around_face(mesh.halfedge(fi), mesh))
-                if (k < 3) vs[k++] = built->pointOf[std::size_t(vi)];
-            if (k == 3 && f < polygons.size())
-                verdict[f] = compareCyclic(vs, {polygons[f][0], polygons[f][1], polygons[f][2]});
-            ++f;
-        }
-        // Only trust the mesh → soup correspondence (face i ↔ polygon i,
-        // vertex i ↔ point i) when every face checks out.
-        if (std::all_of(verdict.begin(), verdict.end(), [](int v) { return v >= 0; })) {
-            for (std::size_t i = 0; i < polygons.size(); ++i)
-                if (verdict[i] == 1) reverse(i);
-            oriented = true;
-        }
+// 6a. A closed mesh: CGAL's orient_to_bound_a_volume, which also handles
+//     nested shells (a cavity's surface faces inward). False when the soup
+//     is no closed polygon mesh or the mesh ↔ soup correspondence fails.
+bool orientClosedMesh(Soup& soup) {
+    auto built = buildMesh(soup.points, soup.polygons);
+    if (!built || !CGAL::is_closed(built->mesh)) return false;
+    Mesh& mesh = built->mesh;
+    PMP::orient_to_bound_a_volume(mesh);
+    std::vector<int> verdict(soup.polygons.size(), -1);
+    std::size_t f = 0;
+    for (Mesh::Face_index fi : mesh.faces()) {
+        std::array<std::size_t, 3> vs{};
+        std::size_t k = 0;
+        for (Mesh::Vertex_index vi : CGAL::vertices_around_face(mesh.halfedge(fi), mesh))
+            if (k < 3) vs[k++] = built->pointOf[std::size_t(vi)];
+        if (k == 3 && f < soup.polygons.size())
+            verdict[f] = compareCyclic(vs, {soup.polygons[f][0], soup.polygons[f][1], soup.polygons[f][2]});
+        ++f;
     }
-    const auto counts = edgeFaceCounts(polygons);
-    if (!oriented) {
-        UnionFind comps(polygons.size());
-        std::map<Edge, std::size_t> firstFace;
-        for (std::size_t f = 0; f < polygons.size(); ++f)
-            for (std::size_t k = 0; k < 3; ++k) {
-                auto [it, inserted] = firstFace.emplace(undirected(polygons[f][k], polygons[f][(k + 1) % 3]), f);
-                if (!inserted) comps.unite(f, it->second);
-            }
-        std::map<std::size_t, std::vector<std::size_t>> members;
-        for (std::size_t f = 0; f < polygons.size(); ++f) members[comps.find(f)].push_back(f);
-        for (const auto& [root, faces] : members) {
-            bool closed = true;
-            std::size_t flipped = 0;
-            for (std::size_t f : faces) {
-                for (std::size_t k = 0; k < 3 && closed; ++k)
-                    closed = counts.at(undirected(polygons[f][k], polygons[f][(k + 1) % 3])) == 2;
-                flipped += flippedAgainstInput(f) ? 1 : 0;
-            }
-            const bool flipAll = closed ? signedVolume(points, polygons, faces) < 0 : 2 * flipped > faces.size();
-            if (flipAll)
-                for (std::size_t f : faces) reverse(f);
-        }
-    }
+    // Only trust the mesh → soup correspondence (face i ↔ polygon i,
+    // vertex i ↔ point i) when every face checks out.
+    if (!std::all_of(verdict.begin(), verdict.end(), [](int v) { return v >= 0; })) return false;
+    for (std::size_t i = 0; i < soup.polygons.size(); ++i)
+        if (verdict[i] == 1) soup.reverse(i);
+    return true;
+}
+
+// 6b. Otherwise per connected component: a closed one gets a positive signed
+//     volume, an open one keeps the orientation that flips fewer of its input
+//     faces (no "outside" is defined for it).
+void orientComponents(Soup& soup, const std::map<Edge, int>& counts) {
+    const std::vector<Polygon>& polygons = soup.polygons;
+    UnionFind comps(polygons.size());
+    std::map<Edge, std::size_t> firstFace;
     for (std::size_t f = 0; f < polygons.size(); ++f)
-        if (flippedAgainstInput(f)) ++report.flippedFaces;
-    report.orientationChanged = report.flippedFaces > 0;
-    report.closed = std::all_of(counts.begin(), counts.end(), [](const auto& e) { return e.second == 2; });
+        for (std::size_t k = 0; k < 3; ++k) {
+            auto [it, inserted] = firstFace.emplace(undirected(polygons[f][k], polygons[f][(k + 1) % 3]), f);
+            if (!inserted) comps.unite(f, it->second);
+        }
+    std::map<std::size_t, std::vector<std::size_t>> members;
+    for (std::size_t f = 0; f < polygons.size(); ++f) members[comps.find(f)].push_back(f);
+    for (const auto& [root, faces] : members) {
+        bool closed = true;
+        std::size_t flipped = 0;
+        for (std::size_t f : faces) {
+            for (std::size_t k = 0; k < 3 && closed; ++k)
+                closed = counts.at(undirected(polygons[f][k], polygons[f][(k + 1) % 3])) == 2;
+            flipped += soup.flippedAgainstInput(f) ? 1 : 0;
+        }
+        const bool flipAll = closed ? signedVolume(soup.points, polygons, faces) < 0 : 2 * flipped > faces.size();
+        if (flipAll)
+            for (std::size_t f : faces) soup.reverse(f);
+    }
+}
 
-    // 7. Self-intersections need a halfedge mesh; a soup CGAL cannot turn into
-    // one (left non-manifold after orientation) is reported as not tested.
-    if (auto built = buildMesh(points, polygons)) {
+// 7. Self-intersections need a halfedge mesh; a soup CGAL cannot turn into
+//    one (left non-manifold after orientation) is reported as not tested.
+void countSelfIntersections(const Soup& soup, RepairReport& report) {
+    if (auto built = buildMesh(soup.points, soup.polygons)) {
         std::vector<std::pair<Mesh::Face_index, Mesh::Face_index>> pairs;
         PMP::self_intersections(built->mesh, std::back_inserter(pairs));
         report.selfIntersections = std::int64_t(pairs.size());
@@ -279,19 +286,42 @@ RepairReport repairObject(Object& object, const std::string& context) {
     } else {
         report.notes = "self-intersections not tested: the oriented mesh is not a valid polygon mesh";
     }
+}
 
-    // Write back: the (possibly extended) points, and each surviving face
-    // with the material of the input triangle it came from.
-    std::vector<std::uint32_t> materials(polygons.size());
-    object.triangles.resize(polygons.size());
-    for (std::size_t f = 0; f < polygons.size(); ++f) {
-        materials[f] = object.triangleMaterials[origin[f]];
-        object.triangles[f] = {std::uint32_t(polygons[f][0]), std::uint32_t(polygons[f][1]), std::uint32_t(polygons[f][2])};
+// Write back: the (possibly extended) points, and each surviving face with
+// the material of the input triangle it came from.
+void writeBack(const Soup& soup, Object& object) {
+    std::vector<std::uint32_t> materials(soup.polygons.size());
+    object.triangles.resize(soup.polygons.size());
+    for (std::size_t f = 0; f < soup.polygons.size(); ++f) {
+        materials[f] = object.triangleMaterials[soup.origin[f]];
+        object.triangles[f] = {std::uint32_t(soup.polygons[f][0]), std::uint32_t(soup.polygons[f][1]),
+                               std::uint32_t(soup.polygons[f][2])};
     }
     object.triangleMaterials = std::move(materials);
-    object.positions.resize(points.size());
-    for (std::size_t i = 0; i < points.size(); ++i)
-        object.positions[i] = {points[i].x(), points[i].y(), points[i].z()};
+    object.positions.resize(soup.points.size());
+    for (std::size_t i = 0; i < soup.points.size(); ++i)
+        object.positions[i] = {soup.points[i].x(), soup.points[i].y(), soup.points[i].z()};
+}
+
+} // namespace
+
+RepairReport repairObject(Object& object, const std::string& context) {
+    const std::string where = context + ": object \"" + object.name + "\"";
+    checkIndices(object, where);
+    RepairReport report;
+    Soup soup = cleanSoup(object, report, where);
+    countTopology(soup, report);
+    orientConsistently(soup, where);
+    const bool oriented = orientClosedMesh(soup);
+    const auto counts = edgeFaceCounts(soup.polygons);
+    if (!oriented) orientComponents(soup, counts);
+    for (std::size_t f = 0; f < soup.polygons.size(); ++f)
+        if (soup.flippedAgainstInput(f)) ++report.flippedFaces;
+    report.orientationChanged = report.flippedFaces > 0;
+    report.closed = std::all_of(counts.begin(), counts.end(), [](const auto& e) { return e.second == 2; });
+    countSelfIntersections(soup, report);
+    writeBack(soup, object);
     return report;
 }
 
