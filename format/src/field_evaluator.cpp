@@ -10,6 +10,7 @@
 #include <utility>
 
 #include "haze/format/error.h"
+#include "haze/format/scalar_srf.h"
 #include "haze/format/sh.h"
 #include "haze/format/sh_plan.h"
 #include "kernels/lane_kernels.h"
@@ -23,7 +24,7 @@ using detail::LayoutConstants;
 
 namespace {
 
-constexpr float kSqrt4PiF = 3.5449077018110320546f;
+constexpr float kSqrt4PiF = float(sh::kSqrt4Pi);
 
 // One field in use, with the motion of its object since the bake.
 struct Asset {
@@ -70,11 +71,7 @@ void detectMonochrome(Asset& asset) {
     const std::size_t samples = f.layout.sampleCount();
     if (f.metadata.srfColour) { // exactly colour × scalar (validated on read)
         const std::array<float, 3>& colour = *f.metadata.srfColour;
-        const std::size_t reference = std::size_t(srfColourReference(colour));
-        asset.scalar.resize(samples * std::size_t(n));
-        for (std::size_t s = 0; s < samples; ++s)
-            std::copy_n(f.coefficients.data() + (s * 3 + reference) * std::size_t(n), n,
-                        asset.scalar.data() + s * std::size_t(n));
+        asset.scalar = srfScalarChannel(f, srfColourReference(colour));
         asset.monochrome = true;
         std::copy(colour.begin(), colour.end(), asset.colour);
         return;

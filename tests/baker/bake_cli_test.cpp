@@ -18,6 +18,7 @@
 #include <nlohmann/json.hpp>
 
 #include "bake_fixtures.h"
+#include "test_util.h"
 #include "haze/format/version.h"
 
 namespace {
@@ -29,12 +30,7 @@ struct RunResult {
     std::string out, err;
 };
 
-std::string readText(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
+std::string readText(const std::string& path) { return haze::test::slurp(path); }
 
 RunResult run(const std::string& arguments) {
     // CTest runs test cases as parallel processes: one capture file each.
@@ -236,10 +232,13 @@ TEST(BakeCli, UsageErrorsExitTwoAndHelpExitsZero) {
     EXPECT_EQ(help.exitCode, 0);
     EXPECT_NE(help.out.find("Examples:"), std::string::npos);
     EXPECT_NE(help.out.find("--sigma-t"), std::string::npos);
-    const RunResult version = run("--version");
-    EXPECT_EQ(version.exitCode, 0);
-    EXPECT_NE(version.out.find("haze-field " + std::to_string(haze::kFieldFormatMajor) + "."), std::string::npos)
-        << version.out;
+    for (const char* flag : {"--version", "-V"}) { // alone: no scene, no -o
+        const RunResult version = run(flag);
+        EXPECT_EQ(version.exitCode, 0) << flag << ": " << version.err;
+        EXPECT_EQ(version.out, haze::versionText("haze-bake") + "\n") << flag;
+        EXPECT_NE(version.out.find("haze-field " + std::to_string(haze::kFieldFormatMajor) + "."), std::string::npos)
+            << version.out;
+    }
 }
 
 } // namespace

@@ -2,6 +2,8 @@
 // resuming after SIGKILL.
 #include <gtest/gtest.h>
 
+#include "test_util.h"
+
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
@@ -29,12 +31,7 @@ namespace {
 namespace fs = std::filesystem;
 using Json = nlohmann::json;
 
-std::string readText(const fs::path& path) {
-    std::ifstream in(path, std::ios::binary);
-    std::stringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
+std::string readText(const fs::path& path) { return haze::test::slurp(path); }
 
 struct BakeRun {
     int exitCode = -1;
@@ -126,7 +123,7 @@ TEST(JobManifest, ErrorsNameTheJsonPath) {
         }
     };
     const std::string head = R"({"schema_version": 1, "jobs": [{"scene": "a.gltf"}, {"scene": "b.gltf", )";
-    expectError(head + R"("sh_order": 9}]})", "jobs.json: jobs[1].sh_order: must be 2..8 (got 9)");
+    expectError(head + R"("sh_order": 9}]})", "jobs.json: jobs[1].sh_order: must be 1..8 (got 9)");
     expectError(head + R"("sh_order": 4.5}]})", "jobs.json: jobs[1].sh_order: must be an integer");
     expectError(head + R"("shells": 4}]})",
                 "jobs.json: jobs[1].shells: unknown key (known: sigma_t, n_shells, n_theta, n_phi, sh_order, "

@@ -1,4 +1,4 @@
-// The module rules of STYLE.md, checked on the source tree: which module may
+// The module rules (README.md "Library"), checked on the source tree: which module may
 // include which third-party library, and that public headers carry none.
 #include <gtest/gtest.h>
 
@@ -62,6 +62,11 @@ const std::vector<Rule> kRules = {
     {"openssl/", {"format/src/hash.cpp"}},
     {"sleef.h", {"format/src/kernels/"}},
     {"immintrin.h", {"format/src/kernels/"}},
+    // One parallel loop (haze/format/parallel.h): oneTBB and threads of our
+    // own only there.
+    {"tbb/", {"format/src/parallel.cpp"}},
+    {"oneapi/", {"format/src/parallel.cpp"}},
+    {"thread", {"format/src/parallel.cpp"}},
 };
 
 TEST(Layering, ThirdPartyHeadersStayInTheirModule) {
@@ -83,6 +88,14 @@ TEST(Layering, PublicHeadersIncludeOnlyTheStandardLibraryAndHaze) {
             EXPECT_TRUE(haze || standard) << inc.file << " includes " << inc.header
                                           << " (no third-party type in a public header)";
         }
+}
+
+// The throughput ceiling includes Embree for haze-bench only: no public
+// header of haze::scene declares it.
+TEST(Layering, EmbreeCeilingIsNotPublic) {
+    for (const char* folder : {"format/include", "baker/include", "viewer/include"})
+        for (const auto& entry : fs::recursive_directory_iterator(fs::path(HAZE_SOURCE_DIR) / folder))
+            EXPECT_NE(entry.path().filename(), "embree_ceiling.h") << entry.path();
 }
 
 TEST(Layering, ModulesDependOnlyDownward) {

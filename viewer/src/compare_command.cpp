@@ -8,6 +8,8 @@
 
 #include <CLI/CLI.hpp>
 
+#include "haze_cli.h"
+
 #include "haze/format/error.h"
 #include "haze/view/compare.h"
 #include "haze/view/image.h"
@@ -27,7 +29,7 @@ int runCompare(int argc, char** argv) {
     app.add_option("A", pathA, "test image (EXR)")->required();
     app.add_option("B", pathB, "reference image (EXR)")->required();
     app.add_option("--layer,-l", layers, "layer to compare (repeatable; default: every layer, which must match)");
-    app.add_option("--mask,-m", maskPath, "EXR mask: compare pixels whose first channel > 0.5 (default: all pixels)");
+    app.add_option("--mask", maskPath, "EXR mask: compare pixels whose first channel > 0.5 (default: all pixels)");
     app.add_option("--diff,-d", diffPath, "write |A-B| per layer to this EXR");
     app.add_flag("--half", half, "write the --diff EXR as half floats (default: float)");
     app.add_option("--epsilon", epsilon, "eps of the mean relative error, absolute, in image units")
@@ -39,12 +41,7 @@ int runCompare(int argc, char** argv) {
                "  haze-view compare fields.exr reference.exr --layer airlight --json\n"
                "  haze-view compare a.exr b.exr --mask inside.exr --diff diff.exr\n"
                "Exit codes: 0 compared, 1 unreadable or mismatched images, 2 usage error.");
-    try {
-        app.parse(argc, argv);
-    } catch (const CLI::ParseError& e) {
-        const int code = app.exit(e); // prints help (stdout) or the usage error (stderr)
-        return code == 0 ? 0 : 2;
-    }
+    if (int code = 0; !cli::parse(app, argc, argv, code)) return code; // --help, --version or a usage error
 
     try {
         const Image a = readExr(pathA);

@@ -5,16 +5,15 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <cstdio>
 #include <filesystem>
 #include <map>
-#include <sstream>
 #include <utility>
 
-#include <unistd.h>
-
+#include "haze/format/asset_name.h"
 #include "haze/format/error.h"
 #include "haze/format/field_io.h"
+#include "haze/format/resources.h"
+#include "haze/format/text.h"
 #include "haze/view/render.h"
 
 namespace haze::view {
@@ -23,37 +22,6 @@ namespace {
 
 std::string describe(FieldKind kind) {
     return kind == FieldKind::SourceRadiance ? "an SRF (source radiance field)" : "an OOF (object occlusion field)";
-}
-
-std::string formatNumber(double v) {
-    std::ostringstream s;
-    s.precision(9);
-    s << v;
-    return s.str();
-}
-
-// Splits "<dir>/<name>.srf.vdb" into name and kind; false for other names.
-bool parseAssetFileName(const std::string& path, std::string& name, FieldKind& kind) {
-    const std::string file = std::filesystem::path(path).filename().string();
-    auto endsWith = [&](const char* suffix) {
-        const std::size_t n = std::char_traits<char>::length(suffix);
-        return file.size() > n && file.compare(file.size() - n, n, suffix) == 0;
-    };
-    if (endsWith(".srf.vdb")) {
-        name = file.substr(0, file.size() - 8);
-        kind = FieldKind::SourceRadiance;
-        return true;
-    }
-    if (endsWith(".oof.vdb")) {
-        name = file.substr(0, file.size() - 8);
-        kind = FieldKind::ObjectOcclusion;
-        return true;
-    }
-    return false;
-}
-
-std::string assetPath(const std::string& dir, const std::string& name, FieldKind kind) {
-    return (std::filesystem::path(dir) / (name + "." + std::string(toString(kind)) + ".vdb")).string();
 }
 
 } // namespace
@@ -72,19 +40,10 @@ FieldSet FieldSet::load(const scene::Scene& scene, const std::string& dir, const
             const FieldFileInfo info = readFieldInfo(path);
             needBytes += std::uint64_t(info.header.layout.sampleCount()) * std::uint64_t(info.header.sampleStride()) * 4;
         }
-    std::uint64_t budget = options.maxMemoryBytes;
-    if (budget == 0) {
-        const long pages = ::sysconf(_SC_PHYS_PAGES), pageSize = ::sysconf(_SC_PAGE_SIZE);
-        budget = pages > 0 && pageSize > 0 ? std::uint64_t(pages) * std::uint64_t(pageSize) / 2 : std::uint64_t(4) << 30;
-    }
-    if (needBytes > budget) {
-        char text[200];
-        std::snprintf(text, sizeof text,
-                      ": the assets need %.2f GiB of coefficients in memory, above the memory budget of %.2f GiB "
-                      "(--max-memory)",
-                      needBytes / 1073741824.0, budget / 1073741824.0);
-        throw Error(dir + text);
-    }
+    const std::uint64_t budget = memoryBudget(options.maxMemoryBytes);
+    if (needBytes > budget)
+        throw Error(dir + ": the assets need " + formatGiB(needBytes) + " of coefficients in memory, above the memory "
+                    "budget of " + formatGiB(budget) + " (--max-memory)");
     for (const scene::Object& object : scene.objects) {
         std::vector<FieldKind> kinds{FieldKind::ObjectOcclusion};
         if (object.isLight(scene.materials)) kinds.insert(kinds.begin(), FieldKind::SourceRadiance);
@@ -152,8 +111,8 @@ FieldSet FieldSet::fromFields(const scene::Scene& scene, std::vector<NamedField>
             const double baked = nf.field.metadata.sigmaT, wanted = options.sigmaT;
             if (std::abs(baked - wanted) > 1e-6 * std::max(std::abs(wanted), 1e-6)) {
                 const std::string message = nf.path + ": light \"" + name + "\" was baked with sigma_t = " +
-                                            formatNumber(baked) + " 1/m but the render uses sigma_t = " +
-                                            formatNumber(wanted) + " 1/m";
+                                            formatNumber(baked, 9) + " 1/m but the render uses sigma_t = " +
+                                            formatNumber(wanted, 9) + " 1/m";
                 if (!options.allowSigmaMismatch)
                     throw Error(message + "; rebake it or pass --allow-sigma-mismatch");
                 warn(message + " (allowed: the attenuation inside the SRF is wrong)");

@@ -5,6 +5,8 @@
 
 #include <CLI/CLI.hpp>
 
+#include "haze_cli.h"
+
 #include "haze/view/info.h"
 
 namespace haze::view {
@@ -16,20 +18,16 @@ int runInfo(int argc, char** argv) {
                  "channel), coefficient ranges and file size, and validate it.",
                  "haze-view info");
     app.add_option("FILE", path, "field asset (.srf.vdb / .oof.vdb)")->required();
-    app.add_flag("--json,-j", options.json,
+    app.add_flag("--json", options.json,
                  "print JSON (schemas/field-metadata.schema.json) instead of text (default: text)");
-    app.add_flag("--metadata-only,-m", options.metadataOnly,
+    app.add_flag("--metadata-only", options.metadataOnly,
                  "read metadata and grid descriptors only: instant, no statistics, coefficients not checked "
                  "(default: read everything)");
     app.footer("Examples:\n"
                "  haze-view info lamp.srf.vdb\n"
                "  haze-view info --json table.oof.vdb > table.json\n"
                "Exit codes: 0 valid, 1 unreadable or invalid asset, 2 usage error.");
-    try {
-        app.parse(argc, argv);
-    } catch (const CLI::ParseError& e) {
-        return app.exit(e) == 0 ? 0 : 2;
-    }
+    if (int code = 0; !cli::parse(app, argc, argv, code)) return code; // --help, --version or a usage error
     const InfoReport report = describeFieldFile(path, options);
     std::fwrite(report.output.data(), 1, report.output.size(), stdout);
     std::fflush(stdout);

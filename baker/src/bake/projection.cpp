@@ -3,17 +3,16 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <chrono>
-#include <thread>
+#include <memory>
 
 #include "direction_set.h"
+#include "haze/format/parallel.h"
 #include "haze/format/sh.h"
 
 namespace haze::bake {
 namespace {
 
 constexpr int kRayBatch = 256;
-constexpr double kSqrtFourPi = 3.5449077018110320546;
 
 // Cap-local Fibonacci directions for one ray count, without the per-sample
 // azimuth offset: u_n in (0,1) (the cos θ stratum) and the unit azimuth.
@@ -273,6 +272,99 @@ struct Worker {
         }
     }
 
+    /// The MIS weight of a ray of either strategy (balance heuristic over
+    /// all rays of both replicates; p_surface(ω) = d² / (|cos θ| · area)).
+    struct MisWeight {
+        int coneRays, surfaceRays;
+        double conePdf, area;
+        double operator()(double d, double cosine) const {
+            const double surfacePdf = surfaceRays > 0 && cosine > 0 ? d * d / (cosine * area) : 0.0;
+            return 1 / (2 * coneRays * conePdf + 2 * surfaceRays * surfacePdf);
+        }
+    };
+
+    /// MIS, strategy 1 of one replicate: the cone directions, intersected.
+    void accumulateConeMis(const Vec3& point, const Cone& cone, const Frame& frame, double cosOffset, double sinOffset,
+                           double shiftStratum, const MisWeight& misWeight, double* bucket) {
+        const int coneRays = int(local.stratum.size());
+        for (int first = 0; first < coneRays; first += kRayBatch) {
+            const int count = std::min(kRayBatch, coneRays - first);
+            for (int b = 0; b < count; ++b) {
+                const int n = first + b;
+                double stratum = local.stratum[n] + shiftStratum / coneRays;
+                if (stratum >= 1) stratum -= 1;
+                const double z = 1 - (1 - cone.cosHalfAngle) * stratum;
+                const double sinTheta = std::sqrt(std::max(0.0, 1 - z * z));
+                const double c = local.cosPhi[n] * cosOffset - local.sinPhi[n] * sinOffset;
+                const double s = local.sinPhi[n] * cosOffset + local.cosPhi[n] * sinOffset;
+                // Unit by construction (orthonormal frame, z^2 + sin^2 = 1):
+                // no normalize per ray.
+                directions[b] = frame.toWorld(sinTheta * c, sinTheta * s, z);
+                setRay(rayBatch[b], point, directions[b], 1e30f);
+            }
+            target.tracer->intersect(std::span<const scene::Ray>(rayBatch.data(), count),
+                                     std::span<scene::Hit>(hits.data(), count));
+            for (int b = 0; b < count; ++b) {
+                const scene::Hit& hit = hits[b];
+                if (!hit.hit()) continue;
+                double v[3];
+                if (!value(hit.primitiveId, hit.t, hit.frontFacing, v)) continue;
+                const Vec3& d = directions[b];
+                const double cosine = std::abs(dot(normals.unit[hit.primitiveId], d));
+                addContribution(d, v, misWeight(hit.t, cosine));
+            }
+            accumulateBatch(bucket);
+        }
+
+    }
+
+    /// MIS, strategy 2 of one replicate: points on the surface, a rank-1
+    /// lattice in the unit square, traced for visibility.
+    void accumulateSurfaceMis(const Vec3& point, int surfaceRays, double shiftU, double shiftV,
+                              const MisWeight& misWeight, double* bucket) {
+        std::size_t cursor = SurfaceSampler::kNoCursor;
+        for (int first = 0; first < surfaceRays; first += kRayBatch) {
+            const int count = std::min(kRayBatch, surfaceRays - first);
+            int live = 0;
+            for (int b = 0; b < count; ++b) {
+                // A rank-1 lattice in the unit square (Fibonacci / Korobov).
+                const int n = first + b;
+                double u = (n + 0.5) / surfaceRays + shiftU;
+                double v = n * 0.6180339887498948482 + shiftV;
+                u -= std::floor(u);
+                v -= std::floor(v);
+                Vec3 x;
+                const std::size_t t = surface.locate(u, v, x, cursor);
+                // The offset in float, as the ray is traced: one float
+                // square root and one division per ray (the divider is
+                // what this loop waits on; double costs twice as much).
+                const float ox = float(x.x - point.x), oy = float(x.y - point.y), oz = float(x.z - point.z);
+                const float squared = ox * ox + oy * oy + oz * oz;
+                if (!(squared > 1e-18f)) continue;
+                const float inverse = 1.0f / std::sqrt(squared);
+                const double d = double(squared * inverse);
+                directions[live] = Vec3(ox * inverse, oy * inverse, oz * inverse);
+                distances[live] = d;
+                sampled[live] = std::uint32_t(t);
+                // Visible when nothing lies between the sample and the point.
+                setRay(rayBatch[live], point, directions[live], float(d * (1 - 1e-4)));
+                ++live;
+            }
+            target.tracer->occluded(std::span<const scene::Ray>(rayBatch.data(), live),
+                                    std::span<std::uint8_t>(occluded.data(), live));
+            for (int b = 0; b < live; ++b) {
+                if (occluded[b]) continue;
+                const std::size_t t = sampled[b];
+                const Vec3& d = directions[b];
+                const double cosine = dot(surface.normal[t], d);
+                double v[3];
+                if (!value(surface.triangle[t], distances[b], cosine < 0, v)) continue;
+                addContribution(d, v, misWeight(distances[b], std::abs(cosine)));
+            }
+            accumulateBatch(bucket);
+        }
+    }
+
     void projectSample(int i, int j, int k, float* out, double& deltaSquared, double& dcSquared) {
         const ShellLayout& layout = field.layout;
         const Vec3 point = layout.samplePosition(i, j, k);
@@ -289,13 +381,7 @@ struct Worker {
         // quasi-Monte Carlo, Owen 1997) at no extra cost.
         const int coneRays = int(local.stratum.size());        // per replicate
         const int surfaceRays = surface.empty() ? 0 : rays / 4; // per replicate
-        const double conePdf = 1 / cone.solidAngle();
-        auto misWeight = [&](double d, double cosine) {
-            // Balance heuristic over all rays of both replicates;
-            // p_surface(ω) = d² / (|cos θ| · area).
-            const double surfacePdf = surfaceRays > 0 && cosine > 0 ? d * d / (cosine * surface.area) : 0.0;
-            return 1 / (2 * coneRays * conePdf + 2 * surfaceRays * surfacePdf);
-        };
+        const MisWeight misWeight{coneRays, surfaceRays, 1 / cone.solidAngle(), surface.area};
         std::array<double, 2 * 3 * sh::kMaxOrder * sh::kMaxOrder> sums{};
         const int stride = channels * coefficientCount;
 
@@ -314,76 +400,8 @@ struct Worker {
                 continue;
             }
 
-            for (int first = 0; first < coneRays; first += kRayBatch) {
-                const int count = std::min(kRayBatch, coneRays - first);
-                for (int b = 0; b < count; ++b) {
-                    const int n = first + b;
-                    double stratum = local.stratum[n] + shiftStratum / coneRays;
-                    if (stratum >= 1) stratum -= 1;
-                    const double z = 1 - (1 - cone.cosHalfAngle) * stratum;
-                    const double sinTheta = std::sqrt(std::max(0.0, 1 - z * z));
-                    const double c = local.cosPhi[n] * cosOffset - local.sinPhi[n] * sinOffset;
-                    const double s = local.sinPhi[n] * cosOffset + local.cosPhi[n] * sinOffset;
-                    // Unit by construction (orthonormal frame, z^2 + sin^2 = 1):
-                    // no normalize per ray.
-                    directions[b] = frame.toWorld(sinTheta * c, sinTheta * s, z);
-                    setRay(rayBatch[b], point, directions[b], 1e30f);
-                }
-                target.tracer->intersect(std::span<const scene::Ray>(rayBatch.data(), count),
-                                         std::span<scene::Hit>(hits.data(), count));
-                for (int b = 0; b < count; ++b) {
-                    const scene::Hit& hit = hits[b];
-                    if (!hit.hit()) continue;
-                    double v[3];
-                    if (!value(hit.primitiveId, hit.t, hit.frontFacing, v)) continue;
-                    const Vec3& d = directions[b];
-                    const double cosine = std::abs(dot(normals.unit[hit.primitiveId], d));
-                    addContribution(d, v, misWeight(hit.t, cosine));
-                }
-                accumulateBatch(bucket);
-            }
-
-            std::size_t cursor = SurfaceSampler::kNoCursor;
-            for (int first = 0; first < surfaceRays; first += kRayBatch) {
-                const int count = std::min(kRayBatch, surfaceRays - first);
-                int live = 0;
-                for (int b = 0; b < count; ++b) {
-                    // A rank-1 lattice in the unit square (Fibonacci / Korobov).
-                    const int n = first + b;
-                    double u = (n + 0.5) / surfaceRays + shiftU;
-                    double v = n * 0.6180339887498948482 + shiftV;
-                    u -= std::floor(u);
-                    v -= std::floor(v);
-                    Vec3 x;
-                    const std::size_t t = surface.locate(u, v, x, cursor);
-                    // The offset in float, as the ray is traced: one float
-                    // square root and one division per ray (the divider is
-                    // what this loop waits on; double costs twice as much).
-                    const float ox = float(x.x - point.x), oy = float(x.y - point.y), oz = float(x.z - point.z);
-                    const float squared = ox * ox + oy * oy + oz * oz;
-                    if (!(squared > 1e-18f)) continue;
-                    const float inverse = 1.0f / std::sqrt(squared);
-                    const double d = double(squared * inverse);
-                    directions[live] = Vec3(ox * inverse, oy * inverse, oz * inverse);
-                    distances[live] = d;
-                    sampled[live] = std::uint32_t(t);
-                    // Visible when nothing lies between the sample and the point.
-                    setRay(rayBatch[live], point, directions[live], float(d * (1 - 1e-4)));
-                    ++live;
-                }
-                target.tracer->occluded(std::span<const scene::Ray>(rayBatch.data(), live),
-                                        std::span<std::uint8_t>(occluded.data(), live));
-                for (int b = 0; b < live; ++b) {
-                    if (occluded[b]) continue;
-                    const std::size_t t = sampled[b];
-                    const Vec3& d = directions[b];
-                    const double cosine = dot(surface.normal[t], d);
-                    double v[3];
-                    if (!value(surface.triangle[t], distances[b], cosine < 0, v)) continue;
-                    addContribution(d, v, misWeight(distances[b], std::abs(cosine)));
-                }
-                accumulateBatch(bucket);
-            }
+            accumulateConeMis(point, cone, frame, cosOffset, sinOffset, shiftStratum, misWeight, bucket);
+            accumulateSurfaceMis(point, surfaceRays, shiftU, shiftV, misWeight, bucket);
         }
 
         const double* even = sums.data();
@@ -396,7 +414,7 @@ struct Worker {
                 const double estimate = even[at] + odd[at];
                 // OOF: visibility = 1 − occlusion; ∫ y_n over S² is √(4π) δ_n0,
                 // so directions outside the cone are accounted exactly.
-                const double result = srf ? estimate : (n == 0 ? kSqrtFourPi : 0.0) - estimate;
+                const double result = srf ? estimate : (n == 0 ? sh::kSqrt4Pi : 0.0) - estimate;
                 out[at] = static_cast<float>(result);
                 const double delta = even[at] - odd[at];
                 deltaSquared += delta * delta;
@@ -411,7 +429,6 @@ struct Worker {
 bool projectField(Field& field, const ProjectionTarget& target, int raysPerSample, double sigmaT, int threads,
                   const std::function<void(std::int64_t)>& onProgress, const std::atomic<bool>* cancel,
                   ProjectionStatistics& statistics, int sampleStride, OofEstimator oofEstimator) {
-    std::atomic<std::int64_t> progress{0};
     const ShellLayout& layout = field.layout;
     const bool srf = field.kind == FieldKind::SourceRadiance;
     const bool coneOnly = !srf && oofEstimator == OofEstimator::ConeOcclusion;
@@ -422,41 +439,31 @@ bool projectField(Field& field, const ProjectionTarget& target, int raysPerSampl
     const LocalDirections local(surface.empty() ? raysPerSample / 2 : raysPerSample / 4);
     const std::size_t samples = layout.sampleCount();
     std::vector<double> deltaSquared(samples), dcSquared(samples);
-    const int rows = layout.nShells * layout.nTheta;
-    std::atomic<int> nextRow{0};
-
-    auto run = [&]() {
-        Worker worker{field, target, surface, normals, local, raysPerSample, sigmaT, srf, coneOnly, field.shOrder,
-                      field.coefficientCount(), field.channelCount()};
-        for (;;) {
-            if (cancel && cancel->load(std::memory_order_relaxed)) return;
-            const int row = nextRow.fetch_add(1);
-            if (row >= rows) return;
-            const int i = row / layout.nTheta, j = row % layout.nTheta;
+    const std::size_t rows = std::size_t(layout.nShells) * std::size_t(layout.nTheta);
+    // One Worker (ray and basis buffers) per worker slot, built on first use.
+    std::vector<std::unique_ptr<Worker>> workers(std::size_t(std::max(1, resolveThreadCount(threads))));
+    ParallelOptions parallel;
+    parallel.threads = threads;
+    parallel.cancel = cancel;
+    parallel.progressSeconds = 0.05;
+    if (onProgress)
+        parallel.progress = [&](std::size_t done, std::size_t) { onProgress(std::int64_t(done) * layout.nPhi); };
+    const bool finished = parallelFor(rows, parallel, [&](std::size_t begin, std::size_t end, int slot) {
+        std::unique_ptr<Worker>& worker = workers[std::size_t(slot)];
+        if (!worker)
+            worker = std::make_unique<Worker>(Worker{field, target, surface, normals, local, raysPerSample, sigmaT, srf,
+                                                     coneOnly, field.shOrder, field.coefficientCount(),
+                                                     field.channelCount()});
+        for (std::size_t row = begin; row < end; ++row) {
+            const int i = int(row) / layout.nTheta, j = int(row) % layout.nTheta;
             for (int k = 0; k < layout.nPhi; ++k) {
                 const std::size_t s = layout.sampleIndex(i, j, k);
                 if (s % std::size_t(sampleStride) != 0) continue;
-                worker.projectSample(i, j, k, field.sample(i, j, k), deltaSquared[s], dcSquared[s]);
+                worker->projectSample(i, j, k, field.sample(i, j, k), deltaSquared[s], dcSquared[s]);
             }
-            progress.fetch_add(layout.nPhi, std::memory_order_relaxed);
         }
-    };
-    // The calling thread only reports progress, so callbacks run where the
-    // caller expects them.
-    const int workerCount = std::max(1, std::min(threads, rows));
-    std::atomic<int> running{workerCount};
-    std::vector<std::thread> pool;
-    for (int t = 0; t < workerCount; ++t)
-        pool.emplace_back([&] {
-            run();
-            running.fetch_sub(1);
-        });
-    while (running.load() > 0) {
-        if (onProgress) onProgress(progress.load(std::memory_order_relaxed));
-        std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    }
-    for (std::thread& t : pool) t.join();
-    if (cancel && cancel->load()) return false;
+    });
+    if (!finished) return false;
 
     double deltaSum = 0, dcSum = 0;
     for (std::size_t s = 0; s < samples; ++s) {

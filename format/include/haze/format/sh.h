@@ -2,7 +2,7 @@
 /// \file sh.h
 /// Real spherical harmonics: the one convention every haze asset uses.
 ///
-/// Convention (format/SPEC.md §3, DESIGN.md §3): real, orthonormal SH on S²
+/// Convention (format/SPEC.md §3): real, orthonormal SH on S²
 /// with the Condon–Shortley phase, index i = l(l+1)+m, bands l = 0..L−1,
 /// N = L² coefficients, evaluated as polynomials of the unit vector (x, y, z)
 /// with +z the polar axis of the basis:
@@ -25,7 +25,11 @@
 namespace haze::sh {
 
 /// Largest supported order L (bands 0..7, N = 64).
-constexpr int kMaxOrder = 8;
+constexpr int kMinOrder = 1, kMaxOrder = 8;
+/// √(4π), correctly rounded: the y0 coefficient of the constant function 1
+/// (∫ y0 dω with y0 = 1/(2√π)), so an unoccluded OOF is (√(4π), 0, …) and a
+/// DC coefficient c0 stands for the mean c0 / √(4π).
+constexpr double kSqrt4Pi = 3.5449077018110320546;
 constexpr int coefficientCount(int order) { return order * order; }
 constexpr int index(int l, int m) { return l * (l + 1) + m; }
 /// Band l of coefficient index i.
@@ -91,7 +95,7 @@ struct GauntEntry {
 };
 
 /// The exact sparse Gaunt tensor for one order: every ordered triple (i, j, k),
-/// all < N, with Γ_ijk ≠ 0, sorted by (k, i, j). Counts (DESIGN.md §7):
+/// all < N, with Γ_ijk ≠ 0, sorted by (k, i, j). Counts (docs/method.md §6):
 /// 83 for L = 3, 353 for L = 4, 1158 for L = 5, 2907 for L = 6.
 class GauntTensor {
 public:
@@ -143,7 +147,7 @@ private:
 struct ZonalKernel {
     std::vector<double> lambda; // one per band
 };
-/// Henyey–Greenstein phase function ρ(μ) (DESIGN.md §2): λ_l = g^l.
+/// Henyey–Greenstein phase function ρ(μ) (docs/method.md §2): λ_l = g^l.
 ZonalKernel henyeyGreensteinKernel(int order, double g);
 /// Indicator of the cap {ω : ω·a ≥ cosHalfAngle}: λ_l = 2π ∫_{cosα}^{1} P_l.
 ZonalKernel capKernel(int order, double cosHalfAngle);

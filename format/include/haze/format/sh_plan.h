@@ -1,6 +1,6 @@
 #pragma once
 /// \file sh_plan.h
-/// Precomputed sparse plans for SH products (DESIGN.md §3, §7), for the
+/// Precomputed sparse plans for SH products (docs/method.md §3), for the
 /// per-point loops of a renderer: only the non-zero Gaunt entries
 /// Γ_ijk = ∫ y_i y_j y_k dω (353 at L = 4), in float, in an order that keeps
 /// the inner loops free of branches.

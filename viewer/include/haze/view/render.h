@@ -2,16 +2,16 @@
 /// \file render.h
 /// The two renderers of `haze-view render`:
 ///
-/// - the **fields** method (DESIGN.md §5, the paper's sample planes): the
+/// - the **fields** method (docs/method.md §4, the paper's sample planes): the
 ///   airlight of paper eq. (1) integrated over view-aligned planes whose
 ///   lattice points read every Source Radiance Field (SRF) and Object
 ///   Occlusion Field (OOF) and combine them with the Henyey–Greenstein phase
 ///   function by SH triple products (Zhou et al. 2005);
-/// - the **reference** method (DESIGN.md §6): Monte Carlo single scattering
+/// - the **reference** method (docs/method.md §5): Monte Carlo single scattering
 ///   with Embree, the ground truth the fields method is measured against.
 ///
 /// Both produce the same layers (all linear RGB radiance, W/(m²·sr) per unit
-/// emission): `airlight` (the integral term of DESIGN.md §2), `surface`
+/// emission): `airlight` (the integral term of docs/method.md §2), `surface`
 /// (e^(−σt·t_hit)·L_surf, including visible emitters), `combined` (their sum)
 /// and `depth` (one channel: distance in metres from the camera along the
 /// pixel's ray to the first surface, +inf where the ray leaves the scene).
@@ -42,7 +42,7 @@ namespace haze::view {
 
 enum class RenderMethod { Fields, Reference };
 
-/// The homogeneous medium of DESIGN.md §2.
+/// The homogeneous medium of docs/method.md §2.
 struct Medium {
     double sigmaT = 0.1; ///< extinction σt (1/m), ≥ 0
     double sigmaS = 0.1; ///< scattering σs (1/m), 0 ≤ σs ≤ σt
@@ -75,8 +75,9 @@ struct RenderSettings {
     int spp = 64;          ///< samples per pixel (≥ 1)
     std::uint64_t seed = 0;
 
-    /// Worker threads; 0: std::thread::hardware_concurrency(). The image does
-    /// not depend on this number (bit for bit).
+    /// Worker threads; 0: the CPUs this process may use (haze::availableCpus:
+    /// affinity mask and cgroup quota). The image does not depend on this
+    /// number (bit for bit).
     int threads = 0;
 };
 
