@@ -342,6 +342,20 @@ std::uint64_t cacheKey(double g) {
     return std::bit_cast<std::uint64_t>(g == 0 ? 0.0 : g);
 }
 
+// The process-wide table of one kind and g, built on first use, kept for the
+// process' lifetime.
+template <class Table> const Table& cachedTable(double g, const char* context) {
+    checkTableG(g, context);
+    static std::mutex mutex;
+    static std::map<std::uint64_t, std::unique_ptr<Table>> tables;
+    const std::lock_guard<std::mutex> lock(mutex);
+    std::unique_ptr<Table>& slot = tables[cacheKey(g)];
+    if (!slot)
+        slot = std::make_unique<Table>(g);
+    return *slot;
+}
+
+
 } // namespace
 
 HgEdgeTable::HgEdgeTable(double g) : mG(g), mSingularity(g == 0 ? 1e300 : std::log(1 / std::abs(g))) {
@@ -394,16 +408,7 @@ HgEdgeTable::HgEdgeTable(double g) : mG(g), mSingularity(g == 0 ? 1e300 : std::l
     }
 }
 
-const HgEdgeTable& HgEdgeTable::get(double g) {
-    checkTableG(g, "lobe::HgEdgeTable::get");
-    static std::mutex mutex;
-    static std::map<std::uint64_t, std::unique_ptr<HgEdgeTable>> tables;
-    const std::lock_guard<std::mutex> lock(mutex);
-    std::unique_ptr<HgEdgeTable>& slot = tables[cacheKey(g)];
-    if (!slot)
-        slot = std::make_unique<HgEdgeTable>(g);
-    return *slot;
-}
+const HgEdgeTable& HgEdgeTable::get(double g) { return cachedTable<HgEdgeTable>(g, "lobe::HgEdgeTable::get"); }
 
 namespace {
 // The edge table's row coordinate z = tan(δ/2) of c = sin δ.
@@ -487,16 +492,7 @@ HgCapTable::HgCapTable(double g) : mG(g), mSingularity(g == 0 ? 1e300 : std::log
     }
 }
 
-const HgCapTable& HgCapTable::get(double g) {
-    checkTableG(g, "lobe::HgCapTable::get");
-    static std::mutex mutex;
-    static std::map<std::uint64_t, std::unique_ptr<HgCapTable>> tables;
-    const std::lock_guard<std::mutex> lock(mutex);
-    std::unique_ptr<HgCapTable>& slot = tables[cacheKey(g)];
-    if (!slot)
-        slot = std::make_unique<HgCapTable>(g);
-    return *slot;
-}
+const HgCapTable& HgCapTable::get(double g) { return cachedTable<HgCapTable>(g, "lobe::HgCapTable::get"); }
 
 void HgCapTable::cell(float alpha, float gamma, int& ia, int& iu) const {
     float fa;

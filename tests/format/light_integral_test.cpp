@@ -29,12 +29,32 @@ constexpr double kExactError = 1e-14;
 // children agree. Returns the integral; `error` accumulates |parent − children|
 // over accepted cells (the children's error is far smaller at 16th order, so
 // this sum bounds the result's error).
-constexpr std::array<double, 8> kGlX = {-0.960289856497536232, -0.796666477413626740, -0.525532409916328986,
-                                        -0.183434642495649805, 0.183434642495649805,  0.525532409916328986,
-                                        0.796666477413626740,  0.960289856497536232};
-constexpr std::array<double, 8> kGlW = {0.101228536290376259, 0.222381034453374471, 0.313706645877887287,
-                                        0.362683783378361983, 0.362683783378361983, 0.313706645877887287,
-                                        0.222381034453374471, 0.101228536290376259};
+// 8-point Gauss–Legendre nodes and weights on [−1, 1], computed here by
+// Newton's method on P_8 (independent of the library's tabulated rules).
+struct GaussLegendre8 {
+    std::array<double, 8> x{}, w{};
+    GaussLegendre8() {
+        for (int i = 0; i < 8; ++i) {
+            double t = std::cos(3.14159265358979323846 * (i + 0.75) / 8.5), dp = 0;
+            for (int iteration = 0; iteration < 100; ++iteration) {
+                double p0 = 1, p1 = t;
+                for (int k = 2; k <= 8; ++k) {
+                    const double p2 = ((2 * k - 1) * t * p1 - (k - 1) * p0) / k;
+                    p0 = p1, p1 = p2;
+                }
+                dp = 8 * (t * p1 - p0) / (t * t - 1);
+                const double step = p1 / dp;
+                t -= step;
+                if (std::abs(step) < 1e-16) break;
+            }
+            x[std::size_t(7 - i)] = t;
+            w[std::size_t(7 - i)] = 2 / ((1 - t * t) * dp * dp);
+        }
+    }
+};
+const GaussLegendre8 kGl;
+const std::array<double, 8>& kGlX = kGl.x;
+const std::array<double, 8>& kGlW = kGl.w;
 
 using DirectionFunction = std::function<double(const Vec3&)>;
 
