@@ -115,10 +115,28 @@ TEST(RenderOptions, ThreadsFollowTheCpuAffinity) {
                                test::shellQuote((dir / "x.exr").string());
     const test::CommandResult one = test::runCommand("taskset -c 0 " + render, dir);
     ASSERT_EQ(one.exitCode, 0) << one.err;
-    EXPECT_NE(one.err.find("threads: 1\n"), std::string::npos) << one.err;
+    EXPECT_NE(one.err.find("threads: 1,"), std::string::npos) << one.err;
     const test::CommandResult two = test::runCommand("taskset -c 0 " + render + " --threads 2", dir);
     ASSERT_EQ(two.exitCode, 0) << two.err;
-    EXPECT_NE(two.err.find("threads: 2\n"), std::string::npos) << two.err; // an explicit count is honoured
+    EXPECT_NE(two.err.find("threads: 2,"), std::string::npos) << two.err; // an explicit count is honoured
+}
+
+// HAZE_ISA forces a kernel level (isa.h), which -v names; an unknown level is
+// refused with the variable's value, exit 1.
+TEST(RenderOptions, HazeIsaForcesTheKernelLevel) {
+    const std::filesystem::path dir = test::freshTestDir("render_isa");
+    const std::string render = test::shellQuote(HAZE_VIEW_EXE) + " render " +
+                               test::shellQuote(std::string(HAZE_SOURCE_DIR) + "/examples/table/scene.gltf") +
+                               " --method reference --spp 1 -W 8 -H 6 -v -o " +
+                               test::shellQuote((dir / "x.exr").string());
+    const test::CommandResult baseline = test::runCommand("HAZE_ISA=baseline " + render, dir);
+    ASSERT_EQ(baseline.exitCode, 0) << baseline.err;
+    EXPECT_NE(baseline.err.find("kernels: baseline\n"), std::string::npos) << baseline.err;
+    const test::CommandResult bogus = test::runCommand("HAZE_ISA=avx9 " + render, dir);
+    EXPECT_EQ(bogus.exitCode, 1);
+    EXPECT_NE(bogus.err.find("HAZE_ISA=avx9: unknown ISA level \"avx9\" (levels: baseline, x86-64-v3, x86-64-v4)"),
+              std::string::npos)
+        << bogus.err;
 }
 
 } // namespace

@@ -10,6 +10,7 @@
 #include <CLI/CLI.hpp>
 
 #include "haze/format/error.h"
+#include "haze/format/isa.h"
 #include "haze/format/parallel.h"
 #include "haze/view/image.h"
 #include "haze/view/render.h"
@@ -109,11 +110,13 @@ int runRender(int argc, char** argv) {
         };
         if (options.verbose) {
             const Medium m = resolveMedium(scene, options.settings);
-            std::fprintf(stderr, "render: %s, method %s, %dx%d, sigma_t %g, sigma_s %g, g %g, threads: %d\n",
+            std::fprintf(stderr,
+                         "render: %s, method %s, %dx%d, sigma_t %g, sigma_s %g, g %g, threads: %d, kernels: %s\n",
                          options.scenePath.c_str(),
                          options.settings.method == RenderMethod::Fields ? "fields" : "reference",
                          options.settings.width, options.settings.height, m.sigmaT, m.sigmaS, m.g,
-                         resolveThreadCount(options.settings.threads));
+                         resolveThreadCount(options.settings.threads),
+                         std::string(toString(activeIsaLevel())).c_str());
         }
         const auto start = std::chrono::steady_clock::now();
         const Image image = render(scene, options.fieldsDir, options.settings, callbacks);
