@@ -4,7 +4,7 @@ file(GLOB HAZE_FORMAT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/
 add_library(haze_format STATIC ${HAZE_FORMAT_SOURCES})
 add_library(haze::format ALIAS haze_format)
 target_include_directories(haze_format PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(haze_format PRIVATE OpenVDB::openvdb OpenSSL::Crypto PkgConfig::SLEEF TBB::tbb Threads::Threads)
+target_link_libraries(haze_format PRIVATE OpenVDB::openvdb OpenSSL::Crypto PkgConfig::SLEEF TBB::tbb nlohmann_json::nlohmann_json Threads::Threads)
 haze_target_defaults(haze_format)
 
 # The batched evaluation's kernels (src/kernels/lane_kernels.cpp), compiled

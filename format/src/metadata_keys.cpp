@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "haze/format/error.h"
+#include "haze/format/proxy.h"
 #include "haze/format/scalar_srf.h"
 #include "haze/format/sh.h"
 #include "haze/format/version.h"
@@ -91,6 +92,14 @@ void readSrfColour(const MetadataValue& v, ReadContext& c) {
     c.field.metadata.srfColour = colour; // the rest is checked by validate()
 }
 
+void readLightProxy(const MetadataValue& v, ReadContext& c) {
+    c.field.metadata.lightProxy = decodeLightProxy(as<std::string>(v), c.path + ": metadata haze:light_proxy");
+}
+
+void readOccluderProxy(const MetadataValue& v, ReadContext& c) {
+    c.field.metadata.occluderProxy = decodeOccluderProxy(as<std::string>(v), c.path + ": metadata haze:occluder_proxy");
+}
+
 void readStorage(const MetadataValue& v, ReadContext& c) {
     const std::string& storage = as<std::string>(v);
     if (storage != "float32" && storage != "float16")
@@ -148,7 +157,26 @@ void checkSrfColour(const Field& f, std::vector<ValidationIssue>& issues) {
     // Whether the coefficients follow the colour is checked with them (validate()).
 }
 
+void checkLightProxyKey(const Field& f, std::vector<ValidationIssue>& issues) {
+    if (!f.metadata.lightProxy) return;
+    if (f.kind != FieldKind::SourceRadiance) return issue(issues, "haze:light_proxy", "applies to SRFs only");
+    if (const std::string problem = checkLightProxy(*f.metadata.lightProxy); !problem.empty())
+        issue(issues, "haze:light_proxy", problem);
+}
+
+void checkOccluderProxyKey(const Field& f, std::vector<ValidationIssue>& issues) {
+    if (!f.metadata.occluderProxy) return;
+    if (f.kind != FieldKind::ObjectOcclusion) return issue(issues, "haze:occluder_proxy", "applies to OOFs only");
+    if (const std::string problem = checkOccluderProxy(*f.metadata.occluderProxy); !problem.empty())
+        issue(issues, "haze:occluder_proxy", problem);
+}
+
 // ---- Writes -------------------------------------------------------------------
+
+// x.1 holds proxies; a field without them stays x.0 (SPEC §8: the oldest version that holds it).
+int writtenMinor(const Field& f) {
+    return f.metadata.lightProxy || f.metadata.occluderProxy ? kFieldFormatMinorProxies : kFieldFormatMinorInitial;
+}
 
 template <class T> std::optional<MetadataValue> value(T v) { return MetadataValue(std::move(v)); }
 
@@ -178,7 +206,7 @@ const std::vector<MetadataKey> kKeys = {
      [](V v, R c) { c.header.major = as<std::int32_t>(v); },
      [](F, W w) { return value(std::int32_t(w.scalarSrf ? kFieldFormatMajorScalarSrf : kFieldFormatMajorInitial)); }},
     {"haze:format_version_minor", T::Int32, P::Required, {}, nullptr, 1, readMinor,
-     [](F, W w) { return value(std::int32_t(w.scalarSrf ? kFieldFormatMinor : kFieldFormatMinorInitial)); }},
+     [](F f, W) { return value(std::int32_t(writtenMinor(f))); }},
     {"haze:kind", T::String, P::Required, {}, nullptr, 1,
      [](V v, R c) { c.field.kind = parseFieldKind(as<std::string>(v), c.path + ": metadata haze:kind"); },
      [](F f, W) { return value(std::string(toString(f.kind))); }},
@@ -281,6 +309,17 @@ const std::vector<MetadataKey> kKeys = {
          return value(Vec3(c[0], c[1], c[2]));
      },
      checkSrfColour},
+    {"haze:light_proxy", T::String, P::Optional, std::nullopt, nullptr, 1, readLightProxy,
+     [](F f, W) {
+         return f.metadata.lightProxy ? value(encodeLightProxy(*f.metadata.lightProxy)) : std::optional<MetadataValue>();
+     },
+     checkLightProxyKey},
+    {"haze:occluder_proxy", T::String, P::Optional, std::nullopt, nullptr, 1, readOccluderProxy,
+     [](F f, W) {
+         return f.metadata.occluderProxy ? value(encodeOccluderProxy(*f.metadata.occluderProxy))
+                                         : std::optional<MetadataValue>();
+     },
+     checkOccluderProxyKey},
     {"haze:storage", T::String, P::Required, {}, nullptr, 1, readStorage,
      [](F, W w) { return value(std::string(w.half ? "float16" : "float32")); }},
     {"haze:compression", T::String, P::Optional, MetadataValue(std::string()), nullptr, 1,

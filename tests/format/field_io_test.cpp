@@ -21,6 +21,7 @@
 #include "haze/format/error.h"
 #include "haze/format/field_io.h"
 #include "haze/format/hash.h"
+#include "haze/format/proxy.h"
 #include "haze/format/quantize.h"
 #include "haze/format/version.h"
 
@@ -690,6 +691,87 @@ TEST(FieldIoGolden, V2ScalarSrfStillLoads) {
     EXPECT_EQ(info.versionMinor, 0);
     EXPECT_EQ(info.compression, "zip");
     for (const GridInfo& g : info.grids) EXPECT_TRUE(g.savedAsHalf);
+}
+
+// ---- Golden v1.1 / v2.1 files: proxies (SPEC §6.9) ----------------------------
+
+// The proxies of the v1.1 / v2.1 golden files (values exact in binary).
+LightProxy goldenLightProxy() {
+    LightProxy p;
+    p.shape = LightProxy::Shape::Polygons;
+    p.polygons = {{{-0.5, 0, -0.25}, {-0.5, 0, 0.25}, {0.5, 0, 0.25}, {0.5, 0, -0.25}}};
+    p.fitError = 0.0078125;
+    return p;
+}
+
+OccluderProxy goldenOccluderProxy() {
+    OccluderProxy p;
+    p.method = OccluderProxy::Method::Decomposition;
+    p.boxes.push_back({{0, 0.75, 0}, {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}}, {0.5, 0.125, 0.25}});
+    p.spheres.push_back({{0, 0.25, 0}, 0.125});
+    p.fitError = 0.0625;
+    return p;
+}
+
+TEST(FieldIoGolden, DISABLED_WriteGoldenProxyFiles) {
+    // Run by hand only, then copy into tests/data/golden/v1.1 and v2.1 for a NEW version.
+    const fs::path dir = fs::path(HAZE_BINARY_DIR) / "golden-new-proxies";
+    fs::create_directories(dir);
+    Field oof = goldenField(FieldKind::ObjectOcclusion);
+    oof.metadata.occluderProxy = goldenOccluderProxy();
+    writeField(oof, (dir / "golden-v1.1.oof.vdb").string(), {StoragePrecision::Float32, Compression::Blosc});
+    Field srf = goldenField(FieldKind::SourceRadiance);
+    srf.metadata.lightProxy = goldenLightProxy();
+    writeField(srf, (dir / "golden-v1.1.srf.vdb").string(), {StoragePrecision::Float16, Compression::Zip});
+    Field scalar = goldenField(FieldKind::SourceRadiance);
+    const std::array<float, 3> colour = {0.5f, 1.f, 0.25f};
+    for (std::size_t s = 0; s < scalar.layout.sampleCount(); ++s)
+        for (int c = 0; c < 3; ++c)
+            for (int n = 0; n < 4; ++n)
+                scalar.coefficients[(s * 3 + std::size_t(c)) * 4 + std::size_t(n)] =
+                    colour[std::size_t(c)] * scalar.coefficients[(s * 3 + 1) * 4 + std::size_t(n)];
+    scalar.metadata.srfColour = colour;
+    scalar.metadata.lightProxy = goldenLightProxy();
+    writeField(scalar, (dir / "golden-v2.1.srf.vdb").string(), {StoragePrecision::Float16, Compression::Zip});
+}
+
+TEST(FieldIoGolden, ProxyFilesStillLoad) {
+    const fs::path golden = fs::path(HAZE_TEST_DATA_DIR) / "golden";
+    struct Case {
+        const char* path;
+        FieldKind kind;
+        int major, minor;
+    };
+    for (const Case& c : {Case{"v1.1/golden.oof.vdb", FieldKind::ObjectOcclusion, 1, 1},
+                          Case{"v1.1/golden.srf.vdb", FieldKind::SourceRadiance, 1, 1},
+                          Case{"v2.1/golden.srf.vdb", FieldKind::SourceRadiance, 2, 1}}) {
+        const std::string path = (golden / c.path).string();
+        const Field f = readField(path);
+        expectSameMetadata(goldenField(c.kind), f);
+        const FieldFileInfo info = readFieldInfo(path);
+        EXPECT_EQ(info.versionMajor, c.major) << path;
+        EXPECT_EQ(info.versionMinor, c.minor) << path;
+        if (c.kind == FieldKind::ObjectOcclusion) {
+            ASSERT_TRUE(f.metadata.occluderProxy) << path;
+            EXPECT_EQ(encodeOccluderProxy(*f.metadata.occluderProxy), encodeOccluderProxy(goldenOccluderProxy()));
+            EXPECT_FALSE(f.metadata.lightProxy);
+        } else {
+            ASSERT_TRUE(f.metadata.lightProxy) << path;
+            EXPECT_EQ(encodeLightProxy(*f.metadata.lightProxy), encodeLightProxy(goldenLightProxy()));
+            EXPECT_EQ(f.metadata.srfColour.has_value(), c.major == 2) << path;
+        }
+        // The coefficients are the v1.0 golden values (channel 1 times the colour for 2.1).
+        const std::array<float, 3> colour = {0.5f, 1.f, 0.25f};
+        for (int i = 0; i < 3; ++i)
+            for (int j = 0; j < 2; ++j)
+                for (int k = 0; k < 4; ++k)
+                    for (int ch = 0; ch < f.channelCount(); ++ch)
+                        for (int n = 0; n < 4; ++n)
+                            EXPECT_EQ(f.sample(i, j, k)[ch * 4 + n],
+                                      c.major == 2 ? colour[std::size_t(ch)] * goldenValue(i, j, k, 1, n)
+                                                   : goldenValue(i, j, k, ch, n))
+                                << path;
+    }
 }
 
 } // namespace

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "haze/format/math.h"
+#include "haze/format/proxy.h"
 
 namespace haze {
 
@@ -97,6 +98,12 @@ struct FieldMetadata {
     /// colour components are finite, ≥ 0, the largest exactly 1. The writer
     /// then stores s once instead of three channels. validate() checks it.
     std::optional<std::array<float, 3>> srfColour;
+    /// The light's shape (`haze:light_proxy`, SRFs, format 1.1 / 2.1, SPEC
+    /// §6.9), or why it has none; absent: not recorded (a 1.0 / 2.0 file).
+    std::optional<LightProxy> lightProxy;
+    /// The occluder's convex pieces (`haze:occluder_proxy`, OOFs, 1.1, SPEC
+    /// §6.9), or why it has none; absent: not recorded.
+    std::optional<OccluderProxy> occluderProxy;
     std::map<std::string, MetadataValue> extra; ///< unknown keys, kept verbatim
 };
 

@@ -18,7 +18,7 @@ constexpr int kFieldFormatMajor = 2;
 /// Minor version of kFieldFormatMajor written by this build; a reader reads
 /// every minor ≤ this and any newer minor of a known major (unknown keys are
 /// kept, not interpreted).
-constexpr int kFieldFormatMinor = 0;
+constexpr int kFieldFormatMinor = 1;
 /// v1.0: the first layout (format/SPEC.md), SRFs as RGB grids. Writers still
 /// write 1.0 for every field 1.0 can hold (OOFs, SRFs of several colours), so
 /// 1.x readers keep reading them.
@@ -27,6 +27,9 @@ constexpr int kFieldFormatMinorInitial = 0;
 /// v2.0: an SRF of one colour stored as one scalar grid per coefficient and
 /// `haze:srf_colour` (SPEC §6.8); a 1.x reader cannot read it.
 constexpr int kFieldFormatMajorScalarSrf = 2;
+/// x.1 (1.1 and 2.1): light and occluder proxies, `haze:light_proxy` and
+/// `haze:occluder_proxy` (SPEC §6.9); files without them stay x.0.
+constexpr int kFieldFormatMinorProxies = 1;
 
 /// Schema version written into every JSON document a haze tool prints.
 constexpr int kJsonSchemaVersion = 1;
