@@ -353,9 +353,9 @@ HgEdgeTable::HgEdgeTable(double g) : mG(g), mSingularity(g == 0 ? 1e300 : std::l
     mCAxis = makeAxis(sigma / 4, 1.0, kEdgeCBits, mCNodes);
     mTAxis = makeAxis(sigma / 2, kPi, kEdgeTBits, mTNodes);
     const std::size_t nc = mCNodes.size(), nt = mTNodes.size();
-    mValues.assign(nc * nt, 0.0f);
+    mNodes.assign(2 * nc * nt, 0.0f);
     mAtPi.assign(nc, 0.0f);
-    mFar.assign(nc * nt, 0.0f);
+    mFarAtZero.assign(nc, 0.0f);
     for (std::size_t i = 0; i < nc; ++i) {
         const double z = mCNodes[i]; // the last node lies beyond 1 (δ > π/2): J continues smoothly
         const double s = (1 - z * z) / (1 + z * z);     // cos δ
@@ -366,8 +366,9 @@ HgEdgeTable::HgEdgeTable(double g) : mG(g), mSingularity(g == 0 ? 1e300 : std::l
         };
         auto near = [&](double tau) { return edgeKernelOmm(ag, omm(tau)); };
         auto far = [&](double tau) { return farKernelOmm(ag, omm(tau)); };
-        float* row = mValues.data() + i * nt;
-        float* farRow = mFar.data() + i * nt;
+        float* nodes = mNodes.data() + 2 * i * nt;
+        auto row = [&](std::size_t j) -> float& { return nodes[2 * j]; };
+        auto farRow = [&](std::size_t j) -> float& { return nodes[2 * j + 1]; };
         double sum = 0;
         std::size_t piCell = nt - 2;
         for (std::size_t j = 0; j + 1 < nt; ++j) {
@@ -379,18 +380,19 @@ HgEdgeTable::HgEdgeTable(double g) : mG(g), mSingularity(g == 0 ? 1e300 : std::l
             }
             if (ag > 0)
                 sum += gaussLegendre(kGl4X, kGl4W, near, a, b);
-            row[j + 1] = float(sum);
+            row(j + 1) = float(sum);
         }
         // W(t) = ∫_π^t w_F, accumulated outward from π so that rows near the
         // singular corner (z, t) = (0, 0) lose no digits where they are used.
         const double aPi = mTNodes[piCell], bPi = mTNodes[piCell + 1];
         double w = -gaussLegendre(kGl4X, kGl4W, far, aPi, kPi);
-        farRow[piCell] = float(w);
-        farRow[piCell + 1] = float(gaussLegendre(kGl4X, kGl4W, far, kPi, bPi));
+        farRow(piCell) = float(w);
+        farRow(piCell + 1) = float(gaussLegendre(kGl4X, kGl4W, far, kPi, bPi));
         for (std::size_t j = piCell; j-- > 0;) {
             w -= gaussLegendre(kGl4X, kGl4W, far, mTNodes[j], mTNodes[j + 1]);
-            farRow[j] = float(std::max(w, -1e30));
+            farRow(j) = float(std::max(w, -1e30));
         }
+        mFarAtZero[i] = farRow(0);
     }
 }
 
@@ -420,11 +422,13 @@ void HgEdgeTable::cell(float c, float t, int& ic, int& it) const {
 }
 
 namespace {
-inline float bilinear(const std::vector<float>& values, std::size_t nt, int ic, float fc, int it, float ft) {
-    const float* r0 = values.data() + std::size_t(ic) * nt + std::size_t(it);
-    const float* r1 = r0 + nt;
-    const float a = r0[0] + ft * (r0[1] - r0[0]);
-    const float b = r1[0] + ft * (r1[1] - r1[0]);
+// Bilinear interpolation of nodes `step` floats apart (the edge table's J and
+// W are interleaved: step 2, the second at +1; the cap table's: step 1).
+inline float bilinear(const float* values, std::size_t nt, std::size_t step, int ic, float fc, int it, float ft) {
+    const float* r0 = values + (std::size_t(ic) * nt + std::size_t(it)) * step;
+    const float* r1 = r0 + nt * step;
+    const float a = r0[0] + ft * (r0[step] - r0[0]);
+    const float b = r1[0] + ft * (r1[step] - r1[0]);
     return a + fc * (b - a);
 }
 } // namespace
@@ -434,7 +438,7 @@ float HgEdgeTable::primitive(float c, float t) const {
     float fc, ft;
     locate(mCAxis, rowCoordinate(c), ic, fc);
     locate(mTAxis, t, it, ft);
-    return bilinear(mValues, mTNodes.size(), ic, fc, it, ft);
+    return bilinear(mNodes.data(), mTNodes.size(), 2, ic, fc, it, ft);
 }
 
 float HgEdgeTable::primitiveFar(float c, float t) const {
@@ -442,7 +446,24 @@ float HgEdgeTable::primitiveFar(float c, float t) const {
     float fc, ft;
     locate(mCAxis, rowCoordinate(c), ic, fc);
     locate(mTAxis, t, it, ft);
-    return bilinear(mFar, mTNodes.size(), ic, fc, it, ft);
+    return bilinear(mNodes.data() + 1, mTNodes.size(), 2, ic, fc, it, ft);
+}
+
+void HgEdgeTable::primitives(float c, float t, float& near, float& far) const {
+    int ic, it;
+    float fc, ft;
+    locate(mCAxis, rowCoordinate(c), ic, fc);
+    locate(mTAxis, t, it, ft);
+    near = bilinear(mNodes.data(), mTNodes.size(), 2, ic, fc, it, ft);
+    far = bilinear(mNodes.data() + 1, mTNodes.size(), 2, ic, fc, it, ft);
+}
+
+float HgEdgeTable::primitiveFarAtZero(float c) const {
+    int ic;
+    float fc;
+    locate(mCAxis, rowCoordinate(c), ic, fc);
+    const float a = mFarAtZero[std::size_t(ic)];
+    return a + fc * (mFarAtZero[std::size_t(ic) + 1] - a);
 }
 
 float HgEdgeTable::primitiveAtPi(float c) const {
@@ -676,18 +697,20 @@ Scalar<V> edgeTerm(const V& qa, const V& m, Scalar<V> dab, const V& v, const Arc
 }
 
 template <class T> T smoothstep(T e0, T e1, T x) {
-    const T t = std::clamp((x - e0) / (e1 - e0), T(0), T(1));
+    const T t = std::clamp((x - e0) * (1 / (e1 - e0)), T(0), T(1)); // the reciprocal is a constant of the band
     return t * t * (3 - 2 * t);
 }
 
-// (cos(t/2), sin(t/2)) from (cos t, sin t), |t| ≤ π, without cancellation.
-template <class T> void halfAngle(T cosT, T sinT, T& ch, T& sh) {
-    if (cosT >= 0) {
-        ch = std::sqrt((1 + cosT) / 2);
-        sh = sinT / (2 * ch);
+// A positive multiple of (cos(t/2), sin(t/2)) from (x, y) = r(cos t, sin t),
+// r = |(x, y)|, |t| ≤ π, without cancellation: (r + x, y) ∝ (1 + cos t, sin t)
+// where cos t ≥ 0, else ±(y, r − x) ∝ ±(sin t, 1 − cos t) with the sign of sin t.
+template <class T> void halfAngleVector(T x, T y, T r, T& ch, T& sh) {
+    if (x >= 0) {
+        ch = r + x;
+        sh = y;
     } else {
-        sh = std::copysign(std::sqrt((1 - cosT) / 2), sinT);
-        ch = sinT / (2 * sh);
+        ch = std::abs(y);
+        sh = std::copysign(r - x, y);
     }
 }
 
@@ -722,33 +745,40 @@ Scalar<V> tableEdge(const V& qa, const V& m, Scalar<V> dab, Scalar<V> muA, Scala
     const T d0 = T(kNearPeak * table.singularityDistance());
     const T beta = 1 - smoothstep(d0 * d0, 4 * d0 * d0, d2); // weight of the near form
     const float fc = float(c);
+    // Both end points folded into the tables' range [0, π] (t_a ∈ (−π, π],
+    // t_b ∈ (−π, 2π)), so that J and W are read at the same cells: J is odd
+    // and J(2π − t) = 2J(π) − J(t); W is odd about π.
+    const bool beyond = tb > T(kPi);
+    const T fa = std::abs(ta), fb = tb < 0 ? -tb : (beyond ? T(2 * kPi) - tb : tb);
+    float ja, wa, jb, wb;
+    table.primitives(fc, float(fa), ja, wa);
+    table.primitives(fc, float(fb), jb, wb);
     T x = 0;
-    if (beta > 0)
-        x += beta * c * T(table.primitiveExtended(fc, float(tb)) - table.primitiveExtended(fc, float(ta)));
+    if (beta > 0) {
+        const T jA = ta < 0 ? -T(ja) : T(ja);
+        const T jB = tb < 0 ? -T(jb) : (beyond ? 2 * T(table.primitiveAtPi(fc)) - T(jb) : T(jb));
+        x += beta * c * (jB - jA);
+    }
     if (beta < 1) {
-        // ψ(t_b) − ψ(t_a): half-angle vectors of t_a and t_b = t_a + Δ.
-        const T ra = 1 / std::sqrt(xa * xa + ya * ya);
+        // ψ(t_b) − ψ(t_a): half-angle vectors of t_a and t_b = t_a + Δ, left
+        // unnormalised (the arg of their product is scale-free).
         T cha, sha, chd, shd;
-        halfAngle(xa * ra, ya * ra, cha, sha);
-        const T nrm = 1 / std::sqrt(dab * dab + mm);
-        halfAngle(dab * nrm, sinD * nrm, chd, shd);
+        halfAngleVector(xa, ya, std::sqrt(xa * xa + ya * ya), cha, sha);
+        halfAngleVector(dab, sinD, std::sqrt(dab * dab + mm), chd, shd);
         const T chb = cha * chd - sha * shd, shb = sha * chd + cha * shd;
         const T k = 1 + s;
         const T uax = ac * cha, uay = k * sha, ubx = ac * chb, uby = k * shb;
         const T psi = atan2T(uax * uby - uay * ubx, uax * ubx + uay * uby);
-        // W(t_b) − W(t_a), W(t) = ∫_π^t w_F, tabulated on [0, π], odd about π.
+        // W(t_b) − W(t_a), W(t) = ∫_π^t w_F: about the nearest point (t_a < 0 < t_b
+        // ≤ π) W(−t_a) + W(t_b) − 2W(0); else, t_a ≥ 0: ±W(f_b) − W(t_a), minus
+        // beyond π; t_a < t_b ≤ 0: the arc's mirror image, W(−t_a) − W(−t_b).
         T dw;
-        if (containsNearest) {
-            dw = T(table.primitiveFar(fc, float(-ta))) + T(table.primitiveFar(fc, float(tb))) -
-                 2 * T(table.primitiveFar(fc, 0.0f));
-        } else {
-            const T a = ta < 0 ? ta + T(2 * kPi) : ta, b = ta < 0 ? tb + T(2 * kPi) : tb;
-            auto farExt = [&](T t) {
-                return t <= T(kPi) ? T(table.primitiveFar(fc, float(t)))
-                                   : -T(table.primitiveFar(fc, float(2 * kPi - t)));
-            };
-            dw = farExt(b) - farExt(a);
-        }
+        if (containsNearest)
+            dw = T(wa) + T(wb) - 2 * T(table.primitiveFarAtZero(fc));
+        else if (ta >= 0)
+            dw = (beyond ? -T(wb) : T(wb)) - T(wa);
+        else
+            dw = T(wa) - T(wb);
         x += (1 - beta) * ((c >= 0 ? psi : -psi) * T(1 / kTwoPi) - c * dw);
     }
     return x;
@@ -823,49 +853,51 @@ template <class T> LobeRegimeT<T> regimeT(T singularity, T rho, T theta) {
 }
 
 // Radon's 7-point degree-5 rule on a triangle (barycentric nodes, weights
-// summing to 1): Stroud T2:5-1.
+// summing to 1): Stroud T2:5-1. Its nodes are the centre (1/3, 1/3, 1/3) and,
+// for k = 1, 2, the three permutations of (a_k, a_k, b_k), i.e. the points
+// a_k·(A + B + C) + (b_k − a_k)·X for X = C, B, A, each of weight w_k.
 struct RadonRule {
-    std::array<std::array<double, 3>, 7> node{};
-    std::array<double, 7> weight{};
+    double third = 1.0 / 3, centreWeight = 9.0 / 40;
+    std::array<double, 2> a{}, d{}, weight{}; // a_k, b_k − a_k, w_k
     constexpr RadonRule() {
         const double r = 3.872983346207416885; // √15
-        const double a1 = (6 - r) / 21, b1 = (9 + 2 * r) / 21, w1 = (155 - r) / 1200;
-        const double a2 = (6 + r) / 21, b2 = (9 - 2 * r) / 21, w2 = (155 + r) / 1200;
-        node = {{{1.0 / 3, 1.0 / 3, 1.0 / 3},
-                 {a1, a1, b1},
-                 {a1, b1, a1},
-                 {b1, a1, a1},
-                 {a2, a2, b2},
-                 {a2, b2, a2},
-                 {b2, a2, a2}}};
-        weight = {9.0 / 40, w1, w1, w1, w2, w2, w2};
+        a = {(6 - r) / 21, (6 + r) / 21};
+        d = {(9 + 2 * r) / 21 - a[0], (9 - 2 * r) / 21 - a[1]};
+        weight = {(155 - r) / 1200, (155 + r) / 1200};
     }
 };
 constexpr RadonRule kRadon{};
 
 // ∫ p_g(ω·v) dω over the spherical triangle (A, B, C), unit vectors, of solid
-// angle `omega`, by the gnomonic projection onto the plane tangent at the
-// triangle's centre (great arcs map to lines, dω = dA/|u|³) and Radon's rule
-// there, as the ratio estimator Ω·Σ w p/|u|³ / Σ w/|u|³: the triangle's area
-// in the plane cancels (it is ill conditioned in float for slivers), Ω comes
-// exact from the fan, and a constant p is integrated exactly. With
-// Q = (1 + g²)|u| − 2g(u·v), p_g(û·v)/|u|³ = K/(Q|u|)^{3/2}, K = (1 − g²)/(4π);
-// evaluated as a batch of 8 nodes (the eighth with weight 0) that the
-// compiler vectorises.
+// angle `omega`, by the gnomonic projection onto a plane normal to the
+// triangle's centre m = A + B + C (great arcs map to lines, dω ∝ dA/|u|³) and
+// Radon's rule there, as the ratio estimator Ω·Σ w p/|u|³ / Σ w/|u|³: the
+// triangle's area in the plane cancels (it is ill conditioned in float for
+// slivers), Ω comes exact from the fan, and a constant p is integrated exactly.
+// The ratio does not change when u is scaled, so the plane is u·m =
+// (A·m)(B·m)(C·m), which needs no division. With Q = (1 + g²)|u| − 2g(u·v),
+// p_g(û·v)/|u|³ = K/(Q|u|)^{3/2}, K = (1 − g²)/(4π); one division per node gives
+// both terms. Evaluated as a batch of 8 nodes (the eighth with weight 0) that
+// the compiler vectorises.
 template <class V>
 Scalar<V> triangleCubature(const V& A, const V& B, const V& C, Scalar<V> omega, const V& v, Scalar<V> g) {
     using T = Scalar<V>;
     const V m = A + B + C;
-    const V mh = m / std::sqrt(dot(m, m));
-    const V ta = A / dot(A, mh), tb = B / dot(B, mh), tc = C / dot(C, mh); // on the plane u·m̂ = 1
+    const T da = dot(A, m), db = dot(B, m), dc = dot(C, m);
+    const V ta = A * (db * dc), tb = B * (da * dc), tc = C * (da * db); // on the plane u·m = da·db·dc
+    const V sum3 = ta + tb + tc;
+    const std::array<V, 3> corners = {tc, tb, ta};
     alignas(32) T ux[8], uy[8], uz[8], w[8];
-    for (std::size_t k = 0; k < 8; ++k) {
-        const std::size_t j = k < 7 ? k : 0;
-        const T a = T(kRadon.node[j][0]), b = T(kRadon.node[j][1]), c = T(kRadon.node[j][2]);
-        ux[k] = ta.x * a + tb.x * b + tc.x * c;
-        uy[k] = ta.y * a + tb.y * b + tc.y * c;
-        uz[k] = ta.z * a + tb.z * b + tc.z * c;
-        w[k] = k < 7 ? T(kRadon.weight[j]) : T(0);
+    const V centre = sum3 * T(kRadon.third);
+    ux[0] = ux[7] = centre.x, uy[0] = uy[7] = centre.y, uz[0] = uz[7] = centre.z;
+    w[0] = T(kRadon.centreWeight), w[7] = 0;
+    for (std::size_t k = 0; k < 2; ++k) {
+        const V base = sum3 * T(kRadon.a[k]);
+        for (std::size_t i = 0; i < 3; ++i) {
+            const V u = base + corners[i] * T(kRadon.d[k]);
+            const std::size_t n = 1 + 3 * k + i;
+            ux[n] = u.x, uy[n] = u.y, uz[n] = u.z, w[n] = T(kRadon.weight[k]);
+        }
     }
     const T onePlusG2 = 1 + g * g, twoG = 2 * g;
     T sum = 0, jacobian = 0;
@@ -873,8 +905,10 @@ Scalar<V> triangleCubature(const V& A, const V& B, const V& C, Scalar<V> omega, 
         const T l2 = ux[k] * ux[k] + uy[k] * uy[k] + uz[k] * uz[k];
         const T len = std::sqrt(l2);
         const T x = (onePlusG2 * len - twoG * (ux[k] * v.x + uy[k] * v.y + uz[k] * v.z)) * len;
-        sum += w[k] / (x * std::sqrt(x));
-        jacobian += w[k] / (l2 * len);
+        const T p = x * std::sqrt(x), j = l2 * len; // (Q|u|)^{3/2}, |u|³
+        const T inv = w[k] / (p * j);
+        sum += inv * j;
+        jacobian += inv * p;
     }
     return omega * sum / jacobian * (1 - g * g) * T(kInvFourPi);
 }

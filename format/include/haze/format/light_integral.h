@@ -240,7 +240,11 @@ class HgEdgeTable {
     /// The far primitive W(|c|, t) = ∫_π^t w_F(√(1 − c²) cos τ) dτ, t ∈ [0, π]
     /// (w_F the far kernel; large only near (c, t) = (0, 0), the peak).
     float primitiveFar(float c, float t) const;
-    float farValue(int ic, int it) const { return mFar[std::size_t(ic) * mTNodes.size() + std::size_t(it)]; }
+    float farValue(int ic, int it) const { return mNodes[2 * (std::size_t(ic) * mTNodes.size() + std::size_t(it)) + 1]; }
+    /// J and W at once (one cell lookup): primitive(c, t) and primitiveFar(c, t).
+    void primitives(float c, float t, float& near, float& far) const;
+    /// W(|c|, 0), linear in c (= primitiveFar(c, 0)).
+    float primitiveFarAtZero(float c) const;
     /// J_{|g|}(|c|, π), linear in c.
     float primitiveAtPi(float c) const;
     /// J_{|g|}(|c|, t) for any t ∈ [−π, 2π] (oddness and J(t) = 2J(π) − J(2π − t)).
@@ -250,7 +254,7 @@ class HgEdgeTable {
     std::span<const double> cNodes() const { return mCNodes; }
     std::span<const double> tNodes() const { return mTNodes; }
     /// Table value at node (ic, it).
-    float value(int ic, int it) const { return mValues[std::size_t(ic) * mTNodes.size() + std::size_t(it)]; }
+    float value(int ic, int it) const { return mNodes[2 * (std::size_t(ic) * mTNodes.size() + std::size_t(it))]; }
     /// The cell [cNodes[ic], cNodes[ic+1]] × [tNodes[it], tNodes[it+1]] that a
     /// lookup at (c, t) interpolates in.
     void cell(float c, float t, int& ic, int& it) const;
@@ -262,15 +266,24 @@ class HgEdgeTable {
         int count = 0;          // nodes
         float scale = 0;        // 2^-shift
     };
+    /// Raw access for the lane kernels (format/src/kernels/lobe_kernels.h):
+    /// the row (z) and column (t) axes; the nodes, row-major, J and W of a
+    /// node side by side (node (ic, it) at 2·(ic·tNodes().size() + it)); the
+    /// columns J(c_i, π) and W(c_i, 0). Valid for the table's lifetime.
+    const Axis& rowAxis() const { return mCAxis; }
+    const Axis& columnAxis() const { return mTAxis; }
+    const float* nodeData() const { return mNodes.data(); }
+    const float* atPiData() const { return mAtPi.data(); }
+    const float* farAtZeroData() const { return mFarAtZero.data(); }
 
   private:
     double mG;
     double mSingularity;
     Axis mCAxis, mTAxis;
     std::vector<double> mCNodes, mTNodes;
-    std::vector<float> mValues; // row-major [c][t]
-    std::vector<float> mAtPi;   // J(c_i, π)
-    std::vector<float> mFar;    // W, row-major [c][t]
+    std::vector<float> mNodes;     // row-major [c][t][J, W]: a lookup reads both from the same lines
+    std::vector<float> mAtPi;      // J(c_i, π)
+    std::vector<float> mFarAtZero; // W(c_i, 0)
 };
 
 /// The cap table of one g: the cap-averaged phase P̄_{|g|}(α, γ) = I_cap/Ω
@@ -293,6 +306,15 @@ class HgCapTable {
     float value(int ia, int iu) const { return mValues[std::size_t(ia) * mUNodes.size() + std::size_t(iu)]; }
     /// The cell a lookup at (α, γ) interpolates in (u = γ − α).
     void cell(float alpha, float gamma, int& ia, int& iu) const;
+    /// Raw access for the lane kernels (format/src/kernels/lobe_kernels.h):
+    /// the α axis, the u ≥ 0 axis and the mirrored u < 0 axis (looked up at
+    /// −u), the column of u = 0 and the row-major values (alphaNodes().size()
+    /// rows of uNodes().size()). Valid for the table's lifetime.
+    const HgEdgeTable::Axis& alphaAxis() const { return mAAxis; }
+    const HgEdgeTable::Axis& uPositiveAxis() const { return mUPos; }
+    const HgEdgeTable::Axis& uNegativeAxis() const { return mUNeg; }
+    int uZeroColumn() const { return mUZero; }
+    const float* valueData() const { return mValues.data(); }
 
   private:
     double mG;
