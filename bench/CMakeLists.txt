@@ -4,7 +4,8 @@
 # Both use the libraries' internal headers (projection.h, render_internal.h)
 # on purpose: they time the pieces, not only the public API.
 add_executable(haze_bench ${CMAKE_CURRENT_SOURCE_DIR}/micro_benchmarks.cpp ${CMAKE_CURRENT_SOURCE_DIR}/src/bench_scenes.cpp)
-target_include_directories(haze_bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_SOURCE_DIR}/baker/src/bake ${CMAKE_SOURCE_DIR}/viewer/src)
+target_include_directories(haze_bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CMAKE_SOURCE_DIR}/baker/src/bake ${CMAKE_SOURCE_DIR}/viewer/src
+  ${CMAKE_SOURCE_DIR}/format/src)
 target_link_libraries(haze_bench PRIVATE haze_bake haze_view benchmark::benchmark Threads::Threads)
 haze_target_defaults(haze_bench)
 

@@ -20,6 +20,7 @@
 #include "haze/format/sh.h"
 #include "haze/format/sh_plan.h"
 #include "haze/view/render.h"
+#include "kernels/lobe_kernels.h"
 #include "projection.h"
 #include "bench_scenes.h"
 
@@ -337,6 +338,83 @@ void LobeSphere(benchmark::State& state) {
     state.SetLabel(lobeRegimeLabel(regime));
 }
 BENCHMARK(LobeSphere)->Arg(0)->Arg(3);
+
+// The lane forms (format/src/kernels/lobe_kernels.h), 16 points per call, at
+// each ISA level the CPU runs: the same quad, table and cases as above, in
+// batches of 16 consecutive cases (so that a mixed batch mixes regimes).
+// Arguments: the ISA level, then the regime as above.
+struct LobeLaneCases {
+    std::vector<float> x, y, z, vx, vy, vz, integral, solidAngle;
+    explicit LobeLaneCases(const LobeCases& c) {
+        for (std::size_t i = 0; i < c.x.size(); ++i) {
+            x.push_back(c.x[i].x), y.push_back(c.x[i].y), z.push_back(c.x[i].z);
+            vx.push_back(c.v[i].x), vy.push_back(c.v[i].y), vz.push_back(c.v[i].z);
+        }
+        integral.assign(c.x.size(), 0.f);
+        solidAngle.assign(c.x.size(), 0.f);
+    }
+};
+
+bool forceLevel(benchmark::State& state, IsaLevel level) {
+    const std::vector<IsaLevel> supported = supportedIsaLevels();
+    if (std::find(supported.begin(), supported.end(), level) == supported.end()) {
+        state.SkipWithError("this CPU cannot run the level");
+        return false;
+    }
+    setIsaLevel(level);
+    return true;
+}
+
+template <class Run> void lobeLanesLoop(benchmark::State& state, LobeLaneCases& c, const Run& run) {
+    std::size_t i = 0;
+    for (auto _ : state) {
+        const std::size_t at = (i & 63) * 16;
+        run(at);
+        ++i;
+        benchmark::DoNotOptimize(c.integral.data());
+        benchmark::ClobberMemory();
+    }
+    state.SetItemsProcessed(state.iterations() * 16);
+    // CPU time per point (shown as e.g. "20n": 20 ns).
+    state.counters["per_point"] =
+        benchmark::Counter(double(state.iterations()) * 16, benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+
+void LobePolygonQuadLanes(benchmark::State& state) {
+    const IsaLevel level = IsaLevel(state.range(0));
+    const int regime = int(state.range(1));
+    const IsaLevel saved = activeIsaLevel();
+    if (!forceLevel(state, level)) return;
+    LobeLaneCases c(lobeCases(regime, 5));
+    const detail::LobeLanePolygon light = detail::lobeLanePolygon(benchQuad());
+    const detail::LobeLaneTable table = detail::lobeLaneTable(lobe::HgEdgeTable::get(0.9));
+    const detail::LobeKernels& k = detail::lobeKernels();
+    lobeLanesLoop(state, c, [&](std::size_t at) {
+        k.polygonLobeLanes(light, table, &c.x[at], &c.y[at], &c.z[at], &c.vx[at], &c.vy[at], &c.vz[at],
+                           &c.integral[at], &c.solidAngle[at]);
+    });
+    state.SetLabel(std::string(toString(level)) + ": " + lobeRegimeLabel(regime));
+    setIsaLevel(saved);
+}
+BENCHMARK(LobePolygonQuadLanes)->ArgsProduct({{int(IsaLevel::Baseline), int(IsaLevel::X86_64_V3), int(IsaLevel::X86_64_V4)}, {0, 1, 2, 3}});
+
+void LobeSphereLanes(benchmark::State& state) {
+    const IsaLevel level = IsaLevel(state.range(0));
+    const int regime = int(state.range(1));
+    const IsaLevel saved = activeIsaLevel();
+    if (!forceLevel(state, level)) return;
+    LobeLaneCases c(lobeCases(regime, 6));
+    const detail::LobeLaneSphere light = detail::lobeLaneSphere(lobe::Vec3f(0, 0, 2), 0.5f);
+    const detail::LobeLaneCapTable table = detail::lobeLaneCapTable(lobe::HgCapTable::get(0.9));
+    const detail::LobeKernels& k = detail::lobeKernels();
+    lobeLanesLoop(state, c, [&](std::size_t at) {
+        k.sphereLobeLanes(light, table, &c.x[at], &c.y[at], &c.z[at], &c.vx[at], &c.vy[at], &c.vz[at],
+                          &c.integral[at], &c.solidAngle[at]);
+    });
+    state.SetLabel(std::string(toString(level)) + ": " + lobeRegimeLabel(regime));
+    setIsaLevel(saved);
+}
+BENCHMARK(LobeSphereLanes)->ArgsProduct({{int(IsaLevel::Baseline), int(IsaLevel::X86_64_V3), int(IsaLevel::X86_64_V4)}, {0, 3}});
 
 void LambertQuad(benchmark::State& state) {
     const LobeCases c = lobeCases(0, 7);

@@ -17,7 +17,8 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
 endif()
 foreach(level IN LISTS HAZE_ISA_LEVELS)
   set(kernels haze_format_kernels_${level})
-  add_library(${kernels} OBJECT ${CMAKE_CURRENT_SOURCE_DIR}/src/kernels/lane_kernels.cpp)
+  add_library(${kernels} OBJECT ${CMAKE_CURRENT_SOURCE_DIR}/src/kernels/lane_kernels.cpp
+                                ${CMAKE_CURRENT_SOURCE_DIR}/src/kernels/lobe_kernels.cpp)
   target_include_directories(${kernels} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include ${CMAKE_CURRENT_SOURCE_DIR}/src)
   target_link_libraries(${kernels} PRIVATE PkgConfig::SLEEF)
   haze_target_defaults(${kernels})
@@ -37,5 +38,13 @@ foreach(level IN LISTS HAZE_ISA_LEVELS)
   target_compile_options(${kernels} PRIVATE -fno-trapping-math -fno-math-errno)
   target_sources(haze_format PRIVATE $<TARGET_OBJECTS:${kernels}>)
 endforeach()
+# The lobe lane kernels repeat the scalar float lobe of light_integral.cpp
+# operation by operation, for the same bits on every level: no contraction
+# into FMA (the scalar form is compiled for the baseline, which has none).
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/kernels/lobe_kernels.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
+# Their per-light preparation, compiled once.
+target_sources(haze_format PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src/kernels/lobe_lanes.cpp)
 # The lobe kernels' cubature loops vectorise only when sqrt need not set errno.
-set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/light_integral.cpp PROPERTIES COMPILE_OPTIONS "-fno-math-errno")
+# No contraction there either, whatever -march the build adds: the lane kernels
+# (above) repeat its float operations bit for bit.
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/src/light_integral.cpp PROPERTIES COMPILE_OPTIONS "-fno-math-errno;-ffp-contract=off")

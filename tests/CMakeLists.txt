@@ -35,6 +35,8 @@ if(TARGET haze_format_tests)
   # The one OpenVDB rewrite helper of the format tests (compiled once).
   target_sources(haze_format_tests PRIVATE format/vdb_rewrite.cpp)
   target_link_libraries(haze_format_tests PRIVATE OpenVDB::openvdb)
+  # lobe_lanes_test.cpp calls the internal per-ISA lobe kernels (format/src/kernels/).
+  target_include_directories(haze_format_tests PRIVATE ${CMAKE_SOURCE_DIR}/format/src)
 endif()
 
 # Tool paths for end-to-end tests.

@@ -11,6 +11,7 @@
 
 #include "haze/format/error.h"
 #include "kernels/lane_kernels.h"
+#include "kernels/lobe_kernels.h"
 
 namespace haze {
 namespace {
@@ -149,5 +150,17 @@ void setIsaLevel(IsaLevel level) {
 }
 
 const detail::LaneKernels& detail::laneKernels() { return active(); }
+
+const detail::LobeKernels& detail::lobeKernels() {
+    switch (active().level) {
+#if defined(HAZE_HAVE_ISA_X86_64_V4)
+    case IsaLevel::X86_64_V4: return detail::isa_x86_64_v4::kLobeKernels;
+#endif
+#if defined(HAZE_HAVE_ISA_X86_64_V3)
+    case IsaLevel::X86_64_V3: return detail::isa_x86_64_v3::kLobeKernels;
+#endif
+    default: return detail::isa_baseline::kLobeKernels;
+    }
+}
 
 } // namespace haze
