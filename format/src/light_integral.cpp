@@ -424,7 +424,8 @@ void HgEdgeTable::cell(float c, float t, int& ic, int& it) const {
 namespace {
 // Bilinear interpolation of nodes `step` floats apart (the edge table's J and
 // W are interleaved: step 2, the second at +1; the cap table's: step 1).
-inline float bilinear(const float* values, std::size_t nt, std::size_t step, int ic, float fc, int it, float ft) {
+inline float bilinear(const float* values, std::size_t nt, std::size_t step, int ic, float fc, int it,
+                      float ft) {
     const float* r0 = values + (std::size_t(ic) * nt + std::size_t(it)) * step;
     const float* r1 = r0 + nt * step;
     const float a = r0[0] + ft * (r0[step] - r0[0]);
@@ -697,7 +698,8 @@ Scalar<V> edgeTerm(const V& qa, const V& m, Scalar<V> dab, const V& v, const Arc
 }
 
 template <class T> T smoothstep(T e0, T e1, T x) {
-    const T t = std::clamp((x - e0) * (1 / (e1 - e0)), T(0), T(1)); // the reciprocal is a constant of the band
+    const T t =
+        std::clamp((x - e0) * (1 / (e1 - e0)), T(0), T(1)); // the reciprocal is a constant of the band
     return t * t * (3 - 2 * t);
 }
 

@@ -63,7 +63,9 @@ template <class F> void onEveryLevel(const F& f) {
     }
 }
 
-std::uint32_t bitsOf(float f) { return std::bit_cast<std::uint32_t>(f); }
+std::uint32_t bitsOf(float f) {
+    return std::bit_cast<std::uint32_t>(f);
+}
 
 struct Point {
     Vec3f x, v;
@@ -102,7 +104,8 @@ LightPolygon randomLight(std::mt19937& rng, int n, double size, bool twoSided) {
     std::uniform_real_distribution<double> u(0, 1);
     for (;;) {
         std::vector<double> angles;
-        for (int i = 0; i < n; ++i) angles.push_back(u(rng) * 2 * kPi);
+        for (int i = 0; i < n; ++i)
+            angles.push_back(u(rng) * 2 * kPi);
         std::sort(angles.begin(), angles.end());
         const Vec3 normal = randomUnit(rng);
         const Vec3 e1 = normalize(cross(normal, std::abs(normal.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0)));
@@ -110,7 +113,8 @@ LightPolygon randomLight(std::mt19937& rng, int n, double size, bool twoSided) {
         const Vec3 centre = randomUnit(rng) * (0.5 * size * u(rng));
         const double ax = size * (0.3 + u(rng)), ay = size * (0.3 + u(rng));
         std::vector<Vec3> v;
-        for (double a : angles) v.push_back(centre + e1 * (ax * std::cos(a)) + e2 * (ay * std::sin(a)));
+        for (double a : angles)
+            v.push_back(centre + e1 * (ax * std::cos(a)) + e2 * (ay * std::sin(a)));
         try {
             return makeLightPolygon(v, twoSided, "random light");
         } catch (const Error&) { // nearly repeated angles: draw again
@@ -128,16 +132,21 @@ Point randomPoint(std::mt19937& rng, const Vec3& centre, const Vec3& normal, dou
     std::uniform_real_distribution<double> u(0, 1);
     Vec3 dir = randomUnit(rng);
     const double side = dot(dir, normal);
-    if (place == Place::Front && side < 0) dir = dir - normal * (2 * side);
-    if (place == Place::Behind && side > 0) dir = dir - normal * (2 * side);
-    if (place == Place::Grazing) dir = normalize(dir - normal * side + normal * (0.02 * (u(rng) - 0.5)));
+    if (place == Place::Front && side < 0)
+        dir = dir - normal * (2 * side);
+    if (place == Place::Behind && side > 0)
+        dir = dir - normal * (2 * side);
+    if (place == Place::Grazing)
+        dir = normalize(dir - normal * side + normal * (0.02 * (u(rng) - 0.5)));
     const double dist = minDist * std::pow(maxDist / minDist, u(rng));
     const Vec3 x = centre + dir * dist;
     const Vec3 toLight = normalize(centre - x);
     Vec3 v = randomUnit(rng);
     const double spread = std::min(1.0, size / dist) * u(rng);
-    if (look == Look::Toward) v = normalize(toLight + randomUnit(rng) * spread);
-    if (look == Look::Away) v = normalize(-toLight + randomUnit(rng) * spread);
+    if (look == Look::Toward)
+        v = normalize(toLight + randomUnit(rng) * spread);
+    if (look == Look::Away)
+        v = normalize(-toLight + randomUnit(rng) * spread);
     return {Vec3f(x), Vec3f(v)};
 }
 
@@ -164,7 +173,8 @@ void countEdges(const LightPolygon& light, const Vec3& x, const Vec3& v, double 
         const double ta = std::atan2(dot(peak, cross(a, m)) / len, dot(a, peak));
         const double tb = ta + std::atan2(len, dot(a, b));
         const bool inside = ta < 0 && tb > 0;
-        const double muNear = inside ? std::sqrt(std::max(0.0, 1 - cc * cc)) : std::max(dot(a, peak), dot(b, peak));
+        const double muNear =
+            inside ? std::sqrt(std::max(0.0, 1 - cc * cc)) : std::max(dot(a, peak), dot(b, peak));
         const double chord2 = 2 * (1 - muNear);
         c.nearestInside += inside;
         if (chord2 <= d0 * d0)
@@ -200,13 +210,19 @@ void checkPolygonBatch(const detail::LobeKernels& k, const LightPolygon& lightD,
         }
         const LobeParts parts = polygonLobeParts(lightD, toDouble(q.x), toDouble(q.v), table);
         const LobeRegime& w = parts.weights;
-        if (w.guard == 1) ++coverage.guard;
-        else if (w.guard > 0) ++coverage.guardBlend;
-        else if (w.cubature == 1) ++coverage.cubature;
-        else if (w.cubature > 0) ++coverage.tableBlend;
-        else ++coverage.table;
+        if (w.guard == 1)
+            ++coverage.guard;
+        else if (w.guard > 0)
+            ++coverage.guardBlend;
+        else if (w.cubature == 1)
+            ++coverage.cubature;
+        else if (w.cubature > 0)
+            ++coverage.tableBlend;
+        else
+            ++coverage.table;
         regimes[0] |= w.guard > 0, regimes[1] |= w.cubature > 0, regimes[2] |= w.table > 0;
-        if (w.table > 0) countEdges(lightD, toDouble(q.x), toDouble(q.v), table.g(), coverage);
+        if (w.table > 0)
+            countEdges(lightD, toDouble(q.x), toDouble(q.v), table.g(), coverage);
     }
     coverage.mixedBatches += regimes[0] + regimes[1] + regimes[2] >= 2;
 }
@@ -234,6 +250,26 @@ TEST(LobeLanes, PolygonLanesHaveTheScalarFloatBitsOnEveryLevel) {
                                                      Place(int(u(rng) * 4)), Look(int(u(rng) * 3))));
                     checkPolygonBatch(k, lightD, lightF, table, points, c, "mixed batch");
                 }
+                // Sparse batches: 1..8 lanes anywhere in the 16 take the edge form or the
+                // cubature among lanes that need neither (far away or behind), so that
+                // the kernels pack them into groups (padded, not contiguous).
+                for (int few = 1; few <= 8; ++few) {
+                    std::vector<Point> points;
+                    for (int p = 0; p < kLanes; ++p)
+                        points.push_back(randomPoint(rng, centre, normal, size, 300 * size, 3000 * size,
+                                                     Place::Anywhere, Look::Random));
+                    std::vector<int> order(kLanes);
+                    for (int p = 0; p < kLanes; ++p)
+                        order[std::size_t(p)] = p;
+                    std::shuffle(order.begin(), order.end(), rng);
+                    for (int j = 0; j < few; ++j)
+                        points[std::size_t(order[std::size_t(j)])] =
+                            few % 2 ? randomPoint(rng, centre, normal, size, 0.3 * size, 2 * size,
+                                                  Place::Front, Look::Toward)
+                                    : randomPoint(rng, centre, normal, size, 3 * size, 10 * size,
+                                                  Place::Front, Look::Away);
+                    checkPolygonBatch(k, lightD, lightF, table, points, c, "sparse batch");
+                }
                 // Uniform batches (each regime alone, so that the others are skipped):
                 // far (guard), views away at mid range (cubature), views toward near (table).
                 struct Uniform {
@@ -245,16 +281,17 @@ TEST(LobeLanes, PolygonLanesHaveTheScalarFloatBitsOnEveryLevel) {
                                           Uniform{0.3 * size, 2 * size, Look::Toward}}) {
                     std::vector<Point> points;
                     for (int p = 0; p < kLanes; ++p)
-                        points.push_back(randomPoint(rng, centre, normal, size, un.minDist, un.maxDist, Place::Front,
-                                                     un.look));
+                        points.push_back(randomPoint(rng, centre, normal, size, un.minDist, un.maxDist,
+                                                     Place::Front, un.look));
                     checkPolygonBatch(k, lightD, lightF, table, points, c, "uniform batch");
                 }
             }
         }
-        std::printf("  lanes: %d behind, %d guard, %d guard/cubature, %d cubature, %d cubature/table, %d table; "
-                    "edges: %d near, %d near/far, %d far, %d about their nearest point; %d mixed batches\n",
-                    c.behind, c.guard, c.guardBlend, c.cubature, c.tableBlend, c.table, c.nearEdges, c.blendEdges,
-                    c.farEdges, c.nearestInside, c.mixedBatches);
+        std::printf(
+            "  lanes: %d behind, %d guard, %d guard/cubature, %d cubature, %d cubature/table, %d table; "
+            "edges: %d near, %d near/far, %d far, %d about their nearest point; %d mixed batches\n",
+            c.behind, c.guard, c.guardBlend, c.cubature, c.tableBlend, c.table, c.nearEdges, c.blendEdges,
+            c.farEdges, c.nearestInside, c.mixedBatches);
         // Every path was taken, many times.
         EXPECT_GT(c.behind, 500);
         EXPECT_GT(c.guard, 500);
@@ -277,9 +314,10 @@ TEST(LobeLanes, OneAndTwoSidedFromBehind) {
         for (bool twoSided : {false, true}) {
             const LightPolygonF light = toFloat(makeLightPolygon(quad, twoSided, "quad"));
             std::vector<Point> points;
-            for (int p = 0; p < kLanes; ++p) // even lanes in front, odd lanes behind, all looking at the light
-                points.push_back({Vec3f(0.1f * float(p % 5), 0, p % 2 ? 4.0f : 0.0f),
-                                  Vec3f(0, 0, p % 2 ? -1.0f : 1.0f)});
+            for (int p = 0; p < kLanes;
+                 ++p) // even lanes in front, odd lanes behind, all looking at the light
+                points.push_back(
+                    {Vec3f(0.1f * float(p % 5), 0, p % 2 ? 4.0f : 0.0f), Vec3f(0, 0, p % 2 ? -1.0f : 1.0f)});
             Batch b(points);
             runPolygon(k, detail::lobeLanePolygon(light), detail::lobeLaneTable(table), b);
             for (int p = 0; p < kLanes; ++p) {
@@ -298,8 +336,8 @@ TEST(LobeLanes, OneAndTwoSidedFromBehind) {
 }
 
 // Compares every lane of a sphere batch with the scalar float form.
-void checkSphereBatch(const detail::LobeKernels& k, const Vec3f& centre, float radius, const HgCapTable& table,
-                      const std::vector<Point>& points, int counts[4]) {
+void checkSphereBatch(const detail::LobeKernels& k, const Vec3f& centre, float radius,
+                      const HgCapTable& table, const std::vector<Point>& points, int counts[4]) {
     Batch b(points);
     runSphere(k, detail::lobeLaneSphere(centre, radius), detail::lobeLaneCapTable(table), b);
     for (int p = 0; p < kLanes; ++p) {
@@ -345,15 +383,15 @@ TEST(LobeLanes, SphereLanesHaveTheScalarFloatBitsOnEveryLevel) {
                         // From inside (0.1 R) to 10⁴ R; a uniform batch at one range.
                         const double lo = mixed ? 0.1 * radius : radius * std::pow(10.0, batch % 16 / 4);
                         const double hi = mixed ? 1e4 * radius : 10 * lo;
-                        points.push_back(
-                            randomPoint(rng, centre, randomUnit(rng), radius, lo, hi, Place::Anywhere, Look(int(u(rng) * 3))));
+                        points.push_back(randomPoint(rng, centre, randomUnit(rng), radius, lo, hi,
+                                                     Place::Anywhere, Look(int(u(rng) * 3))));
                     }
                     checkSphereBatch(k, Vec3f(centre), float(radius), table, points, counts);
                 }
             }
         }
-        std::printf("  lanes: %d inside, %d guard, %d guard/table, %d table\n", counts[0], counts[1], counts[2],
-                    counts[3]);
+        std::printf("  lanes: %d inside, %d guard, %d guard/table, %d table\n", counts[0], counts[1],
+                    counts[2], counts[3]);
         EXPECT_GT(counts[0], 300);
         EXPECT_GT(counts[1], 1000);
         EXPECT_GT(counts[2], 100);
@@ -377,8 +415,8 @@ TEST(LobeLanes, LanesAreIndependent) {
             const detail::LobeLaneSphere sphere = detail::lobeLaneSphere(Vec3f(0.2f, 0.1f, 0), 0.3f);
             const detail::LobeLaneCapTable laneCap = detail::lobeLaneCapTable(capTable);
             auto anyPoint = [&] {
-                return randomPoint(rng, lightD.centroid, lightD.normal, 0.5, 0.01, 300, Place(int(u(rng) * 4)),
-                                   Look(int(u(rng) * 3)));
+                return randomPoint(rng, lightD.centroid, lightD.normal, 0.5, 0.01, 300,
+                                   Place(int(u(rng) * 4)), Look(int(u(rng) * 3)));
             };
             for (int trial = 0; trial < 40; ++trial) {
                 const Point subject = anyPoint();
@@ -392,15 +430,19 @@ TEST(LobeLanes, LanesAreIndependent) {
                 }
                 for (int lane = 0; lane < kLanes; ++lane) {
                     std::vector<Point> points;
-                    for (int p = 0; p < kLanes; ++p) points.push_back(p == lane ? subject : anyPoint());
+                    for (int p = 0; p < kLanes; ++p)
+                        points.push_back(p == lane ? subject : anyPoint());
                     Batch b(points);
                     runPolygon(k, light, laneTable, b);
                     EXPECT_EQ(bitsOf(b.integral[lane]), bitsOf(same.integral[0])) << "polygon, lane " << lane;
-                    EXPECT_EQ(bitsOf(b.solidAngle[lane]), bitsOf(same.solidAngle[0])) << "polygon, lane " << lane;
+                    EXPECT_EQ(bitsOf(b.solidAngle[lane]), bitsOf(same.solidAngle[0]))
+                        << "polygon, lane " << lane;
                     Batch s(points);
                     runSphere(k, sphere, laneCap, s);
-                    EXPECT_EQ(bitsOf(s.integral[lane]), bitsOf(sameSphere.integral[0])) << "sphere, lane " << lane;
-                    EXPECT_EQ(bitsOf(s.solidAngle[lane]), bitsOf(sameSphere.solidAngle[0])) << "sphere, lane " << lane;
+                    EXPECT_EQ(bitsOf(s.integral[lane]), bitsOf(sameSphere.integral[0]))
+                        << "sphere, lane " << lane;
+                    EXPECT_EQ(bitsOf(s.solidAngle[lane]), bitsOf(sameSphere.solidAngle[0]))
+                        << "sphere, lane " << lane;
                 }
             }
         }
@@ -408,8 +450,8 @@ TEST(LobeLanes, LanesAreIndependent) {
 }
 
 TEST(LobeLanes, RefusesAPolygonTheKernelsCannotHold) {
-    LightPolygonF light = toFloat(makeLightPolygon(
-        std::vector<Vec3>{{0, 0, 0}, {1, 0, 0}, {0, 1, 0}}, false, "triangle"));
+    LightPolygonF light =
+        toFloat(makeLightPolygon(std::vector<Vec3>{{0, 0, 0}, {1, 0, 0}, {0, 1, 0}}, false, "triangle"));
     light.count = 9;
     try {
         (void)detail::lobeLanePolygon(light);

@@ -53,18 +53,18 @@ struct LobeLaneSphere {
 /// An HgEdgeTable as the lane kernels read it: its constants in the scalar
 /// form's float values and raw pointers into the table (which must outlive it).
 struct LobeLaneTable {
-    float g;                 ///< float(table.g())
-    float viewSign;          ///< table.viewSign()
-    float singularity;       ///< float(θ_s); +inf for g = 0
-    std::int32_t isotropic;  ///< g = 0: the guard alone, exact
-    float guardBand[2];      ///< float(kGuardRatio)
-    float cubatureBand[2];   ///< float(kCubatureRatio)
-    float nearPeak;          ///< float(kNearPeak·θ_s), d0 of the near/far blend
-    LobeLaneAxis c, t;       ///< row (z = tan(δ/2)) and column (t) axes
-    std::int32_t stride;     ///< columns per row
-    const float* nodes;      ///< J and W side by side, row-major (HgEdgeTable::nodeData)
-    const float* atPi;       ///< J(c_i, π)
-    const float* farAtZero;  ///< W(c_i, 0)
+    float g;                ///< float(table.g())
+    float viewSign;         ///< table.viewSign()
+    float singularity;      ///< float(θ_s); +inf for g = 0
+    std::int32_t isotropic; ///< g = 0: the guard alone, exact
+    float guardBand[2];     ///< float(kGuardRatio)
+    float cubatureBand[2];  ///< float(kCubatureRatio)
+    float nearPeak;         ///< float(kNearPeak·θ_s), d0 of the near/far blend
+    LobeLaneAxis c, t;      ///< row (z = tan(δ/2)) and column (t) axes
+    std::int32_t stride;    ///< columns per row
+    const float* nodes;     ///< J and W side by side, row-major (HgEdgeTable::nodeData)
+    const float* atPi;      ///< J(c_i, π)
+    const float* farAtZero; ///< W(c_i, 0)
 };
 
 /// An HgCapTable as the lane kernels read it.
@@ -80,14 +80,16 @@ struct LobeLaneCapTable {
 
 /// The lobe kernels of one ISA level. x, y, z: 16 points (in a frame near the
 /// light, the one the light's coordinates are in); vx, vy, vz: 16 unit view
-/// directions; integral, solidAngle: the 16 results (I, Ω as LobeF). Lanes are
-/// independent; a lane behind a one-sided light gives 0, 0; inside a sphere 1, 4π.
-/// Deterministic; the same bits as the scalar float forms on every level.
+/// directions; integral, solidAngle: the 16 results (I, Ω as LobeF). Arrays of
+/// 16 floats, any alignment; the outputs may not alias the inputs. Lanes are
+/// independent; a lane behind a one-sided light (or in its plane) gives 0, 0;
+/// inside a sphere 1, 4π. Deterministic, thread-safe (no state), and the same
+/// bits as the scalar float forms polygonLobe / sphereLobe on every level.
 struct LobeKernels {
     IsaLevel level;
     void (*polygonLobeLanes)(const LobeLanePolygon& light, const LobeLaneTable& table, const float* x,
-                             const float* y, const float* z, const float* vx, const float* vy, const float* vz,
-                             float* integral, float* solidAngle);
+                             const float* y, const float* z, const float* vx, const float* vy,
+                             const float* vz, float* integral, float* solidAngle);
     void (*sphereLobeLanes)(const LobeLaneSphere& light, const LobeLaneCapTable& table, const float* x,
                             const float* y, const float* z, const float* vx, const float* vy, const float* vz,
                             float* integral, float* solidAngle);
@@ -102,12 +104,18 @@ LobeLaneSphere lobeLaneSphere(const lobe::Vec3f& center, float radius);
 LobeLaneTable lobeLaneTable(const lobe::HgEdgeTable& table);
 LobeLaneCapTable lobeLaneCapTable(const lobe::HgCapTable& table);
 
-namespace isa_baseline { extern const LobeKernels kLobeKernels; }
+namespace isa_baseline {
+extern const LobeKernels kLobeKernels;
+}
 #if defined(HAZE_HAVE_ISA_X86_64_V3)
-namespace isa_x86_64_v3 { extern const LobeKernels kLobeKernels; }
+namespace isa_x86_64_v3 {
+extern const LobeKernels kLobeKernels;
+}
 #endif
 #if defined(HAZE_HAVE_ISA_X86_64_V4)
-namespace isa_x86_64_v4 { extern const LobeKernels kLobeKernels; }
+namespace isa_x86_64_v4 {
+extern const LobeKernels kLobeKernels;
+}
 #endif
 
 } // namespace haze::detail

@@ -240,7 +240,9 @@ class HgEdgeTable {
     /// The far primitive W(|c|, t) = ∫_π^t w_F(√(1 − c²) cos τ) dτ, t ∈ [0, π]
     /// (w_F the far kernel; large only near (c, t) = (0, 0), the peak).
     float primitiveFar(float c, float t) const;
-    float farValue(int ic, int it) const { return mNodes[2 * (std::size_t(ic) * mTNodes.size() + std::size_t(it)) + 1]; }
+    float farValue(int ic, int it) const {
+        return mNodes[2 * (std::size_t(ic) * mTNodes.size() + std::size_t(it)) + 1];
+    }
     /// J and W at once (one cell lookup): primitive(c, t) and primitiveFar(c, t).
     void primitives(float c, float t, float& near, float& far) const;
     /// W(|c|, 0), linear in c (= primitiveFar(c, 0)).
@@ -254,7 +256,9 @@ class HgEdgeTable {
     std::span<const double> cNodes() const { return mCNodes; }
     std::span<const double> tNodes() const { return mTNodes; }
     /// Table value at node (ic, it).
-    float value(int ic, int it) const { return mNodes[2 * (std::size_t(ic) * mTNodes.size() + std::size_t(it))]; }
+    float value(int ic, int it) const {
+        return mNodes[2 * (std::size_t(ic) * mTNodes.size() + std::size_t(it))];
+    }
     /// The cell [cNodes[ic], cNodes[ic+1]] × [tNodes[it], tNodes[it+1]] that a
     /// lookup at (c, t) interpolates in.
     void cell(float c, float t, int& ic, int& it) const;
