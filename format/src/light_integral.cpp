@@ -752,9 +752,14 @@ Scalar<V> tableEdge(const V& qa, const V& m, Scalar<V> dab, Scalar<V> muA, Scala
     // and J(2π − t) = 2J(π) − J(t); W is odd about π.
     const bool beyond = tb > T(kPi);
     const T fa = std::abs(ta), fb = tb < 0 ? -tb : (beyond ? T(2 * kPi) - tb : tb);
-    float ja, wa, jb, wb;
-    table.primitives(fc, float(fa), ja, wa);
-    table.primitives(fc, float(fb), jb, wb);
+    float ja, wa = 0, jb, wb = 0;
+    if (beta < 1) {
+        table.primitives(fc, float(fa), ja, wa);
+        table.primitives(fc, float(fb), jb, wb);
+    } else { // the same J, without W
+        ja = table.primitive(fc, float(fa));
+        jb = table.primitive(fc, float(fb));
+    }
     T x = 0;
     if (beta > 0) {
         const T jA = ta < 0 ? -T(ja) : T(ja);
