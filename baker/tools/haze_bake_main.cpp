@@ -196,11 +196,12 @@ int main(int argc, char** argv) {
                          "half: |error| ≤ 2^-11·|x|) or float32 (lossless) [manifest: storage_tolerance, half]");
     bool half = false;
     app.add_flag("--half", half, "Same as --storage float16");
-    std::string format = "2.0";
-    haze::cli::addChoice(app, "--format", format, {"1.0", "2.0"},
-                         "Asset format: 2.0 stores the SRF of a light of one emission colour as colour x scalar field "
-                         "(a third of the size); 1.0 writes RGB SRFs that 1.x readers can read. OOFs are 1.0 files "
-                         "either way [manifest: scalar_srf]");
+    std::string format = "2.1";
+    haze::cli::addChoice(app, "--format", format, {"1.0", "1.1", "2.0", "2.1"},
+                         "Asset format: 2.x stores the SRF of a light of one emission colour as colour x scalar field "
+                         "(a third of the size), 1.x as RGB grids that 1.x readers can read; x.1 adds light and "
+                         "occluder proxies (the renderer's accurate default method needs them), x.0 leaves them out. "
+                         "OOFs are 1.x files either way [manifest: scalar_srf, proxies]");
     app.add_option("--only", parameters.only, "Bake only these objects (names as in the manifest)");
     app.add_option("-j,--threads", run.threads, "Worker threads in all (0: the CPUs this process may use)")
         ->capture_default_str()
@@ -244,7 +245,12 @@ int main(int argc, char** argv) {
     if (half) storage = "float16";
     if (storage != "quantized") parameters.storageTolerance = 0;
     parameters.halfStorage = storage == "float16";
-    parameters.scalarSrf = format == "2.0";
+    parameters.scalarSrf = format[0] == '2';
+    parameters.proxies = format[2] == '1';
+    if (!parameters.proxies && !terminal.quiet && manifestPath.empty())
+        std::fprintf(stderr, "haze-bake: warning: --format %s writes no light or occluder proxies (they need format "
+                             "%c.1); renderers will use the plain SH path for these assets\n",
+                     format.c_str(), format[0]);
 
     std::signal(SIGINT, onSignal);
     std::signal(SIGTERM, onSignal);

@@ -13,6 +13,7 @@
 #include "haze/format/sh.h"
 #include "haze/format/text.h"
 #include "haze/format/version.h"
+#include "haze/scene/proxy_fit.h"
 #include "haze/scene/ray_tracer.h"
 #include "projection.h"
 
@@ -132,6 +133,10 @@ void logBake(const AssetTask& t, const AssetBakeContext& context) {
                   t.path.c_str(), (long long)record.raysTraced, record.bakeSeconds,
                   record.raysTraced / std::max(record.bakeSeconds, 1e-9) * 1e-6, record.projectionNoise);
     context.log(LogLevel::Info, text);
+    if (!record.proxy.empty())
+        context.log(record.proxyMissing ? LogLevel::Warning : LogLevel::Info,
+                    t.path + ": proxy " + record.proxy +
+                        (record.proxyMissing ? " (renderers use the plain SH path for this object)" : ""));
     if (record.projectionNoise > p.noiseTarget)
         context.log(LogLevel::Warning, t.path + ": projection noise " + formatNumber(record.projectionNoise) +
                                            " of the DC term is above the target " + formatNumber(p.noiseTarget) +
@@ -168,6 +173,7 @@ void bakeAsset(AssetTask& t, const AssetBakeContext& context) {
         throw Error(where + ": bake cancelled before " + t.path + " was written");
     onProgress(std::int64_t(samples));
     if (srf) makeMonochrome(field, target);
+    if (srf && p.proxies) field.metadata.lightProxy = scene::fitLightProxy(object.repaired, o.job->scene->materials);
     const double bakeSeconds = secondsSince(assetStart);
     setMetadata(field, t, rays, statistics.relativeNoise);
     if (!srf) setFarFieldCap(field);
@@ -186,6 +192,10 @@ void bakeAsset(AssetTask& t, const AssetBakeContext& context) {
     record.projectionNoise = statistics.relativeNoise;
     record.bakeSeconds = bakeSeconds;
     record.writeSeconds = secondsSince(writeStart);
+    if (const std::optional<LightProxy>& proxy = field.metadata.lightProxy) {
+        record.proxy = describe(*proxy);
+        record.proxyMissing = proxy->shape == LightProxy::Shape::None;
+    }
     logBake(t, context);
 }
 

@@ -41,6 +41,9 @@ const std::vector<BakeParameterSpec> kSpecs = {
     {"scalar_srf", nullptr,
      "Store the SRF of a light of one emission colour as colour × scalar field, format 2.0 (haze-bake --format)",
      T::Boolean, 0, 1, 0, nullptr, nullptr, &P::scalarSrf},
+    {"proxies", nullptr,
+     "Fit and store light and occluder proxies, format 1.1 / 2.1 (haze-bake --format x.1; false: x.0 files without them)",
+     T::Boolean, 0, 1, 0, nullptr, nullptr, &P::proxies},
 };
 
 } // namespace

@@ -32,9 +32,8 @@ Json AssetRecipe::parametersJson(const ShellLayout& layout, int rays) const {
     Json j;
     // The newest format the asset may be written in (an SRF of one colour is
     // 2.0 unless scalar_srf is off), so both settings have their own cache key.
-    j["format_version"] = p.scalarSrf ? std::to_string(kFieldFormatMajor) + "." + std::to_string(kFieldFormatMinor)
-                                      : std::to_string(kFieldFormatMajorInitial) + "." +
-                                            std::to_string(kFieldFormatMinorInitial);
+    j["format_version"] = std::to_string(p.scalarSrf ? kFieldFormatMajorScalarSrf : kFieldFormatMajorInitial) + "." +
+                          std::to_string(p.proxies ? kFieldFormatMinorProxies : kFieldFormatMinorInitial);
     j["kind"] = std::string(toString(kind));
     j["sh_order"] = p.shOrder;
     j["n_shells"] = layout.nShells;
@@ -75,6 +74,7 @@ std::string AssetRecipe::cacheKey() const {
     j["r_min"] = p.rMin ? Json(*p.rMin) : Json();
     j["r_max"] = p.rMax ? Json(*p.rMax) : Json();
     j["repair"] = p.repair;
+    j["proxies"] = p.proxies;
     j["half"] = p.halfStorage;
     j["storage_tolerance"] = p.storageTolerance;
     if (kind == FieldKind::SourceRadiance) {
@@ -181,6 +181,7 @@ std::string assetRecordJson(const AssetRecord& a) {
     j["rays_per_sample"] = a.raysPerSample;
     j["rays_traced"] = a.raysTraced;
     j["projection_noise"] = a.projectionNoise;
+    if (!a.proxy.empty()) j["proxy"] = a.proxy;
     j["bake_seconds"] = a.bakeSeconds;
     j["write_seconds"] = a.writeSeconds;
     return j.dump();

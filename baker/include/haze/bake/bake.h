@@ -52,6 +52,10 @@ struct BakeParameters {
     /// third of the values); false: RGB grids, format 1.0, for 1.x readers.
     /// OOFs and SRFs of several colours are 1.0 files either way.
     bool scalarSrf = true;
+    /// proxies: fit and store a light proxy with every SRF and an occluder
+    /// proxy with every OOF (format 1.1 / 2.1, format/SPEC.md §6.9; the
+    /// renderer's default method uses them); false: x.0 files without them.
+    bool proxies = true;
     std::vector<std::string> only;  ///< only: object names to bake; empty: all
 };
 
@@ -116,6 +120,10 @@ struct AssetRecord {
     std::int64_t raysPerSample = 0;
     std::int64_t raysTraced = 0;
     double projectionNoise = 0;
+    /// The proxy written with the asset (proxy.h describe(): "polygons (…)",
+    /// "none: <reason>"); empty when none was fitted (proxies off).
+    std::string proxy;
+    bool proxyMissing = false; ///< a proxy was fitted but none fits ("none: …")
     double bakeSeconds = 0;
     double writeSeconds = 0;
     std::int64_t fileSizeBytes = 0;
