@@ -10,10 +10,12 @@
 #include <utility>
 
 #include "haze/format/error.h"
+#include "haze/format/light_integral.h"
 #include "haze/format/scalar_srf.h"
 #include "haze/format/sh.h"
 #include "haze/format/sh_plan.h"
 #include "kernels/lane_kernels.h"
+#include "kernels/lobe_kernels.h"
 
 namespace haze {
 
@@ -51,11 +53,21 @@ struct Asset {
     Vec3 toField(const Vec3& x) const { return moved ? bakeFromRender.applyPoint(x) : x; }
 };
 
+// A light's proxy in the render frame, relative to `origin` (the SRF's
+// centre, so that the float lobe kernels see small coordinates).
+struct LightLobe {
+    Vec3 origin;
+    std::vector<detail::LobeLanePolygon> polygons; // solid angles that cannot overlap: lobes add
+    std::optional<detail::LobeLaneSphere> sphere;
+};
+
 struct ObjectSlot {
     std::string name;
     std::unique_ptr<Asset> srf; // lights only
     std::unique_ptr<Asset> oof;
     ObjectBounds bounds;        // render frame
+    std::optional<LightLobe> lobe;        // lights with a usable proxy
+    FieldEvaluator::LightNote note;       // lights
 };
 
 std::string describe(FieldKind kind) {
@@ -207,6 +219,52 @@ bool mayLieBetween(const Vec3& x, const ObjectBounds& light, const ObjectBounds&
     return cosTheta >= cosAB - 1e-9;
 }
 
+// The light's proxy (format/SPEC.md §6.9, object frame) in the render pose
+// `worldFromObject`, or a note why the light uses the plain product.
+void prepareLightLobe(ObjectSlot& slot, const Affine& worldFromObject) {
+    const Asset& a = *slot.srf;
+    FieldEvaluator::LightNote& note = slot.note;
+    note.object = slot.name;
+    const std::optional<LightProxy>& proxy = a.field.metadata.lightProxy;
+    if (!proxy) {
+        note.text = "no light proxy recorded (a 1.0/2.0 asset): the plain SH product";
+        return;
+    }
+    if (proxy->shape == LightProxy::Shape::None) {
+        note.text = "no light proxy fits (" + proxy->reason + "): the plain SH product";
+        return;
+    }
+    LightLobe lobe;
+    lobe.origin = a.centreRender;
+    const Mat3& m = worldFromObject.linear;
+    const Vec3 c0(m.m[0][0], m.m[1][0], m.m[2][0]), c1(m.m[0][1], m.m[1][1], m.m[2][1]), c2(m.m[0][2], m.m[1][2], m.m[2][2]);
+    if (proxy->shape == LightProxy::Shape::Polygons) {
+        const bool mirrored = dot(c0, cross(c1, c2)) < 0; // the pose flips winding: keep the front CCW
+        for (std::size_t i = 0; i < proxy->polygons.size(); ++i) {
+            std::vector<Vec3> vertices;
+            for (const Vec3& v : proxy->polygons[i]) vertices.push_back(worldFromObject.applyPoint(v) - lobe.origin);
+            if (mirrored) std::reverse(vertices.begin(), vertices.end());
+            const lobe::LightPolygon polygon = lobe::makeLightPolygon(
+                vertices, proxy->twoSided, a.label + ": light proxy polygon " + std::to_string(i) + " in the render pose");
+            lobe.polygons.push_back(detail::lobeLanePolygon(lobe::toFloat(polygon)));
+        }
+    } else {
+        const double s0 = length(c0), s1 = length(c1), s2 = length(c2);
+        const double scale = (s0 + s1 + s2) / 3;
+        if (std::abs(s0 - scale) > 1e-6 * scale || std::abs(s1 - scale) > 1e-6 * scale ||
+            std::abs(s2 - scale) > 1e-6 * scale || std::abs(dot(c0, c1)) > 1e-6 * scale * scale ||
+            std::abs(dot(c1, c2)) > 1e-6 * scale * scale || std::abs(dot(c0, c2)) > 1e-6 * scale * scale) {
+            note.text = "the pose scales non-uniformly, which a sphere proxy cannot follow: the plain SH product";
+            return;
+        }
+        const Vec3 centre = worldFromObject.applyPoint(proxy->centre) - lobe.origin;
+        lobe.sphere = detail::lobeLaneSphere(lobe::Vec3f(centre), float(proxy->radius * scale));
+    }
+    slot.lobe = std::move(lobe);
+    note.usesProxy = true;
+    note.text = "light proxy " + describe(*proxy);
+}
+
 } // namespace
 
 ObjectBounds boundsOfPoints(const std::vector<Vec3>& points) {
@@ -232,6 +290,15 @@ ObjectBounds boundsOfPoints(const std::vector<Vec3>& points) {
     b.sphereRadius = b.sphereRadius * (1 + 1e-6) + largestMargin;
     return b;
 }
+
+struct FieldEvaluator::LobeContext {
+    detail::LobeLaneTable edge{};
+    detail::LobeLaneCapTable cap{};
+    const detail::LobeLaneTable* edgeTable = nullptr;
+    const detail::LobeLaneCapTable* capTable = nullptr;
+    const Vec3* directions = nullptr;
+    const int* viewOf = nullptr;
+};
 
 struct FieldEvaluator::Impl {
     int order = 0;
@@ -263,6 +330,7 @@ FieldEvaluator::FieldEvaluator(std::vector<Object> objects) : mImpl(std::make_un
             slot.srf = makeAsset(std::move(*in.srf), std::move(in.srfLabel), FieldKind::SourceRadiance, in.name,
                                  in.worldFromObject);
             checkOrder(*slot.srf);
+            prepareLightLobe(slot, in.worldFromObject);
         }
         slot.oof = makeAsset(std::move(in.oof), std::move(in.oofLabel), FieldKind::ObjectOcclusion, in.name,
                              in.worldFromObject);
@@ -298,6 +366,12 @@ std::vector<FieldEvaluator::Support> FieldEvaluator::lightSupports() const {
     return out;
 }
 
+std::vector<FieldEvaluator::LightNote> FieldEvaluator::lightNotes() const {
+    std::vector<LightNote> notes;
+    for (int l : mImpl->lights) notes.push_back(mImpl->objects[std::size_t(l)].note);
+    return notes;
+}
+
 // Points go through integrateMany() 16 at a time ("lanes"); every per-lane
 // array is structure-of-arrays, element n of lane p at [n·16 + p].
 struct FieldEvaluator::Scratch::Data {
@@ -319,6 +393,7 @@ struct FieldEvaluator::Scratch::Data {
     std::vector<float> tmp, tmp2;            // maxStride: scalar evaluate() and rotation
     std::vector<float> aos;                  // lanes × maxStride: interpolated samples before the transpose
     std::vector<float> phase;                // lanes × N: inScatteringMany's kernels
+    std::vector<float> unitKernel;           // N × lanes: the SH of 1 (√(4π), 0, …) in every lane
 };
 
 FieldEvaluator::Scratch::Scratch(const FieldEvaluator& evaluator) : mData(std::make_unique<Data>()) {
@@ -350,6 +425,8 @@ FieldEvaluator::Scratch::Scratch(const FieldEvaluator& evaluator) : mData(std::m
     d.tmp2.assign(stride, 0.f);
     d.aos.assign(stride * kLanes, 0.f);
     d.phase.assign(n * kLanes, 0.f);
+    d.unitKernel.assign(n * kLanes, 0.f);
+    std::fill_n(d.unitKernel.begin(), kLanes, kSqrt4PiF);
 }
 FieldEvaluator::Scratch::~Scratch() = default;
 FieldEvaluator::Scratch::Scratch(Scratch&&) noexcept = default;
@@ -475,6 +552,14 @@ struct FieldEvaluator::LaneBlock {
     int chainLength = 0; // m: lights whose OOF some lane needs
     int prefixDone = 0, suffixDone = 0;
     bool sharedKernelLoaded = false;
+    // The proxy method (inScatteringMany): the lobe tables of its g, the lobe
+    // kernels, and the lanes' view directions; null: the plain product only.
+    const detail::LobeLaneTable* edgeTable = nullptr;
+    const detail::LobeLaneCapTable* capTable = nullptr;
+    const detail::LobeKernels* lobeKernels = nullptr;
+    float vx[kLanes] = {}, vy[kLanes] = {}, vz[kLanes] = {};
+
+    bool usesLobe(int l) const { return edgeTable && impl.objects[std::size_t(l)].lobe.has_value(); }
 
     // Lights whose SRF reaches some lane; returns how many.
     int findActiveLights() {
@@ -646,6 +731,55 @@ struct FieldEvaluator::LaneBlock {
                             s.chain.data(), valid);
     }
 
+    // Adds light l's U·R to result (InScatterMethod::Proxy): U_c =
+    // √(4π)·S_c,00·I/Ω from the exact lobe I over the proxy and its solid
+    // angle Ω, R_c = clamp(S_c·V / (√(4π)·S_c,00), 0, 1), V the occlusion the
+    // light sees (S_c·V is S_c·1 = √(4π)·S_c,00 where no OOF applies: R = 1).
+    void shadeLightProxy(int l, double (*result)[kLanes]) {
+        const ObjectSlot& slot = impl.objects[std::size_t(l)];
+        const Asset& a = *slot.srf;
+        const LightLobe& lobe = *slot.lobe;
+        std::uint8_t srfInside[kLanes];
+        interpolateLanes(k, a, X, Y, Z, lanes, s.inSupport.data() + std::size_t(l) * kLanes,
+                         &s.srfCoordinates[std::size_t(l)], s.aos.data(), s.tmp.data(), s.tmp2.data(), srfInside,
+                         s.srf.data());
+        std::uint8_t valid[kLanes];
+        const float* occlusion = occlusionOf(l, valid);
+        bool anyValid = false;
+        for (int p = 0; p < kLanes; ++p) anyValid |= valid[p] != 0;
+        const int channels = a.monochrome ? 1 : 3;
+        float visible[3 * kLanes];
+        k.shadeLanes(s.srf.data(), channels, n, occlusion, s.unitKernel.data(), valid, anyValid, visible);
+        float x[kLanes], y[kLanes], z[kLanes];
+        for (int p = 0; p < kLanes; ++p) {
+            const int q = p < lanes ? p : 0;
+            x[p] = float(X[q] - lobe.origin.x), y[p] = float(Y[q] - lobe.origin.y), z[p] = float(Z[q] - lobe.origin.z);
+        }
+        double integral[kLanes] = {}, solidAngle[kLanes] = {};
+        float partI[kLanes], partOmega[kLanes];
+        auto accumulate = [&] {
+            for (int p = 0; p < kLanes; ++p) integral[p] += partI[p], solidAngle[p] += partOmega[p];
+        };
+        for (const detail::LobeLanePolygon& polygon : lobe.polygons) {
+            lobeKernels->polygonLobeLanes(polygon, *edgeTable, x, y, z, vx, vy, vz, partI, partOmega);
+            accumulate();
+        }
+        if (lobe.sphere) {
+            lobeKernels->sphereLobeLanes(*lobe.sphere, *capTable, x, y, z, vx, vy, vz, partI, partOmega);
+            accumulate();
+        }
+        for (int ch = 0; ch < 3; ++ch) {
+            const int c = a.monochrome ? 0 : ch;
+            const double scale = a.monochrome ? double(a.colour[ch]) : 1.0;
+            for (int p = 0; p < lanes; ++p) {
+                const double dc = kSqrt4PiF * double(s.srf[std::size_t(c * n) * kLanes + std::size_t(p)]);
+                if (!srfInside[p] || !(dc > 0) || !(solidAngle[p] > 0)) continue;
+                const double seen = std::clamp(double(visible[c * kLanes + p]), 0.0, dc); // dc·R
+                result[ch][p] += integral[p] / solidAngle[p] * seen * scale;
+            }
+        }
+    }
+
     // Adds light l's Σ_ijk Γ_ijk S_i O_j k_k to result: S · (O·k)_N, exact
     // because S is band-limited to N (Zhou et al. 2005); k alone where no OOF applies.
     void shadeLight(int l, double (*result)[kLanes]) {
@@ -671,11 +805,20 @@ struct FieldEvaluator::LaneBlock {
     }
 };
 
-void FieldEvaluator::integrateMany(const Vec3* points, int count, const float* kernels, int kernelStride,
-                                   int excludeObject, Scratch& scratch, Vec3* out, const int* kernelOf) const {
+// The evaluation of integrateMany and inScatteringMany: per 16 lanes, the
+// lights that reach them, the occluders between, the kernels (where some
+// light takes the plain product), the chains, and each light's shading.
+void FieldEvaluator::evaluateBlocks(const Vec3* points, int count, const float* kernels, int kernelStride,
+                                    const int* kernelOf, int excludeObject, const LobeContext* lobe, Scratch& scratch,
+                                    Vec3* out) const {
     const int n = mImpl->order * mImpl->order;
     LaneBlock b{*mImpl, *scratch.mData, detail::laneKernels(), sh::productPlan(mImpl->order), n,
                 std::size_t(n) * kLanes, excludeObject};
+    if (lobe) {
+        b.edgeTable = lobe->edgeTable;
+        b.capTable = lobe->capTable;
+        b.lobeKernels = &detail::lobeKernels();
+    }
     for (int first = 0; first < count; first += kLanes) {
         b.lanes = std::min(kLanes, count - first);
         for (int p = 0; p < b.lanes; ++p)
@@ -685,13 +828,31 @@ void FieldEvaluator::integrateMany(const Vec3* points, int count, const float* k
             continue;
         }
         b.interpolateOccluders();
-        b.gatherKernels(kernels, kernelStride, kernelOf, first);
+        bool anyPlain = false;
+        for (int l : mImpl->lights) anyPlain |= b.s.lightActive[std::size_t(l)] && !b.usesLobe(l);
+        if (anyPlain) b.gatherKernels(kernels, kernelStride, kernelOf, first);
+        if (lobe)
+            for (int p = 0; p < kLanes; ++p) {
+                const int q = first + (p < b.lanes ? p : 0);
+                const Vec3& d = lobe->directions[lobe->viewOf ? lobe->viewOf[q] : q];
+                b.vx[p] = float(d.x), b.vy[p] = float(d.y), b.vz[p] = float(d.z);
+            }
         b.startChains();
         double result[3][kLanes] = {};
-        for (int l : mImpl->lights)
-            if (b.s.lightActive[std::size_t(l)]) b.shadeLight(l, result);
+        for (int l : mImpl->lights) {
+            if (!b.s.lightActive[std::size_t(l)]) continue;
+            if (b.usesLobe(l))
+                b.shadeLightProxy(l, result);
+            else
+                b.shadeLight(l, result);
+        }
         for (int p = 0; p < b.lanes; ++p) out[first + p] = Vec3(result[0][p], result[1][p], result[2][p]);
     }
+}
+
+void FieldEvaluator::integrateMany(const Vec3* points, int count, const float* kernels, int kernelStride,
+                                   int excludeObject, Scratch& scratch, Vec3* out, const int* kernelOf) const {
+    evaluateBlocks(points, count, kernels, kernelStride, kernelOf, excludeObject, nullptr, scratch, out);
 }
 
 void FieldEvaluator::phaseCoefficients(const Vec3& v, double g, float* out) const {
@@ -718,25 +879,53 @@ void FieldEvaluator::cosineCoefficients(const Vec3& normal, float* out) const {
     for (int i = 0; i < order * order; ++i) out[i] = float(c[i]);
 }
 
-void FieldEvaluator::inScatteringMany(const Vec3* points, const Vec3* viewDirections, int count, double sigmaS,
-                                      double g, Scratch& scratch, Vec3* out) const {
+void FieldEvaluator::inScatteringMany(const Vec3* points, int count, const PointViews& views, double sigmaS,
+                                      double g, InScatterMethod method, Scratch& scratch, Vec3* out) const {
     const int n = coefficientCount();
-    float* phase = scratch.mData->phase.data();
-    for (int first = 0; first < count; first += kLanes) {
-        const int lanes = std::min(kLanes, count - first);
-        for (int p = 0; p < lanes; ++p) phaseCoefficients(viewDirections[first + p], g, phase + std::size_t(p) * std::size_t(n));
-        integrateMany(points + first, lanes, phase, n, -1, scratch, out + first);
-        for (int p = 0; p < lanes; ++p) {
-            const Vec3& r = out[first + p];
-            out[first + p] = Vec3(std::max(0.0, r.x), std::max(0.0, r.y), std::max(0.0, r.z)) * sigmaS;
+    // The lobe tables of g (built once per process and g).
+    std::optional<LobeContext> lobe;
+    if (method == InScatterMethod::Proxy && std::abs(g) <= lobe::kMaxTableG) {
+        bool anyLobe = false, anySphere = false;
+        for (int l : mImpl->lights) {
+            const std::optional<LightLobe>& light = mImpl->objects[std::size_t(l)].lobe;
+            anyLobe |= light.has_value();
+            anySphere |= light && light->sphere;
         }
+        if (anyLobe) {
+            lobe.emplace();
+            lobe->edge = detail::lobeLaneTable(lobe::HgEdgeTable::get(g));
+            lobe->edgeTable = &lobe->edge;
+            if (anySphere) {
+                lobe->cap = detail::lobeLaneCapTable(lobe::HgCapTable::get(g));
+                lobe->capTable = &lobe->cap;
+            }
+            lobe->directions = views.directions;
+            lobe->viewOf = views.viewOf;
+        }
+    }
+    evaluateBlocks(points, count, views.phase, n, views.viewOf, -1, lobe ? &*lobe : nullptr, scratch, out);
+    for (int p = 0; p < count; ++p) {
+        const Vec3& r = out[p];
+        out[p] = Vec3(std::max(0.0, r.x), std::max(0.0, r.y), std::max(0.0, r.z)) * sigmaS;
     }
 }
 
-Vec3 FieldEvaluator::inScattering(const Vec3& x, const Vec3& viewDirection, double sigmaS, double g) const {
+void FieldEvaluator::inScatteringMany(const Vec3* points, const Vec3* viewDirections, int count, double sigmaS,
+                                      double g, Scratch& scratch, Vec3* out, InScatterMethod method) const {
+    const int n = coefficientCount();
+    std::vector<float> phase(std::size_t(count) * std::size_t(n));
+    for (int p = 0; p < count; ++p) phaseCoefficients(viewDirections[p], g, phase.data() + std::size_t(p) * std::size_t(n));
+    PointViews views;
+    views.directions = viewDirections;
+    views.phase = phase.data();
+    inScatteringMany(points, count, views, sigmaS, g, method, scratch, out);
+}
+
+Vec3 FieldEvaluator::inScattering(const Vec3& x, const Vec3& viewDirection, double sigmaS, double g,
+                                  InScatterMethod method) const {
     Scratch scratch(*this);
     Vec3 out;
-    inScatteringMany(&x, &viewDirection, 1, sigmaS, g, scratch, &out);
+    inScatteringMany(&x, &viewDirection, 1, sigmaS, g, scratch, &out, method);
     return out;
 }
 

@@ -132,8 +132,12 @@ protected:
         options.sigmaT = *scene().medium.sigmaT;
         return FieldSet::fromFields(s, std::move(fields), options);
     }
-    static RenderSettings settings(double g, std::uint64_t seed = 1) {
+    /// PlainSh by default: these cases measure the paper's product (its band
+    /// limit in L and g); the proxy method's cases ask for it by name.
+    static RenderSettings settings(double g, std::uint64_t seed = 1,
+                                   InScatterMethod method = InScatterMethod::PlainSh) {
         RenderSettings r;
+        r.inScatter = method;
         r.width = kWidth;
         r.height = kHeight;
         r.planes = 128;

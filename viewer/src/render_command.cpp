@@ -74,8 +74,10 @@ int runRender(int argc, char** argv) {
     app.add_option("-o,--output", options.output, "multi-layer EXR: airlight, surface, combined (RGB) and depth")
         ->required();
     std::string method = "fields";
-    cli::addChoice(app, "-m,--method", method, {"fields", "reference"},
-                   "fields (the paper's sample planes) or reference (Monte Carlo)");
+    cli::addChoice(app, "-m,--method", method, {"fields", "fields-sh", "reference"},
+                   "fields (sample planes; each light's phase lobe exact over its proxy, its shadows from the "
+                   "fields), fields-sh (the paper's plain SH triple product for every light) or reference (Monte "
+                   "Carlo)");
     detail::addRenderOptions(app, options.settings, options.fieldsDir, false);
     app.add_option("--png", options.png, "also write a tone-mapped sRGB preview of the combined layer");
     app.add_option("-e,--exposure", options.exposure, "preview exposure in stops")->capture_default_str();
@@ -90,6 +92,7 @@ int runRender(int argc, char** argv) {
                "(a bad flag value among them).");
     if (int code = 0; !cli::parse(app, argc, argv, code)) return code; // --help, --version or a usage error
     options.settings.method = method == "reference" ? RenderMethod::Reference : RenderMethod::Fields;
+    options.settings.inScatter = method == "fields-sh" ? InScatterMethod::PlainSh : InScatterMethod::Proxy;
 
     const bool quiet = options.quiet;
     try {
@@ -113,7 +116,7 @@ int runRender(int argc, char** argv) {
             std::fprintf(stderr,
                          "render: %s, method %s, %dx%d, sigma_t %g, sigma_s %g, g %g, threads: %d, kernels: %s\n",
                          options.scenePath.c_str(),
-                         options.settings.method == RenderMethod::Fields ? "fields" : "reference",
+                         method.c_str(),
                          options.settings.width, options.settings.height, m.sigmaT, m.sigmaS, m.g,
                          resolveThreadCount(options.settings.threads),
                          std::string(toString(activeIsaLevel())).c_str());

@@ -6,6 +6,8 @@
 #include <cmath>
 
 #include "haze/format/error.h"
+#include "haze/format/light_integral.h"
+#include "haze/format/text.h"
 #include "haze/view/render_options.h"
 #include "render_internal.h"
 
@@ -91,7 +93,20 @@ Image render(const scene::Scene& scene, const std::string& fieldsDir, const Rend
     options.maxMemoryBytes = settings.maxMemoryBytes;
     options.log = callbacks.log;
     const FieldSet fields = FieldSet::load(scene, fieldsDir, options);
+    logInScatterMethod(fields, settings, medium, callbacks);
     return renderFields(scene, fields, settings, callbacks);
+}
+
+void logInScatterMethod(const FieldSet& fields, const RenderSettings& settings, const Medium& medium,
+                        const RenderCallbacks& callbacks) {
+    if (!callbacks.log || settings.inScatter != InScatterMethod::Proxy) return;
+    if (std::abs(medium.g) > lobe::kMaxTableG) {
+        callbacks.log("g = " + formatNumber(medium.g) + " is beyond the lobe tables (|g| <= " +
+                      formatNumber(lobe::kMaxTableG) + "): every light uses the plain SH product (fields-sh)");
+        return;
+    }
+    for (const FieldEvaluator::LightNote& note : fields.evaluator().lightNotes())
+        if (!note.usesProxy) callbacks.log("light \"" + note.object + "\": " + note.text);
 }
 
 namespace detail {

@@ -374,7 +374,7 @@ void FieldsRenderer::Impl::samplePlanes(const Frame& f, const RenderCallbacks& c
     statistics.latticePoints = total.load();
 }
 
-// One integrateMany() call per lattice row, every plane of every ray of the
+// One inScatteringMany() call per lattice row, every plane of every ray of the
 // row packed into full 16-point passes, each point with its ray's phase
 // coefficients. Plane-major: neighbouring lanes are neighbouring rays at one
 // depth, which share the fields' interpolation corners (cache), where a
@@ -416,8 +416,13 @@ void FieldsRenderer::Impl::samplePlanesOfRow(const Frame& f, std::size_t b, Fiel
             ++count;
         }
     }
-    fields.evaluator().integrateMany(row.points.data(), count, row.rhos.data(), nCoeff, -1, scratch, row.values.data(),
-                         row.rayOf.data());
+    // σs is applied below with the transmittance; the values come back clamped at 0.
+    PointViews views;
+    views.directions = row.directions.data();
+    views.phase = row.rhos.data();
+    views.viewOf = row.rayOf.data();
+    fields.evaluator().inScatteringMany(row.points.data(), count, views, 1.0, f.medium.g, f.settings.inScatter, scratch,
+                                        row.values.data());
     row.evaluated += count;
     const std::size_t rayStride = f.rayStride();
     const double sigmaT = f.medium.sigmaT;

@@ -39,6 +39,31 @@ struct ObjectBounds {
 /// centre through the farthest point, widened the same way.
 ObjectBounds boundsOfPoints(const std::vector<Vec3>& points);
 
+/// How the in-scatter of each light is evaluated (docs/method.md §4).
+enum class InScatterMethod {
+    /// Where a light has a proxy (format/SPEC.md §6.9): σs·U·R, with U the
+    /// unoccluded in-scatter from the exact phase lobe over the proxy and the
+    /// field's DC term, U_c = √(4π)·S_c,00·I/Ω (light_integral.h), and R the
+    /// light-weighted visible fraction from the fields,
+    /// R_c = clamp(Σ_i S_c,i V_i / (√(4π)·S_c,00), 0, 1), V the product of the
+    /// other objects' OOFs (the ratio estimator of Heitz et al. 2018 with the
+    /// fields supplying the ratio). Lights without a proxy, and every light
+    /// when |g| > lobe::kMaxTableG, use PlainSh.
+    Proxy,
+    /// The paper's plain product ∫ S·ΠO·ρ_g dω (SH triple products) for
+    /// every light.
+    PlainSh,
+};
+
+/// The views of a batch of points: unit view directions (camera → point)
+/// and their phase coefficients (phaseCoefficients(direction, g), N floats
+/// each); point p has view viewOf[p] (viewOf empty: view p).
+struct PointViews {
+    const Vec3* directions = nullptr;
+    const float* phase = nullptr;
+    const int* viewOf = nullptr;
+};
+
 /// The fields of a scene in the render frame, evaluated in batches.
 ///
 /// Each light's own OOF is not applied to its own SRF (its self-occlusion is
@@ -60,7 +85,8 @@ ObjectBounds boundsOfPoints(const std::vector<Vec3>& points);
 /// functions take a caller-owned Scratch (one per thread) and never allocate.
 class FieldEvaluator {
     struct Impl;
-    struct LaneBlock; // the stages of one 16-point pass
+    struct LaneBlock;   // the stages of one 16-point pass
+    struct LobeContext; // the proxy method's tables and views
 
 public:
     /// One object of the scene.
@@ -140,17 +166,35 @@ public:
     void cosineCoefficients(const Vec3& normal, float* out) const;
 
     /// The in-scattered radiance L_in(x, v) = σs · Σ_lights ∫ S·ΠO·ρ_g(ω·v) dω
-    /// (the inner integral of the paper's eq. (1)), clamped at 0, at `count`
-    /// points with their unit view directions.
+    /// (the inner integral of the paper's eq. (1)) by `method`, clamped at 0,
+    /// at `count` points with their views. Single precision, 16 points per
+    /// SIMD pass; a point's result does not depend on the other points.
+    void inScatteringMany(const Vec3* points, int count, const PointViews& views, double sigmaS, double g,
+                          InScatterMethod method, Scratch& scratch, Vec3* out) const;
+    /// inScatteringMany with one view direction per point (computes their phase coefficients).
     void inScatteringMany(const Vec3* points, const Vec3* viewDirections, int count, double sigmaS, double g,
-                          Scratch& scratch, Vec3* out) const;
+                          Scratch& scratch, Vec3* out, InScatterMethod method = InScatterMethod::Proxy) const;
     /// One point of inScatteringMany (allocates its scratch).
-    Vec3 inScattering(const Vec3& x, const Vec3& viewDirection, double sigmaS, double g) const;
+    Vec3 inScattering(const Vec3& x, const Vec3& viewDirection, double sigmaS, double g,
+                      InScatterMethod method = InScatterMethod::Proxy) const;
+
+    /// Per light, in object order: its name and how InScatterMethod::Proxy
+    /// evaluates it ("light proxy polygons (…)", "sphere (…)", or why it uses
+    /// the plain product: "no light proxy recorded", "no proxy fits: …",
+    /// "the pose scales non-uniformly: a sphere proxy cannot follow it").
+    struct LightNote {
+        std::string object;
+        bool usesProxy = false;
+        std::string text;
+    };
+    std::vector<LightNote> lightNotes() const;
     /// Irradiance ∫ L(x, ω) max(0, ω·n) dω from the fields, excluding
     /// `excludeObject` as in integrate(), clamped at 0 (allocates its scratch).
     Vec3 irradiance(const Vec3& x, const Vec3& normal, int excludeObject) const;
 
 private:
+    void evaluateBlocks(const Vec3* points, int count, const float* kernels, int kernelStride, const int* kernelOf,
+                        int excludeObject, const LobeContext* lobe, Scratch& scratch, Vec3* out) const;
     std::unique_ptr<Impl> mImpl;
 };
 

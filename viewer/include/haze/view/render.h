@@ -70,6 +70,11 @@ struct RenderSettings {
     /// creases, steps) it is evaluated at the pixel itself. 0: the lattice
     /// spacing (image size / lattice size); 1: every pixel.
     int surfaceSpacing = 0;
+    /// Fields: how each light's in-scatter is evaluated (field_evaluator.h):
+    /// Proxy (the default: the exact lobe over the light's proxy times the
+    /// fields' shadow ratio, the plain product for lights without a proxy)
+    /// or PlainSh (the paper's triple product for every light).
+    InScatterMethod inScatter = InScatterMethod::Proxy;
 
     // Reference method.
     int spp = 64;          ///< samples per pixel (≥ 1)
@@ -219,6 +224,12 @@ private:
     struct Impl;
     std::unique_ptr<Impl> mImpl;
 };
+
+/// Through callbacks.log, one line per light that the default in-scatter
+/// method (InScatterMethod::Proxy) evaluates with the plain SH product, and
+/// why (no proxy recorded, none fits, |g| beyond the lobe tables).
+void logInScatterMethod(const FieldSet& fields, const RenderSettings& settings, const Medium& medium,
+                        const RenderCallbacks& callbacks);
 
 /// The fields method with an already matched FieldSet (tests, benchmarks):
 /// one frame of a FieldsRenderer.
