@@ -4,10 +4,14 @@
 #include <array>
 #include <cmath>
 #include <chrono>
+#include <memory>
 #include <thread>
 
 #include "direction_set.h"
+#include "haze/format/error.h"
 #include "haze/format/sh.h"
+#include "silhouette_cells.h"
+#include "srf_quadrature.h"
 
 namespace haze::bake {
 namespace {
@@ -112,7 +116,33 @@ struct TriangleNormals {
     }
 };
 
-struct Worker {
+/// One thread's estimator: projects one sample into `out` (float, as
+/// stored), with the squared norm of its error estimate and its squared DC
+/// terms (summed over channels).
+class SampleProjector {
+public:
+    virtual ~SampleProjector() = default;
+    virtual void projectSample(int i, int j, int k, float* out, double& errorSquared, double& dcSquared) = 0;
+    virtual void addCounters(ProjectionStatistics&) const {}
+};
+
+/// Rounds a sample's double coefficients to float32 as stored; returns the
+/// squared rounding error, which is part of the stored values' error.
+double storeRounded(const double* values, int count, float* out) {
+    double squared = 0;
+    for (int c = 0; c < count; ++c) {
+        out[c] = static_cast<float>(values[c]);
+        const double rounding = values[c] - double(out[c]);
+        squared += rounding * rounding;
+    }
+    return squared;
+}
+
+struct Worker final : SampleProjector {
+    Worker(const Field& f, const ProjectionTarget& t, const SurfaceSampler& s, const TriangleNormals& n,
+           const LocalDirections& l, int r, double sigma, bool isSrf, bool cone, int o, int cc, int ch)
+        : field(f), target(t), surface(s), normals(n), local(l), rays(r), sigmaT(sigma), srf(isSrf), coneOnly(cone),
+          order(o), coefficientCount(cc), channels(ch) {}
     const Field& field;
     const ProjectionTarget& target;
     const SurfaceSampler& surface;
@@ -273,7 +303,7 @@ struct Worker {
         }
     }
 
-    void projectSample(int i, int j, int k, float* out, double& deltaSquared, double& dcSquared) {
+    void projectSample(int i, int j, int k, float* out, double& deltaSquared, double& dcSquared) override {
         const ShellLayout& layout = field.layout;
         const Vec3 point = layout.samplePosition(i, j, k);
         // A margin on the radius keeps grazing triangles inside the cone
@@ -397,7 +427,7 @@ struct Worker {
                 // OOF: visibility = 1 − occlusion; ∫ y_n over S² is √(4π) δ_n0,
                 // so directions outside the cone are accounted exactly.
                 const double result = srf ? estimate : (n == 0 ? kSqrtFourPi : 0.0) - estimate;
-                out[at] = static_cast<float>(result);
+                deltaSquared += storeRounded(&result, 1, out + at);
                 const double delta = even[at] - odd[at];
                 deltaSquared += delta * delta;
                 if (n == 0) dcSquared += result * result;
@@ -406,28 +436,116 @@ struct Worker {
     }
 };
 
+/// The quadrature SRF (srf_quadrature.h) at the plan's per-shell tolerance.
+class QuadratureSrfProjector final : public SampleProjector {
+public:
+    QuadratureSrfProjector(const Field& field, const EmitterFaces& faces, const ProjectionTarget& target,
+                           const ProjectionPlan& plan, double sigmaT)
+        : mField(field), mPlan(plan), mQuadrature(faces, *target.tracer, field.shOrder, sigmaT) {}
+    void projectSample(int i, int j, int k, float* out, double& errorSquared, double& dcSquared) override {
+        const int n = mField.coefficientCount();
+        std::array<double, 3 * sh::kMaxOrder * sh::kMaxOrder> values{}, error{};
+        mQuadrature.project(mField.layout.samplePosition(i, j, k), mPlan.shellTolerance[std::size_t(i)], values.data(),
+                            error.data(), mCounters);
+        errorSquared = storeRounded(values.data(), 3 * n, out);
+        dcSquared = 0;
+        for (int c = 0; c < 3 * n; ++c) errorSquared += error[std::size_t(c)] * error[std::size_t(c)];
+        for (int ch = 0; ch < 3; ++ch) dcSquared += values[std::size_t(ch * n)] * values[std::size_t(ch * n)];
+    }
+    void addCounters(ProjectionStatistics& s) const override {
+        s.quadratureNodes += mCounters.nodes;
+        s.raysTraced += mCounters.rays;
+        s.facesProjected += mCounters.faces;
+    }
+
+private:
+    const Field& mField;
+    const ProjectionPlan& mPlan;
+    SrfQuadrature mQuadrature;
+    QuadratureCounters mCounters;
+};
+
+/// The silhouette-cell OOF (silhouette_cells.h) at the plan's per-shell leaf size.
+class SilhouetteCellProjector final : public SampleProjector {
+public:
+    SilhouetteCellProjector(const Field& field, const SilhouetteMesh& mesh, const ProjectionTarget& target,
+                            const ProjectionPlan& plan)
+        : mField(field), mTarget(target), mPlan(plan), mCells(mesh, *target.tracer, field.shOrder) {}
+    void projectSample(int i, int j, int k, float* out, double& errorSquared, double& dcSquared) override {
+        const ShellLayout& layout = mField.layout;
+        const int n = mField.coefficientCount();
+        const Vec3 point = layout.samplePosition(i, j, k);
+        // The Monte Carlo estimator's cone (same margin for rounding).
+        const Cone cone = boundingCone(point, mTarget.centre, mTarget.radius * (1 + 1e-4) + 1e-6);
+        const Frame frame(cone.axis);
+        const std::uint32_t sampleId = static_cast<std::uint32_t>(layout.sampleIndex(i, j, k));
+        std::array<double, sh::kMaxOrder * sh::kMaxOrder> mean{}, delta{};
+        double systematicSquared = 0;
+        mCells.project(point, cone, frame, mPlan.shellLeafSize[std::size_t(i)], mPlan.raysPerLeaf,
+                       hash32(sampleId * 2654435761u + 0x9e3779b9u), mean.data(), delta.data(), systematicSquared,
+                       mCounters);
+        errorSquared = storeRounded(mean.data(), n, out) + systematicSquared;
+        for (int c = 0; c < n; ++c) errorSquared += delta[std::size_t(c)] * delta[std::size_t(c)];
+        dcSquared = mean[0] * mean[0];
+    }
+    void addCounters(ProjectionStatistics& s) const override {
+        s.raysTraced += mCounters.rays;
+        s.cellsVisited += mCounters.cells;
+        s.edgesClassified += mCounters.edges;
+        s.exactCells += mCounters.exactCells;
+    }
+
+private:
+    const Field& mField;
+    const ProjectionTarget& mTarget;
+    const ProjectionPlan& mPlan;
+    SilhouetteCells mCells;
+    CellCounters mCounters;
+};
+
 } // namespace
 
-bool projectField(Field& field, const ProjectionTarget& target, int raysPerSample, double sigmaT, int threads,
+bool projectField(Field& field, const ProjectionTarget& target, const ProjectionPlan& plan, double sigmaT, int threads,
                   const std::function<void(std::int64_t)>& onProgress, const std::atomic<bool>* cancel,
-                  ProjectionStatistics& statistics, int sampleStride, OofEstimator oofEstimator) {
+                  ProjectionStatistics& statistics, int sampleStride) {
     std::atomic<std::int64_t> progress{0};
     const ShellLayout& layout = field.layout;
     const bool srf = field.kind == FieldKind::SourceRadiance;
-    const bool coneOnly = !srf && oofEstimator == OofEstimator::ConeOcclusion;
-    const SurfaceSampler surface = coneOnly ? SurfaceSampler(ProjectionTarget{}, false) : SurfaceSampler(target, srf);
-    const TriangleNormals normals(coneOnly ? ProjectionTarget{} : target);
+    const bool quadrature = plan.method == ProjectionPlan::Method::Quadrature;
+    const std::vector<double>& perShell = srf ? plan.shellTolerance : plan.shellLeafSize;
+    if (quadrature && perShell.size() != std::size_t(layout.nShells))
+        throw Error("projectField: the quadrature plan has " + std::to_string(perShell.size()) + " shell settings for " +
+                    std::to_string(layout.nShells) + " shells");
+    const int raysPerSample = plan.raysPerSample;
+    const bool coneOnly = !srf && plan.oofEstimator == OofEstimator::ConeOcclusion;
+    // What the estimator needs of the object, built once and shared (read-only).
+    const bool monteCarlo = !quadrature;
+    const SurfaceSampler surface = !monteCarlo || coneOnly ? SurfaceSampler(ProjectionTarget{}, false)
+                                                           : SurfaceSampler(target, srf);
+    const TriangleNormals normals(!monteCarlo || coneOnly ? ProjectionTarget{} : target);
     // Per replicate: a quarter of the rays over the cone and a quarter over
     // the surface (all of a half over the cone when there is no surface).
-    const LocalDirections local(surface.empty() ? raysPerSample / 2 : raysPerSample / 4);
+    const LocalDirections local(!monteCarlo ? 0 : (surface.empty() ? raysPerSample / 2 : raysPerSample / 4));
+    std::unique_ptr<EmitterFaces> emitter;
+    std::unique_ptr<SilhouetteMesh> silhouette;
+    if (quadrature && srf) emitter = std::make_unique<EmitterFaces>(target);
+    if (quadrature && !srf) silhouette = std::make_unique<SilhouetteMesh>(target.positions, target.triangles);
+    auto makeProjector = [&]() -> std::unique_ptr<SampleProjector> {
+        if (quadrature && srf) return std::make_unique<QuadratureSrfProjector>(field, *emitter, target, plan, sigmaT);
+        if (quadrature) return std::make_unique<SilhouetteCellProjector>(field, *silhouette, target, plan);
+        return std::make_unique<Worker>(field, target, surface, normals, local, raysPerSample, sigmaT, srf, coneOnly,
+                                        field.shOrder, field.coefficientCount(), field.channelCount());
+    };
+
     const std::size_t samples = layout.sampleCount();
     std::vector<double> deltaSquared(samples), dcSquared(samples);
     const int rows = layout.nShells * layout.nTheta;
     std::atomic<int> nextRow{0};
+    const int workerCount = std::max(1, std::min(threads, rows));
+    std::vector<std::unique_ptr<SampleProjector>> projectors;
+    for (int t = 0; t < workerCount; ++t) projectors.push_back(makeProjector());
 
-    auto run = [&]() {
-        Worker worker{field, target, surface, normals, local, raysPerSample, sigmaT, srf, coneOnly, field.shOrder,
-                      field.coefficientCount(), field.channelCount()};
+    auto run = [&](SampleProjector& worker) {
         for (;;) {
             if (cancel && cancel->load(std::memory_order_relaxed)) return;
             const int row = nextRow.fetch_add(1);
@@ -443,12 +561,11 @@ bool projectField(Field& field, const ProjectionTarget& target, int raysPerSampl
     };
     // The calling thread only reports progress, so callbacks run where the
     // caller expects them.
-    const int workerCount = std::max(1, std::min(threads, rows));
     std::atomic<int> running{workerCount};
     std::vector<std::thread> pool;
     for (int t = 0; t < workerCount; ++t)
-        pool.emplace_back([&] {
-            run();
+        pool.emplace_back([&, t] {
+            run(*projectors[std::size_t(t)]);
             running.fetch_sub(1);
         });
     while (running.load() > 0) {
@@ -458,14 +575,52 @@ bool projectField(Field& field, const ProjectionTarget& target, int raysPerSampl
     for (std::thread& t : pool) t.join();
     if (cancel && cancel->load()) return false;
 
-    double deltaSum = 0, dcSum = 0;
-    for (std::size_t s = 0; s < samples; ++s) {
-        deltaSum += deltaSquared[s];
-        dcSum += dcSquared[s];
+    // Per shell, in sample order.
+    const std::size_t perShellSamples = std::size_t(layout.nTheta) * layout.nPhi;
+    statistics.shellNoise.assign(std::size_t(layout.nShells), 0.0);
+    statistics.shellRmsDc.assign(std::size_t(layout.nShells), 0.0);
+    statistics.shellSamples.assign(std::size_t(layout.nShells), 0);
+    statistics.relativeNoise = 0;
+    std::vector<double> shellDelta(std::size_t(layout.nShells)), shellDc(std::size_t(layout.nShells));
+    double largestDc = 0;
+    for (int i = 0; i < layout.nShells; ++i) {
+        double deltaSum = 0, dcSum = 0;
+        int projected = 0;
+        for (std::size_t s = std::size_t(i) * perShellSamples; s < std::size_t(i + 1) * perShellSamples; ++s) {
+            if (s % std::size_t(sampleStride) != 0) continue;
+            deltaSum += deltaSquared[s];
+            dcSum += dcSquared[s];
+            ++projected;
+        }
+        const std::size_t at = std::size_t(i);
+        shellDelta[at] = deltaSum, shellDc[at] = dcSum;
+        statistics.shellSamples[at] = projected;
+        statistics.shellRmsDc[at] = projected > 0 ? std::sqrt(dcSum / (double(projected) * field.channelCount())) : 0.0;
+        largestDc = std::max(largestDc, statistics.shellRmsDc[at]);
     }
-    statistics.raysTraced = std::int64_t((samples + sampleStride - 1) / sampleStride) * raysPerSample;
-    statistics.relativeNoise = dcSum > 0 ? std::sqrt(deltaSum / dcSum) : 0.0;
+    for (int i = 0; i < layout.nShells; ++i) {
+        // A shell without a DC term (inside a closed occluder: V = 0) has no
+        // relative error: its rounding over its rounding is no measure.
+        const std::size_t at = std::size_t(i);
+        if (!(statistics.shellRmsDc[at] > 1e-9 * largestDc)) continue;
+        statistics.shellNoise[at] = std::sqrt(shellDelta[at] / shellDc[at]);
+        statistics.relativeNoise = std::max(statistics.relativeNoise, statistics.shellNoise[at]);
+    }
+    statistics.raysTraced = 0;
+    statistics.quadratureNodes = statistics.facesProjected = statistics.cellsVisited = statistics.edgesClassified = 0;
+    statistics.exactCells = 0;
+    if (monteCarlo) statistics.raysTraced = std::int64_t((samples + sampleStride - 1) / sampleStride) * raysPerSample;
+    for (const auto& projector : projectors) projector->addCounters(statistics);
     return true;
+}
+
+bool projectField(Field& field, const ProjectionTarget& target, int raysPerSample, double sigmaT, int threads,
+                  const std::function<void(std::int64_t)>& onProgress, const std::atomic<bool>* cancel,
+                  ProjectionStatistics& statistics, int sampleStride, OofEstimator oofEstimator) {
+    ProjectionPlan plan;
+    plan.raysPerSample = raysPerSample;
+    plan.oofEstimator = oofEstimator;
+    return projectField(field, target, plan, sigmaT, threads, onProgress, cancel, statistics, sampleStride);
 }
 
 } // namespace haze::bake

@@ -1,14 +1,21 @@
 #pragma once
-// The per-sample SH projection of the bake (DESIGN.md §4, §7): what a sample
-// point sees of one object, projected onto SH by deterministic quasi-Monte
-// Carlo. An SRF combines two strategies by multiple importance sampling
-// (Veach 1997, balance heuristic): directions stratified over the bounding
-// cone of the object (exact outside it), and points stratified over its
-// emitting surface. The cone strategy is best where the object fills the
-// view, the surface strategy where it is small, thin or seen edge-on. An
-// OOF by default uses the cone directions alone, traced for occlusion only
-// (OofEstimator): per ray several times cheaper, and faster to the default
-// noise target on the example scene despite its higher noise per ray.
+// The per-sample SH projection of the bake: what a sample point sees of one
+// object, projected onto SH (paper eqs. (2), (3)). Three estimators share
+// one worker pool and one definition of the recorded error
+// (ProjectionStatistics::relativeNoise, format/SPEC.md haze:projection_noise):
+//
+// - Monte Carlo (randomised quasi-Monte Carlo, two replicates). An SRF
+//   combines directions stratified over the bounding cone of the object
+//   (exact outside it) with points stratified over its emitting surface by
+//   multiple importance sampling (Veach 1997, balance heuristic); an OOF by
+//   default traces the cone directions for occlusion only (OofEstimator).
+// - Quadrature SRF (srf_quadrature.h): each emitting face's spherical
+//   triangle, exact without attenuation (Wang & Ramamoorthi 2018) plus
+//   Gauss quadrature of the attenuated remainder; rays only where a
+//   non-convex light can hide part of itself.
+// - Silhouette-cell OOF (silhouette_cells.h): direction cells the object's
+//   silhouette does not cross are exact with one ray each; rays only in the
+//   cells it crosses.
 
 #include <atomic>
 #include <cstdint>
@@ -36,10 +43,22 @@ struct ProjectionTarget {
 /// Sums over a whole asset, reduced in sample order (deterministic).
 struct ProjectionStatistics {
     std::int64_t raysTraced = 0;
-    /// √(Σ‖Δ‖² / Σ DC²) over every sample and channel, Δ the half-difference
-    /// of the even- and odd-ray estimates: the RMS projection noise relative
-    /// to the RMS DC term (an upper estimate for the stratified set).
+    std::int64_t quadratureNodes = 0; ///< quadrature SRF: Gauss nodes evaluated (both orders)
+    std::int64_t facesProjected = 0;  ///< quadrature SRF: exact face projections
+    std::int64_t cellsVisited = 0;    ///< silhouette-cell OOF: cells visited
+    std::int64_t edgesClassified = 0; ///< silhouette-cell OOF: edges tested for the silhouette
+    std::int64_t exactCells = 0;      ///< silhouette-cell OOF: leaves crossed by one arc, integrated exactly
+    /// The estimated RMS projection error relative to the RMS DC term, in
+    /// the worst shell: max over shells of √(Σ‖e‖² / Σ DC²), sums over the
+    /// shell's samples and channels, e the error estimate of the sample's
+    /// stored coefficients (all of them): half the difference of two
+    /// independent replicates (Monte Carlo, silhouette-cell leaves), the
+    /// difference of the n- and (n+1)-point rules (quadrature), plus the
+    /// rounding to float32 in every case (format/SPEC.md haze:projection_noise).
     double relativeNoise = 0;
+    std::vector<double> shellNoise; ///< per shell: √(Σ‖e‖² / Σ DC²) (0 where its RMS DC is below 1e-9 of the largest shell's)
+    std::vector<double> shellRmsDc; ///< per shell: RMS DC over its projected samples and channels
+    std::vector<int> shellSamples;  ///< per shell: samples projected
 };
 
 /// How an OOF is estimated; an SRF always uses both strategies with MIS.
@@ -69,13 +88,40 @@ enum class OofEstimator {
     Mis,
 };
 
+/// How a field is estimated: the method and its settings (chosen by
+/// planProjection, estimator_plan.h, or given by a test).
+struct ProjectionPlan {
+    enum class Method {
+        MonteCarlo, ///< raysPerSample; an OOF by oofEstimator
+        Quadrature, ///< SRF: quadrature (shellTolerance); OOF: silhouette cells (shellLeafSize)
+    };
+    Method method = Method::MonteCarlo;
+    int raysPerSample = 4096;
+    OofEstimator oofEstimator = OofEstimator::ConeOcclusion;
+    /// Quadrature SRF, per shell: the order rises until each sample's error
+    /// estimate (norm over channels and coefficients, radiance units) is at
+    /// most this.
+    std::vector<double> shellTolerance;
+    /// Silhouette-cell OOF, per shell: the largest angular extent (radians)
+    /// of a leaf cell the silhouette crosses, and its rays per replicate.
+    std::vector<double> shellLeafSize;
+    int raysPerLeaf = 2;
+};
+
 /// Fills field.coefficients (already allocated for field.layout) with the SH
 /// projection of S (SRF, paper eq. (2)) or O (OOF, paper eq. (3)) at every
-/// sample, using `threads` worker threads. `onProgress(samplesDone)` runs on
-/// the calling thread every ~50 ms; the bake stops early (returns false) when
-/// `cancel` is set. With sampleStride > 1 only every sampleStride-th sample
-/// (by sample index) is projected: a pilot run for choosing the ray count.
-/// Deterministic: the result does not depend on `threads`.
+/// sample, by `plan`, using `threads` worker threads. `onProgress(samplesDone)`
+/// runs on the calling thread every ~50 ms; the bake stops early (returns
+/// false) when `cancel` is set. With sampleStride > 1 only every
+/// sampleStride-th sample (by sample index) is projected: a pilot run for
+/// choosing the estimator and its settings. Deterministic: the result does
+/// not depend on `threads`. Throws haze::Error for a plan that does not fit
+/// the layout (per-shell settings of the wrong length).
+bool projectField(Field& field, const ProjectionTarget& target, const ProjectionPlan& plan, double sigmaT, int threads,
+                  const std::function<void(std::int64_t)>& onProgress, const std::atomic<bool>* cancel,
+                  ProjectionStatistics& statistics, int sampleStride = 1);
+
+/// Monte Carlo with raysPerSample rays (the plan of the original interface).
 bool projectField(Field& field, const ProjectionTarget& target, int raysPerSample, double sigmaT, int threads,
                   const std::function<void(std::int64_t)>& onProgress, const std::atomic<bool>* cancel,
                   ProjectionStatistics& statistics, int sampleStride = 1,
