@@ -104,9 +104,17 @@ int main(int argc, char** argv) {
         ->default_val(0)
         ->check(CLI::Range(0, 1 << 22));
     app.add_option("--noise-target", parameters.noiseTarget,
-                   "Automatic rays: RMS projection noise / RMS DC to reach")
+                   "Automatic settings: estimated RMS projection error / RMS DC term to reach in every shell")
         ->default_val(1e-3)
         ->check(CLI::Range(1e-6, 1.0));
+    std::string estimator = "auto";
+    app.add_option("--estimator", estimator,
+                   "auto: with --rays 0, the estimator whose pilot meets --noise-target at the least work (with "
+                   "--rays N: monte-carlo); quadrature: SRFs face by face over their spherical triangles, OOFs by "
+                   "silhouette cells (rays only where the silhouette is; needs --rays 0); monte-carlo: randomised "
+                   "quasi-Monte Carlo over the bounding cone")
+        ->default_val("auto")
+        ->check(CLI::IsMember({"auto", "quadrature", "monte-carlo"}));
     app.add_option("--r-min", rMin, "Innermost shell radius in m (default: 0.2 × bounding radius)");
     app.add_option("--r-max", rMax, "Outermost shell radius in m (default: 8 × R for OOFs, from --srf-cutoff for SRFs)");
     app.add_option("--srf-cutoff", parameters.srfCutoff, "SRF r_max: fraction of the peak left beyond it")
@@ -159,6 +167,8 @@ int main(int argc, char** argv) {
     try {
         app.parse(argc, argv);
         if (scenePath.empty() && manifestPath.empty()) throw CLI::RequiredError("scene or --manifest");
+        if (estimator == "quadrature" && parameters.raysPerSample != 0)
+            throw CLI::ValidationError("--rays", "must be 0 with --estimator quadrature (its settings follow --noise-target)");
         if (!shard.empty() && !parseShard(shard, run))
             throw CLI::ValidationError("--shard", "must be I/N with 0 <= I < N (got " + shard + ")");
     } catch (const CLI::ParseError& e) {
@@ -174,6 +184,7 @@ int main(int argc, char** argv) {
     if (rMin > 0) parameters.rMin = rMin;
     if (rMax > 0) parameters.rMax = rMax;
     parameters.repair = !noRepair;
+    haze::bake::parseEstimator(estimator, parameters.estimator);
 
     std::signal(SIGINT, onSignal);
     std::signal(SIGTERM, onSignal);

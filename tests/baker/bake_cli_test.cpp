@@ -158,6 +158,41 @@ TEST(BakeCli, ExampleSceneBakesWithLightAndOccluders) {
         EXPECT_TRUE(fs::exists(out + "/" + file)) << file;
 }
 
+TEST(BakeCli, AutomaticEstimatorIsRecordedAndTheManifestValidates) {
+    // Without --rays the automatic mode piloted both estimators; the
+    // example's planar light and its occluders are far cheaper by
+    // quadrature and silhouette cells at the default noise target.
+    const std::string out = haze::test::freshDirectory("cli-auto");
+    const RunResult r = run(std::string(HAZE_SOURCE_DIR) + "/examples/table/scene.gltf -o " + out +
+                            " --shells 3 --theta 8 --phi 8 -q");
+    ASSERT_EQ(r.exitCode, 0) << r.err;
+    const nlohmann::json manifest = nlohmann::json::parse(readText(out + "/manifest.json"));
+    int assets = 0;
+    for (const auto& asset : manifest["jobs"][0]["assets"]) {
+        ++assets;
+        const bool srf = asset["kind"] == "srf";
+        EXPECT_EQ(asset["parameters"]["estimator"], srf ? "quadrature" : "silhouette-cells") << asset["name"];
+        EXPECT_EQ(asset["parameters"]["estimator_requested"], "auto");
+        EXPECT_LE(asset["projection_noise"].get<double>(), 1e-3) << asset["name"];
+        if (srf) {
+            EXPECT_EQ(asset["rays_per_sample"], 0); // a planar light never hides itself
+        }
+    }
+    EXPECT_EQ(assets, 4);
+    const std::string command = "/usr/bin/python3 -c \"import json,sys,jsonschema; "
+                                "jsonschema.validate(json.load(open(sys.argv[1])), json.load(open(sys.argv[2])))\" " +
+                                out + "/manifest.json " + HAZE_SOURCE_DIR + "/schemas/bake-manifest.schema.json";
+    EXPECT_EQ(std::system(command.c_str()), 0) << "manifest does not validate";
+    // --estimator monte-carlo keeps the randomised estimators.
+    const std::string mc = haze::test::freshDirectory("cli-monte-carlo");
+    ASSERT_EQ(run(std::string(HAZE_SOURCE_DIR) + "/examples/table/scene.gltf -o " + mc + kSmall +
+                  " --estimator monte-carlo --only AreaLight")
+                  .exitCode,
+              0);
+    for (const auto& asset : nlohmann::json::parse(readText(mc + "/manifest.json"))["jobs"][0]["assets"])
+        EXPECT_EQ(asset["parameters"]["estimator"], asset["kind"] == "srf" ? "monte-carlo-mis" : "monte-carlo-cone");
+}
+
 TEST(BakeCli, BadTinygltfFilesAreRefused) {
     const fs::path bad = fs::path(HAZE_SHARED_TESTDATA_DIR) / "tinygltf" / "bad";
     int count = 0;
@@ -232,6 +267,10 @@ TEST(BakeCli, UsageErrorsExitTwoAndHelpExitsZero) {
     EXPECT_EQ(run("--sh-order 9 x.gltf -o y").exitCode, 2);
     EXPECT_EQ(run("--bogus x.gltf -o y").exitCode, 2);
     EXPECT_EQ(run("x.gltf").exitCode, 2); // no -o
+    EXPECT_EQ(run("--estimator fastest x.gltf -o y").exitCode, 2);
+    const RunResult fixedRays = run("--estimator quadrature --rays 256 x.gltf -o y");
+    EXPECT_EQ(fixedRays.exitCode, 2);
+    EXPECT_NE(fixedRays.err.find("--rays: must be 0 with --estimator quadrature"), std::string::npos) << fixedRays.err;
     const RunResult help = run("--help");
     EXPECT_EQ(help.exitCode, 0);
     EXPECT_NE(help.out.find("Examples:"), std::string::npos);

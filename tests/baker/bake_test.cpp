@@ -8,6 +8,8 @@
 #include <fstream>
 #include <sstream>
 
+#include <nlohmann/json.hpp>
+
 #include "bake_fixtures.h"
 #include "haze/bake/bake.h"
 #include "haze/format/error.h"
@@ -221,6 +223,63 @@ void checkSphereEmitter(double sigmaT) {
 
 TEST(BakeSrf, SphereEmitterInClearMediumMatchesCap) { checkSphereEmitter(0.0); }
 TEST(BakeSrf, SphereEmitterInFogMatchesAttenuatedCapQuadrature) { checkSphereEmitter(0.4); }
+
+/// The quadrature SRF of the icosphere against the caps of its inscribed (a)
+/// and circumscribed (R = 1) spheres. The icosphere's region I lies between
+/// the caps, C_a ⊆ I ⊆ C_R, and along every ray that meets the inner sphere
+/// its first hit lies between the spheres', d_R ≤ d_I ≤ d_a, with
+/// d_a − d_R ≤ √(R² − a²) (the largest gap, at the inner sphere's grazing
+/// ray). So each coefficient differs from the mean of the two attenuated
+/// caps by at most L_e·max|y|·(½(Ω_R − Ω_a) + ½σt·√(R² − a²)·Ω_a), plus the
+/// quadrature's own error (recorded).
+void checkQuadratureSphereEmitter(double sigmaT) {
+    double inradius = 0;
+    const Vec3 radiance{2.0, 1.0, 0.5};
+    scene::Scene scene;
+    scene.sourcePath = "<sphere emitter>";
+    scene.materials = {test::emitter(radiance)};
+    scene.objects = {test::icosphere("Bulb", {0, 1, 0}, 1.0, 4, &inradius)};
+    bake::BakeParameters p = smallLayout(0);
+    p.sigmaT = sigmaT;
+    p.estimator = bake::Estimator::Quadrature;
+    p.noiseTarget = 1e-5;
+    const Field field = bakeOne(scene, p, sigmaT > 0 ? "srf-sphere-quad-fog" : "srf-sphere-quad-clear",
+                                FieldKind::SourceRadiance);
+    EXPECT_EQ(field.metadata.raysPerSample, 0); // a convex light never hides itself
+    const int n = field.coefficientCount();
+    const double sigma = coefficientSigma(field);
+    double worst = 0;
+    for (int i = 0; i < field.layout.nShells; ++i) {
+        const double r = field.layout.shellRadius(i);
+        const auto outer = attenuatedCapKernel(4, 1.0, r, sigmaT), inner = attenuatedCapKernel(4, inradius, r, sigmaT);
+        const double outerCap = 2 * M_PI * (1 - std::sqrt(1 - 1 / (r * r)));
+        const double innerCap = 2 * M_PI * (1 - std::sqrt(1 - inradius * inradius / (r * r)));
+        const double geometric =
+            kMaxBasisL4 * (0.5 * (outerCap - innerCap) + 0.5 * sigmaT * std::sqrt(1 - inradius * inradius) * innerCap);
+        for (int j = 0; j < field.layout.nTheta; ++j)
+            for (int k = 0; k < field.layout.nPhi; ++k) {
+                double yAxis[16];
+                sh::evaluateBasis(4, -field.layout.direction(j, k), yAxis);
+                const float* got = field.sample(i, j, k);
+                for (int ch = 0; ch < 3; ++ch)
+                    for (int c = 0; c < n; ++c) {
+                        const int l = sh::bandOf(c);
+                        const double expected = radiance[ch] * 0.5 * (outer[std::size_t(l)] + inner[std::size_t(l)]) * yAxis[c];
+                        const double allowed = radiance[ch] * geometric + 6 * sigma + 1e-6;
+                        worst = std::max(worst, std::abs(got[ch * n + c] - expected) / allowed);
+                        ASSERT_NEAR(got[ch * n + c], expected, allowed)
+                            << "σt " << sigmaT << " sample (" << i << "," << j << "," << k << ") channel " << ch
+                            << " coefficient " << c << " quadrature: " << got[ch * n + c] << ", caps: " << expected;
+                    }
+            }
+    }
+    std::printf("quadrature sphere SRF σt %g: worst error / bound %.3f, recorded noise %.3g\n", sigmaT, worst,
+                field.metadata.projectionNoise);
+    EXPECT_LE(field.metadata.projectionNoise, 1e-5);
+}
+
+TEST(BakeSrf, QuadratureSphereEmitterInClearMediumMatchesCaps) { checkQuadratureSphereEmitter(0.0); }
+TEST(BakeSrf, QuadratureSphereEmitterInFogMatchesAttenuatedCaps) { checkQuadratureSphereEmitter(0.4); }
 
 TEST(BakeSrf, AttenuatedQuadratureReducesToCapWithoutExtinction) {
     // The test's own quadrature against the closed-form cap.
@@ -460,6 +519,35 @@ TEST(BakeDeterminism, OneAndTwoThreadsGiveByteIdenticalAssets) {
     }
 }
 
+TEST(BakeDeterminism, AutomaticEstimatorsGiveByteIdenticalAssetsForAnyThreadCount) {
+    // The pilots, the choice and the quadrature estimators' work all follow
+    // the sample order, never the schedule.
+    scene::Scene scene;
+    scene.sourcePath = "<determinism>";
+    scene.materials = {test::emitter({3, 2, 1}), test::grey()};
+    scene.objects = {test::quad("Lamp", 1, 2, false, 0), test::icosphere("Ball", {0.3, 1, 0}, 0.5, 2, nullptr, 1),
+                     test::quad("Floor", 4, 0, true, 1)};
+    bake::BakeParameters p = smallLayout(0);
+    p.rMin.reset();
+    p.rMax.reset();
+    p.sigmaT = 0.2;
+    std::vector<std::vector<bake::AssetRecord>> runs;
+    for (const int threads : {1, 2, 3}) {
+        bake::RunOptions options;
+        options.threads = threads;
+        runs.push_back(bake::bake(scene, p, test::freshDirectory("det-auto-" + std::to_string(threads)), options).jobs.at(0).assets);
+    }
+    ASSERT_EQ(runs[0].size(), 4u); // Lamp SRF + OOF, Ball OOF, Floor OOF
+    for (const bake::AssetRecord& a : runs[0]) {
+        const auto parameters = nlohmann::json::parse(a.parametersJson);
+        EXPECT_EQ(parameters["estimator"], a.kind == FieldKind::SourceRadiance ? "quadrature" : "silhouette-cells") << a.path;
+    }
+    for (std::size_t run = 1; run < runs.size(); ++run)
+        for (std::size_t a = 0; a < runs[0].size(); ++a)
+            EXPECT_TRUE(fileBytes(runs[0][a].path) == fileBytes(runs[run][a].path))
+                << runs[0][a].path << " differs with " << run + 1 << " threads";
+}
+
 TEST(BakeErrors, RefusesBadParametersAndScenesBeforeWriting) {
     scene::Scene scene;
     scene.sourcePath = "lamp.gltf";
@@ -493,6 +581,9 @@ TEST(BakeErrors, RefusesBadParametersAndScenesBeforeWriting) {
     scene::Scene empty = scene;
     empty.objects.clear();
     expectError(p, empty, "lamp.gltf: no objects to bake");
+    bad = p;
+    bad.estimator = bake::Estimator::Quadrature;
+    expectError(bad, scene, "bake parameters.rays_per_sample: must be 0 with the quadrature estimator");
 }
 
 } // namespace

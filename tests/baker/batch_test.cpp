@@ -130,10 +130,16 @@ TEST(JobManifest, ErrorsNameTheJsonPath) {
     expectError(head + R"("sh_order": 4.5}]})", "jobs.json: jobs[1].sh_order: must be an integer");
     expectError(head + R"("shells": 4}]})",
                 "jobs.json: jobs[1].shells: unknown key (known: sigma_t, n_shells, n_theta, n_phi, sh_order, "
-                "rays_per_sample, r_min, r_max, srf_cutoff, noise_target, repair, half, storage_tolerance, scalar_srf, name, only, scene)");
+                "rays_per_sample, r_min, r_max, srf_cutoff, noise_target, repair, half, storage_tolerance, scalar_srf, estimator, name, only, "
+                "scene)");
     expectError(head + R"("name": "a"}]})",
                 "jobs.json: jobs[1].name: duplicate job name \"a\" (also jobs[0]); set \"name\" to tell them apart");
     expectError(head + R"("repair": 1}]})", "jobs.json: jobs[1].repair: must be true or false");
+    expectError(head + R"("estimator": "fast"}]})",
+                "jobs.json: jobs[1].estimator: must be \"auto\", \"quadrature\" or \"monte-carlo\" (got \"fast\")");
+    expectError(head + R"("estimator": "quadrature", "rays_per_sample": 64}]})",
+                "jobs.json: jobs[1].rays_per_sample: must be 0 with the quadrature estimator (its settings follow "
+                "noise_target; got 64)");
     expectError(head + R"("r_min": 2, "r_max": 1}]})",
                 "jobs.json: jobs[1]: r_min must be smaller than r_max (got 2 and 1)");
     expectError(R"({"schema_version": 1, "jobs": [{"name": "x"}]})",

@@ -25,6 +25,7 @@
 #include "haze/format/sh.h"
 #include "haze/format/version.h"
 #include "haze/scene/ray_tracer.h"
+#include "estimator_plan.h"
 #include "projection.h"
 
 namespace haze::bake {
@@ -128,14 +129,12 @@ double srfOuterRadius(double radius, double sigmaT, double cutoff) {
 
 /// The rays per sample as given (0, automatic, counts as kDefaultRaysPerSample
 /// for cost estimates).
-int effectiveRays(const BakeParameters& p) {
-    const int rays = p.raysPerSample > 0 ? p.raysPerSample : kDefaultRaysPerSample;
-    return (rays + 3) / 4 * 4; // two replicates of two strategies (projection.cpp)
-}
+int effectiveRays(const BakeParameters& p) { return bake::effectiveRays(p.raysPerSample); }
 
 /// The canonical parameters of one asset, as recorded in it. Derived layout
 /// numbers are included so the record is complete.
-Json parametersJson(FieldKind kind, const BakeParameters& p, const ShellLayout& layout, double sigmaT, int rays) {
+Json parametersJson(FieldKind kind, const BakeParameters& p, const ShellLayout& layout, double sigmaT, int rays,
+                    const PlannedProjection& planned) {
     Json j;
     // The newest format the asset may be written in (an SRF of one colour is
     // 2.0 unless scalar_srf is off), so both settings have their own cache key.
@@ -155,7 +154,9 @@ Json parametersJson(FieldKind kind, const BakeParameters& p, const ShellLayout& 
     j["repair"] = p.repair;
     j["storage"] = p.storageTolerance > 0 ? "quantized" : (p.halfStorage ? "float16" : "float32");
     if (p.storageTolerance > 0) j["storage_tolerance"] = p.storageTolerance;
-    j["direction_set"] = "spherical-fibonacci-bounding-cone";
+    j["direction_set"] = planned.directionSet;
+    j["estimator"] = planned.estimator;
+    j["estimator_requested"] = toString(p.estimator);
     if (kind == FieldKind::SourceRadiance) {
         j["sigma_t"] = sigmaT;
         j["srf_cutoff"] = p.srfCutoff;
@@ -222,11 +223,10 @@ std::string cacheKey(FieldKind kind, const std::string& meshHash, const Affine& 
         j["sigma_t"] = sigmaT;
         j["srf_cutoff"] = p.srfCutoff;
         j["scalar_srf"] = p.scalarSrf;
-    } else {
-        // OOFs baked before the cone-only estimator (projection.h
-        // OofEstimator) have other bytes: a new key rebakes them.
-        j["estimator"] = "cone-occlusion";
     }
+    // Assets baked before the estimator choice (or by another estimator)
+    // have other bytes: a new key rebakes them.
+    j["estimator"] = toString(p.estimator);
     return sha256Hex(j.dump());
 }
 
@@ -564,29 +564,6 @@ private:
         finish(t);
     }
 
-    /// Rays per sample: as given, or chosen by a pilot bake of every 16th
-    /// sample at kPilotRays so that the full bake's estimated projection
-    /// noise meets the noise target (randomised QMC error falls at least
-    /// like N^−0.75 for these discontinuous integrands: we assume that rate
-    /// for an SRF (MIS: measured 0.84–1.07 on examples/table, so it errs
-    /// towards more rays) and N^−0.7 for an OOF, whose cone-only estimator
-    /// measured 0.75–0.78: at 0.75 the pilot's own scatter left Table at
-    /// 8 × 16 × 16 at 1.05e-3 for a 1e-3 target).
-    int raysFor(Field& field, const ProjectionTarget& target, const BakeParameters& p, double sigmaT,
-                const std::string& where) {
-        if (p.raysPerSample > 0) return effectiveRays(p);
-        constexpr int kPilotRays = 1024, kPilotStride = 16, kMaxAutoRays = 1 << 16;
-        ProjectionStatistics pilot;
-        if (!projectField(field, target, kPilotRays, sigmaT, mThreadsPerAsset, {}, mCallbacks.cancel, pilot,
-                          kPilotStride))
-            throw Error(where + ": bake cancelled");
-        const double rate = field.kind == FieldKind::SourceRadiance ? 0.75 : 0.7;
-        const double ratio = pilot.relativeNoise / p.noiseTarget;
-        double rays = kPilotRays * (ratio > 1 ? std::pow(ratio, 1 / rate) : 1.0);
-        rays = std::clamp(std::ceil(rays / 256) * 256, double(kPilotRays), double(kMaxAutoRays));
-        return int(rays);
-    }
-
     void bakeAsset(AssetTask& t) {
         const auto assetStart = Clock::now();
         const ObjectState& o = *t.object;
@@ -619,7 +596,9 @@ private:
             target.triangleDoubleSided.push_back(material.doubleSided ? 1 : 0);
         }
 
-        const int rays = raysFor(field, target, p, srf ? job.sigmaT : 0.0, where);
+        const PlannedProjection planned =
+            planProjection(field, target, p, srf ? job.sigmaT : 0.0, mThreadsPerAsset, mCallbacks.cancel, where);
+        log(LogLevel::Detail, t.path + ": estimator " + planned.summary);
         const double samples = double(layout.sampleCount());
         auto onProgress = [&](std::int64_t done) {
             const double fraction = done / samples;
@@ -640,11 +619,15 @@ private:
             mCallbacks.progress(progress);
         };
         ProjectionStatistics statistics;
-        if (!projectField(field, target, rays, srf ? job.sigmaT : 0.0, mThreadsPerAsset, onProgress, mCallbacks.cancel,
-                          statistics))
+        if (!projectField(field, target, planned.plan, srf ? job.sigmaT : 0.0, mThreadsPerAsset, onProgress,
+                          mCallbacks.cancel, statistics))
             throw Error(where + ": bake cancelled before " + t.path + " was written");
         onProgress(std::int64_t(samples));
         if (srf) makeMonochrome(field, target);
+        // Monte Carlo: its ray count; the others: the rays they traced, per sample.
+        const int rays = planned.plan.method == ProjectionPlan::Method::MonteCarlo
+                             ? planned.plan.raysPerSample
+                             : int(std::ceil(double(statistics.raysTraced) / samples));
         const double bakeSeconds = secondsSince(assetStart);
 
         FieldMetadata& meta = field.metadata;
@@ -652,7 +635,7 @@ private:
         meta.sourceFile = scene.sourcePath;
         meta.nodeName = o.object->name;
         meta.sourceMeshHash = o.meshHash;
-        meta.bakeParametersJson = parametersJson(t.kind, p, layout, job.sigmaT, rays).dump();
+        meta.bakeParametersJson = parametersJson(t.kind, p, layout, job.sigmaT, rays, planned).dump();
         meta.bakeParametersHash = sha256Hex(meta.bakeParametersJson);
         meta.worldFromObject = o.object->worldFromObject;
         meta.sigmaT = srf ? job.sigmaT : 0.0;
@@ -696,14 +679,20 @@ private:
         record.bakeSeconds = bakeSeconds;
         record.writeSeconds = secondsSince(writeStart);
         char text[512];
-        std::snprintf(text, sizeof text, "%s: %lld rays in %.2f s (%.1f M rays/s), projection noise %.2e of DC",
-                      t.path.c_str(), (long long)record.raysTraced, bakeSeconds,
+        std::snprintf(text, sizeof text, "%s: %s, %lld rays in %.2f s (%.1f M rays/s), projection noise %.2e of DC",
+                      t.path.c_str(), planned.estimator.c_str(), (long long)record.raysTraced, bakeSeconds,
                       record.raysTraced / std::max(bakeSeconds, 1e-9) * 1e-6, record.projectionNoise);
         log(LogLevel::Info, text);
-        if (record.projectionNoise > p.noiseTarget)
-            log(LogLevel::Warning, t.path + ": projection noise " + formatNumber(record.projectionNoise) +
-                                       " of the DC term is above the target " + formatNumber(p.noiseTarget) +
-                                       (p.raysPerSample > 0 ? "; raise --rays" : " (the automatic ray count is capped at 65536)"));
+        if (record.projectionNoise > p.noiseTarget) {
+            const bool fixedRays = planned.plan.method == ProjectionPlan::Method::MonteCarlo && p.raysPerSample > 0;
+            const bool capped = planned.plan.method == ProjectionPlan::Method::MonteCarlo;
+            log(LogLevel::Warning,
+                t.path + ": projection noise " + formatNumber(record.projectionNoise) + " of the DC term is above the target " +
+                    formatNumber(p.noiseTarget) +
+                    (fixedRays ? "; raise --rays"
+                               : (capped ? " (the automatic ray count is capped at 65536)"
+                                         : " (" + planned.estimator + " reached its finest settings; try --estimator monte-carlo)")));
+        }
     }
 
     RunOptions mOptions;

@@ -21,7 +21,7 @@ using Json = nlohmann::json;
 /// One bake parameter as the manifest and the range check see it.
 struct ParameterSpec {
     const char* key;
-    enum class Type { Integer, Number, Boolean, OptionalNumber } type;
+    enum class Type { Integer, Number, Boolean, OptionalNumber, EstimatorName } type;
     double lo, hi;
     int BakeParameters::*integer = nullptr;
     double BakeParameters::*number = nullptr;
@@ -46,6 +46,7 @@ const std::vector<ParameterSpec>& parameterSpecs() {
         {"half", T::Boolean, 0, 1, nullptr, nullptr, &BakeParameters::halfStorage},
         {"storage_tolerance", T::Number, 0, 0.01, nullptr, &BakeParameters::storageTolerance},
         {"scalar_srf", T::Boolean, 0, 1, nullptr, nullptr, &BakeParameters::scalarSrf},
+        {"estimator", T::EstimatorName, 0, 0},
     };
     return specs;
 }
@@ -94,6 +95,10 @@ void applyParameters(const Json& object, BakeParameters& p, const std::string& w
             checkRange(*spec, value.get<double>(), where);
             p.*(spec->number) = value.get<double>();
             break;
+        case ParameterSpec::Type::EstimatorName:
+            if (!value.is_string() || !parseEstimator(value.get<std::string>(), p.estimator))
+                fail(at, "must be \"auto\", \"quadrature\" or \"monte-carlo\" (got " + value.dump() + ")");
+            break;
         case ParameterSpec::Type::OptionalNumber:
             if (value.is_null()) {
                 (p.*(spec->optional)).reset();
@@ -116,6 +121,24 @@ bool validJobName(const std::string& name) {
 
 } // namespace
 
+const char* toString(Estimator estimator) {
+    switch (estimator) {
+    case Estimator::Automatic: return "auto";
+    case Estimator::Quadrature: return "quadrature";
+    case Estimator::MonteCarlo: return "monte-carlo";
+    }
+    return "auto";
+}
+
+bool parseEstimator(const std::string& name, Estimator& estimator) {
+    for (Estimator e : {Estimator::Automatic, Estimator::Quadrature, Estimator::MonteCarlo})
+        if (name == toString(e)) {
+            estimator = e;
+            return true;
+        }
+    return false;
+}
+
 void checkParameters(const BakeParameters& p, const std::string& where) {
     for (const ParameterSpec& spec : parameterSpecs()) {
         switch (spec.type) {
@@ -124,9 +147,13 @@ void checkParameters(const BakeParameters& p, const std::string& where) {
         case ParameterSpec::Type::OptionalNumber:
             if (p.*(spec.optional)) checkRange(spec, *(p.*(spec.optional)), where);
             break;
-        case ParameterSpec::Type::Boolean: break;
+        case ParameterSpec::Type::Boolean:
+        case ParameterSpec::Type::EstimatorName: break;
         }
     }
+    if (p.estimator == Estimator::Quadrature && p.raysPerSample != 0)
+        fail(where + ".rays_per_sample", "must be 0 with the quadrature estimator (its settings follow noise_target; got " +
+                                             std::to_string(p.raysPerSample) + ")");
     if (p.raysPerSample != 0 && p.raysPerSample < 16) fail(where + ".rays_per_sample", "must be 0 or 16..4194304 (got " + std::to_string(p.raysPerSample) + ")");
     if (p.rMin && p.rMax && !(*p.rMin < *p.rMax))
         fail(where, "r_min must be smaller than r_max (got " + formatNumber(*p.rMin) + " and " + formatNumber(*p.rMax) + ")");

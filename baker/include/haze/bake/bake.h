@@ -25,6 +25,32 @@
 
 namespace haze::bake {
 
+/// How each asset's SH projection is estimated. Every estimator records the
+/// same quantity, `haze:projection_noise` (format/SPEC.md §6.2): its
+/// estimated RMS projection error over the RMS DC term, in the worst shell.
+enum class Estimator {
+    /// "auto" (the default): with rays_per_sample 0, pilot bakes of every
+    /// estimator that applies and the one predicted to meet noise_target at
+    /// the least cost (counted work, not time, so the choice is the same on
+    /// every machine); with rays_per_sample > 0, Monte Carlo with that many rays.
+    Automatic,
+    /// "quadrature": an SRF face by face over each face's spherical triangle
+    /// (exact without attenuation, Gauss quadrature of the attenuated
+    /// remainder; rays only where a non-convex light can hide part of
+    /// itself); an OOF by silhouette cells (rays only in the direction
+    /// cells the object's silhouette crosses). Settings from noise_target;
+    /// rays_per_sample must be 0.
+    Quadrature,
+    /// "monte-carlo": randomised quasi-Monte Carlo over the bounding cone
+    /// (SRF: with points on the emitting surface, by MIS), rays_per_sample
+    /// rays or enough for noise_target.
+    MonteCarlo,
+};
+/// "auto", "quadrature", "monte-carlo".
+const char* toString(Estimator estimator);
+/// The estimator named `name` (as toString gives it); false if there is none.
+bool parseEstimator(const std::string& name, Estimator& estimator);
+
 /// Every parameter that shapes an asset. Absent optionals take the
 /// documented defaults. Ranges are checked by bake() (and by the job
 /// manifest parser, naming the JSON path).
@@ -34,8 +60,11 @@ struct BakeParameters {
     int nTheta = 32;                ///< n_theta: 1..1024
     int nPhi = 32;                  ///< n_phi: 1..2048
     int shOrder = 4;                ///< sh_order: L, 2..8
-    int raysPerSample = 0;          ///< rays_per_sample: 0 (automatic: enough for noise_target) or 16..2^22
-    double noiseTarget = 1e-3;      ///< noise_target: automatic ray count aims at this RMS projection noise / RMS DC
+    int raysPerSample = 0;          ///< rays_per_sample: 0 (automatic: enough for noise_target) or 16..2^22 (Monte Carlo)
+    /// noise_target: the automatic settings aim at this estimated RMS
+    /// projection error / RMS DC term in every shell (haze:projection_noise).
+    double noiseTarget = 1e-3;
+    Estimator estimator = Estimator::Automatic; ///< estimator: "auto", "quadrature" or "monte-carlo"
     std::optional<double> rMin;     ///< r_min: metres; default 0.2·R
     std::optional<double> rMax;     ///< r_max: metres; default 8·R (OOF), from srf_cutoff (SRF)
     double srfCutoff = 1e-3;        ///< srf_cutoff: SRF r_max is where the light's DC bound falls below this fraction of its peak
@@ -56,12 +85,14 @@ struct BakeParameters {
 };
 
 /// With BakeParameters::raysPerSample = 0 (the default) each asset chooses
-/// its own ray count: a pilot bake of every 16th sample at 1024 rays
-/// measures the projection noise, and the count is raised (up to 65536) so
-/// the full bake meets noiseTarget (default 1e-3 of the RMS DC term). The
-/// estimate is honest (two randomised replicates, see projection.h) and
-/// recorded in every asset (`haze:projection_noise`). This constant is only
-/// the cost assumed for automatic assets when balancing shards.
+/// its own settings: pilot bakes of a subset of the samples (every 16th at
+/// the paper's layout) measure the projection noise of each estimator, and
+/// the settings are raised (Monte Carlo: rays up to 65536) so that the full
+/// bake meets noiseTarget (default 1e-3 of the RMS DC term) in every shell.
+/// The estimate is honest (replicate differences or the difference of two
+/// quadrature orders, see projection.h) and recorded in every asset
+/// (`haze:projection_noise`). This constant is only the cost assumed for
+/// automatic assets when balancing shards.
 constexpr int kDefaultRaysPerSample = 4096;
 
 /// How a bake runs; none of it changes the assets' bytes.
