@@ -35,11 +35,10 @@ namespace fs = std::filesystem;
 
 constexpr int kBakeOrder = 6;
 constexpr int kShells = 24, kTheta = 24, kPhi = 48;
-/// Rays per sample: the recorded projection noise (an upper estimate per
-/// sample, relative to the RMS DC term) is 0.9-1.4% for the OOFs at 1024
-/// and 1.6% for the light's SRF at 2048 (3.5% at 1024); its effect on the
-/// airlight image, measured by rebaking the SRF with 4x the rays, is 0.1%.
-constexpr int kRaysPerSample = 1024, kLightRays = 2048;
+/// The bake's automatic estimators (quadrature SRF, silhouette-cell OOFs)
+/// at the default noise target: recorded projection noise at most 1e-3 of
+/// the RMS DC term in every shell (haze:projection_noise), far below the
+/// render errors measured here.
 constexpr int kWidth = 96, kHeight = 72;
 constexpr int kSpp = 512; // per seed; two seeds per reference
 /// The bound asserted on the L = 4 airlight relative RMSE at g = 0.3
@@ -74,8 +73,7 @@ protected:
     static void SetUpTestSuite() {
         const auto start = std::chrono::steady_clock::now();
         sScene = new scene::Scene(scene::loadScene(std::string(HAZE_SOURCE_DIR) + "/examples/table/scene.gltf"));
-        // Lights (SRF + OOF) at kLightRays, the other objects at
-        // kRaysPerSample, in two folders (one manifest each).
+        // Lights (SRF + OOF) and the other objects in two folders (one manifest each).
         const fs::path cache = fs::path(HAZE_BINARY_DIR) / "test-cache" / "example_scene";
         int written = 0, skipped = 0;
         sFields = new std::vector<NamedField>();
@@ -85,7 +83,6 @@ protected:
             parameters.nTheta = kTheta;
             parameters.nPhi = kPhi;
             parameters.shOrder = kBakeOrder;
-            parameters.raysPerSample = lights ? kLightRays : kRaysPerSample;
             for (const scene::Object& object : sScene->objects)
                 if (object.isLight(sScene->materials) == lights) parameters.only.push_back(object.name);
             const fs::path dir = cache / (lights ? "lights" : "objects");
