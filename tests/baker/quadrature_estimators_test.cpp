@@ -188,6 +188,32 @@ void checkQuadLight(double sigmaT, bool doubleSided, double tolerance) {
     }
 }
 
+TEST(QuadratureSrf, FoldedLightTracesItsSelfOcclusionAndAgreesWithMonteCarlo) {
+    // Two unit squares folded at 90°, emitting on both sides: seen from
+    // outside the fold each face hides part of the other's inner side.
+    OwnedTarget folded({{0, 0, 0}, {0, 0, 1}, {1, 0, 1}, {1, 0, 0}, {0, 1, 0}, {0, 1, 1}},
+                       {{0, 1, 2}, {0, 2, 3}, {0, 4, 5}, {0, 5, 1}}, {1.0, 0.8, 0.6}, true);
+    const Field layout = test::makeField(folded.target, FieldKind::SourceRadiance, 3, 8, 12, 0.6, 4);
+    Field quadrature = layout, monteCarlo = layout;
+    ProjectionPlan plan;
+    plan.method = ProjectionPlan::Method::Quadrature;
+    plan.shellTolerance.assign(3, 1e-4);
+    ProjectionStatistics q, m;
+    ASSERT_TRUE(projectField(quadrature, folded.target, plan, 0.3, 2, {}, nullptr, q));
+    ASSERT_TRUE(projectField(monteCarlo, folded.target, 65536, 0.3, 2, {}, nullptr, m));
+    EXPECT_GT(q.raysTraced, 0); // self-occlusion rays at the hidden faces' nodes
+    // The two estimates differ by both errors: per shell, their RMS
+    // difference within twice the two recorded noises in quadrature.
+    std::vector<double> reference(monteCarlo.coefficients.begin(), monteCarlo.coefficients.end());
+    const auto difference = test::shellErrors(quadrature, reference);
+    for (std::size_t i = 0; i < difference.size(); ++i) {
+        const double combined = std::hypot(q.shellNoise[i], m.shellNoise[i]);
+        std::printf("folded light shell %zu: quadrature noise %.3g, Monte Carlo noise %.3g, difference %.3g\n", i,
+                    q.shellNoise[i], m.shellNoise[i], difference[i]);
+        EXPECT_LE(difference[i], 2 * combined) << "shell " << i;
+    }
+}
+
 TEST(QuadratureSrf, QuadLightMatchesAreaQuadrature) {
     checkQuadLight(0.0, false, 1e-6); // the exact part alone: no remainder
     checkQuadLight(0.4, false, 1e-3);

@@ -107,6 +107,16 @@ const PolarTables& polarTables() {
     return tables;
 }
 
+/// 2π / 2^level: a cell's width in φ (no libm call on the hot path).
+double phiWidth(int level) {
+    static const std::array<double, 64> widths = [] {
+        std::array<double, 64> w{};
+        for (int l = 0; l < 64; ++l) w[std::size_t(l)] = 2 * M_PI * std::ldexp(1.0, -l);
+        return w;
+    }();
+    return widths[std::size_t(std::min(level, 63))];
+}
+
 /// φ = 2π·k/2^j for j ≤ kPhiTableLevel, shared by all samples.
 constexpr int kPhiTableLevel = 12;
 const std::vector<std::pair<double, double>>& phiTable() {
@@ -240,7 +250,7 @@ Vec3 SilhouetteCells::localDirection(double u, double phiFraction, const Cell& c
     const double sinTheta = std::sqrt(std::max(0.0, w * (2 - w)));
     // φ = φ0 + δ with δ ≤ π/4 (cells are at least eighths): Taylor series of
     // sin δ and cos δ to δ¹³ / δ¹² (error below 1e-11), then the angle sum.
-    const double delta = phiFraction * 2 * M_PI * std::ldexp(1.0, -cell.phiLevel), d2 = delta * delta;
+    const double delta = phiFraction * phiWidth(cell.phiLevel), d2 = delta * delta;
     const double sinDelta =
         delta * (1 - d2 / 6 * (1 - d2 / 20 * (1 - d2 / 42 * (1 - d2 / 72 * (1 - d2 / 110 * (1 - d2 / 156))))));
     const double cosDelta = 1 - d2 / 2 * (1 - d2 / 12 * (1 - d2 / 30 * (1 - d2 / 56 * (1 - d2 / 90 * (1 - d2 / 132)))));
@@ -254,7 +264,7 @@ SilhouetteCells::Geometry SilhouetteCells::geometry(const Cell& cell, bool withC
     Geometry g;
     g.w0 = cell.u0 * mSpan, g.w1 = cell.u1 * mSpan;
     g.sin0 = std::sqrt(std::max(0.0, g.w0 * (2 - g.w0))), g.sin1 = std::sqrt(std::max(0.0, g.w1 * (2 - g.w1)));
-    g.dPhi = 2 * M_PI * std::ldexp(1.0, -cell.phiLevel);
+    g.dPhi = phiWidth(cell.phiLevel);
     phiOf(cell.phiIndex, cell.phiLevel, g.c0, g.s0);
     phiOf(cell.phiIndex + 1, cell.phiLevel, g.c1, g.s1);
     // Extents by chords (within 0.1% of the arcs for the cells that become
@@ -338,11 +348,12 @@ bool SilhouetteCells::visit(const Cell& cell, std::size_t arcsBegin, std::size_t
         begin = mArcStack.size();
         for (std::size_t a = arcsBegin; a < arcsEnd; ++a) {
             const Arc& arc = mArcs[mArcStack[a]];
+            // Farther from the arc's great circle than the cap's radius: from
+            // every point of the arc too (one dot product rejects most arcs).
+            if (!arc.point && std::abs(dot(g.centre, arc.normal)) > g.sinInflated) continue;
             const bool nearEnd = dot(g.centre, arc.p) >= g.cosInflated || dot(g.centre, arc.q) >= g.cosInflated;
             bool near = nearEnd;
-            if (!near && !arc.point)
-                near = std::abs(dot(g.centre, arc.normal)) <= g.sinInflated && dot(g.centre, arc.pastP) >= 0 &&
-                       dot(g.centre, arc.beforeQ) >= 0;
+            if (!near && !arc.point) near = dot(g.centre, arc.pastP) >= 0 && dot(g.centre, arc.beforeQ) >= 0;
             if (near && !nearEnd && !arc.point) {
                 // The arc's great circle must cross the cell itself: n·ω takes
                 // both signs on it. Its extremes over the cell are at corners
@@ -438,7 +449,7 @@ void SilhouetteCells::addCellIntegral(const Cell& cell, double scale, double* lo
     double c0, s0, c1, s1;
     phiOf(cell.phiIndex, cell.phiLevel, c0, s0);
     phiOf(cell.phiIndex + 1, cell.phiLevel, c1, s1);
-    cellIntegralCore(mOrder, mSpan, cell.u0, cell.u1, c0, s0, c1, s1, 2 * M_PI * std::ldexp(1.0, -cell.phiLevel), scale,
+    cellIntegralCore(mOrder, mSpan, cell.u0, cell.u1, c0, s0, c1, s1, phiWidth(cell.phiLevel), scale,
                      local);
 }
 
@@ -461,8 +472,10 @@ void SilhouetteCells::sideIntegral(const Cell& cell, const Vec3& n, int points, 
     sortFew(splits.data(), splitCount);
     const double amplitude = std::sqrt(n.x * n.x + n.y * n.y);
     const double cosBeta = amplitude > 0 ? n.x / amplitude : 1, sinBeta = amplitude > 0 ? n.y / amplitude : 0;
+    const double phi0 = phiWidth(cell.phiLevel) * double(cell.phiIndex);
+    const double beta = std::atan2(n.y, n.x);
     const GaussRule01& rule = gaussRule01(points);
-    std::array<double, sh::kMaxOrder*(sh::kMaxOrder + 1) / 2> legendre{};
+    std::array<double, sh::kMaxOrder*(sh::kMaxOrder + 1) / 2> legendre;
     for (int piece = 0; piece + 1 < splitCount; ++piece) {
         const double a = splits[std::size_t(piece)], b = splits[std::size_t(piece) + 1];
         if (!(b > a)) continue;
@@ -470,42 +483,38 @@ void SilhouetteCells::sideIntegral(const Cell& cell, const Vec3& n, int points, 
             const double u = a + (b - a) * rule.nodes[std::size_t(q)];
             const double weight = (b - a) * rule.weights[std::size_t(q)] * mSpan; // dω = span du dφ
             const double w = u * mSpan, z = 1 - w, sinTheta = std::sqrt(std::max(0.0, w * (2 - w)));
-            // The line's cuts by the circle, A sin θ cos(φ − β) = −n_z cos θ, as
-            // cos/sin of φ (angle sums, no trigonometry), ordered by sin(φ − φ0)
-            // (monotone in φ − φ0 ∈ [0, π/4]); the ends are φ0 and φ1.
-            std::array<double, 4> cutCos = {g.c0, g.c1, 0, 0}, cutSin = {g.s0, g.s1, 0, 0}, order = {0, 2, 0, 0};
+            // The line's cuts by the circle, A sin θ cos(φ − β) = −n_z cos θ,
+            // at φ = β ± α: their offsets from φ0 and their cos/sin (angle
+            // sums); the line's ends are the offsets 0 and Δφ.
+            std::array<double, 4> offset = {0, g.dPhi, 0, 0}, cutCos = {g.c0, g.c1, 0, 0}, cutSin = {g.s0, g.s1, 0, 0};
             int cutCount = 2;
             const double kappa = amplitude * sinTheta > 0 ? -n.z * z / (amplitude * sinTheta) : 2.0;
             if (std::abs(kappa) < 1) {
-                const double sinAlpha = std::sqrt(1 - kappa * kappa);
+                const double alpha = std::acos(kappa), sinAlpha = std::sqrt(1 - kappa * kappa);
                 for (const double sign : {1.0, -1.0}) {
-                    const double c = cosBeta * kappa - sign * sinBeta * sinAlpha;
-                    const double s = sinBeta * kappa + sign * cosBeta * sinAlpha;
-                    const double afterStart = s * g.c0 - c * g.s0, beforeEnd = g.s1 * c - g.c1 * s; // sin(φ − φ0), sin(φ1 − φ)
-                    if (afterStart > 0 && beforeEnd > 0) {
-                        cutCos[std::size_t(cutCount)] = c, cutSin[std::size_t(cutCount)] = s;
-                        order[std::size_t(cutCount)] = afterStart;
-                        ++cutCount;
-                    }
+                    double o = std::fmod(beta + sign * alpha - phi0, 2 * M_PI);
+                    if (o < 0) o += 2 * M_PI;
+                    if (!(o > 0 && o < g.dPhi)) continue;
+                    offset[std::size_t(cutCount)] = o;
+                    cutCos[std::size_t(cutCount)] = cosBeta * kappa - sign * sinBeta * sinAlpha;
+                    cutSin[std::size_t(cutCount)] = sinBeta * kappa + sign * cosBeta * sinAlpha;
+                    ++cutCount;
                 }
             }
             // Points in φ order: start, the cuts, end.
-            std::array<int, 4> at = {0, 1, 2, 3};
-            if (cutCount == 4 && order[3] < order[2]) std::swap(at[2], at[3]);
-            std::array<int, 4> sequence = {0, 0, 0, 0};
-            int ends = 0;
-            sequence[std::size_t(ends++)] = 0;
-            for (int k = 2; k < cutCount; ++k) sequence[std::size_t(ends++)] = at[std::size_t(k)];
-            sequence[std::size_t(ends++)] = 1;
+            std::array<int, 4> sequence = {0, 2, 3, 1};
+            if (cutCount == 4 && offset[3] < offset[2]) std::swap(sequence[1], sequence[2]);
+            if (cutCount == 3) sequence[2] = 1;
+            if (cutCount == 2) sequence[1] = 1;
+            const int ends = cutCount;
             normalizedLegendre(mOrder, z, sinTheta, legendre.data());
             // The sign of n·ω at φ0, then alternating at each (transversal) cut.
             bool positive = sinTheta * (n.x * g.c0 + n.y * g.s0) + n.z * z > 0;
             for (int k = 0; k + 1 < ends; ++k, positive = !positive) {
                 if (!positive) continue;
-                const double ca = cutCos[std::size_t(sequence[std::size_t(k)])], sa = cutSin[std::size_t(sequence[std::size_t(k)])];
-                const double cb = cutCos[std::size_t(sequence[std::size_t(k) + 1])], sb = cutSin[std::size_t(sequence[std::size_t(k) + 1])];
-                // φb − φa from its sine and cosine (≤ π/4).
-                const double length = std::atan2(sb * ca - cb * sa, cb * ca + sb * sa);
+                const std::size_t ia = std::size_t(sequence[std::size_t(k)]), ib = std::size_t(sequence[std::size_t(k) + 1]);
+                const double ca = cutCos[ia], sa = cutSin[ia], cb = cutCos[ib], sb = cutSin[ib];
+                const double length = offset[ib] - offset[ia];
                 double cma = 1, sma = 0, cmb = 1, smb = 0;
                 for (int m = 0; m < mOrder; ++m) {
                     if (m > 0) {
@@ -663,8 +672,8 @@ void SilhouetteCells::project(const Vec3& point, const Cone& cone, const Frame& 
         // The positive side by Gauss in u (kExactPoints per piece; one more for
         // the error estimate), the negative side as the cell minus it.
         const Vec3& normal = mArcs[mExact[e].arc].normal;
-        side.fill(0.0);
-        check.fill(0.0);
+        std::fill_n(side.begin(), n, 0.0);
+        std::fill_n(check.begin(), n, 0.0);
         sideIntegral(mExact[e].cell, normal, kExactPoints, side.data());
         sideIntegral(mExact[e].cell, normal, kExactPoints + 1, check.data());
         const double sign = positiveOccluded ? 1.0 : -1.0;
@@ -703,7 +712,7 @@ void SilhouetteCells::project(const Vec3& point, const Cone& cone, const Frame& 
     mRayWeight.resize(rays), mRayAlong.resize(rays), mRayStratum.resize(rays);
     for (std::size_t l = 0; l < mLeaves.size(); ++l) {
         const Cell& cell = mLeaves[l].cell;
-        const double dPhi = 2 * M_PI * std::ldexp(1.0, -cell.phiLevel);
+        const double dPhi = phiWidth(cell.phiLevel);
         double c0, s0;
         phiOf(cell.phiIndex, cell.phiLevel, c0, s0);
         const float weight = float(mSpan * (cell.u1 - cell.u0) * dPhi / raysPerLeaf);
