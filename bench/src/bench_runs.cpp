@@ -124,21 +124,125 @@ double airlightError(const view::Image& a, const view::Image& b) {
 
 } // namespace
 
+namespace {
+
+/// The true error of a field: per shell √(Σ‖baked − reference‖² / Σ DC²)
+/// over its samples and channels (DC of the reference), the largest over
+/// the shells with a DC term (format/SPEC.md §6.2.2, the quantity
+/// haze:projection_noise estimates).
+double trueError(const Field& baked, const Field& reference) {
+    const ShellLayout& layout = baked.layout;
+    if (reference.coefficients.size() != baked.coefficients.size())
+        throw Error("trueError: the reference has another layout");
+    const std::size_t perShell = std::size_t(layout.nTheta) * layout.nPhi;
+    const std::size_t stride = std::size_t(baked.sampleStride()), n = std::size_t(baked.coefficientCount());
+    std::vector<double> error(std::size_t(layout.nShells)), dc(error.size());
+    for (std::size_t s = 0; s < layout.sampleCount(); ++s) {
+        const std::size_t shell = s / perShell;
+        for (std::size_t c = 0; c < stride; ++c) {
+            const double d = double(baked.coefficients[s * stride + c]) - reference.coefficients[s * stride + c];
+            error[shell] += d * d;
+        }
+        for (std::size_t ch = 0; ch < std::size_t(baked.channelCount()); ++ch)
+            dc[shell] += std::pow(double(reference.coefficients[s * stride + ch * n]), 2);
+    }
+    const double largestDc = *std::max_element(dc.begin(), dc.end());
+    double worst = 0;
+    for (std::size_t i = 0; i < dc.size(); ++i)
+        if (dc[i] > 1e-18 * largestDc) worst = std::max(worst, std::sqrt(error[i] / dc[i]));
+    return worst;
+}
+
+std::string estimatorOf(const bake::AssetRecord& a) {
+    return json::parse(a.parametersJson).value("estimator", std::string("?"));
+}
+
+const bake::AssetRecord& sameAsset(const bake::BakeReport& report, const bake::AssetRecord& a) {
+    for (const bake::AssetRecord& b : report.jobs.at(0).assets)
+        if (b.objectName == a.objectName && b.kind == a.kind) return b;
+    throw Error(a.path + ": not in the other bake");
+}
+
+} // namespace
+
 Section paperBake(const RunConfig& config) {
     Section out;
     const scene::Scene scene = scene::loadScene(config.scenePath);
     const std::string floatDir = config.outputDir + "/fields", halfDir = config.outputDir + "/fields-half";
     const std::string quantizedDir = config.outputDir + "/fields-quantized";
+    const std::string monteCarloDir = config.outputDir + "/fields-monte-carlo";
+    const std::string referenceDir = config.outputDir + "/fields-reference";
     bake::BakeParameters parameters; // the paper's: 32 shells, 32 × 32 directions, L = 4
     parameters.storageTolerance = 0; // lossless: the size table needs the exact values
+    // The default (automatic) bake, then the Monte Carlo estimator in the
+    // same run at the same noise target, then the reference for the true
+    // errors: the quadrature estimators at a 100 times smaller target.
     const double t0 = nowSeconds();
     const bake::BakeReport report = bakeQuietly(scene, parameters, floatDir, config.threads);
     const double total = nowSeconds() - t0;
+    bake::BakeParameters monteCarloParameters = parameters;
+    monteCarloParameters.estimator = bake::Estimator::MonteCarlo;
+    const double t1 = nowSeconds();
+    const bake::BakeReport monteCarlo = bakeQuietly(scene, monteCarloParameters, monteCarloDir, config.threads);
+    const double monteCarloTotal = nowSeconds() - t1;
+    bake::BakeParameters referenceParameters = parameters;
+    referenceParameters.estimator = bake::Estimator::Quadrature;
+    referenceParameters.noiseTarget = parameters.noiseTarget / 100;
+    const bake::BakeReport reference = bakeQuietly(scene, referenceParameters, referenceDir, config.threads);
     fs::create_directories(halfDir);
     fs::create_directories(quantizedDir);
 
-    Table bake{"Bake (paper configuration: 32 shells, 32 × 32 directions, L = 4; " + std::to_string(config.threads) +
-                   " threads)",
+    Table comparison{"Bake: the automatic estimators against Monte Carlo (paper configuration: 32 shells, 32 × 32 "
+                     "directions, L = 4, noise target " + formatNumber(parameters.noiseTarget) + "; " +
+                         std::to_string(config.threads) + " threads, one run)",
+                     {"asset", "estimator", "rays/sample", "seconds", "noise / DC", "true error", "Monte Carlo rays/sample",
+                      "Monte Carlo seconds", "Monte Carlo noise / DC", "Monte Carlo true error", "speed-up"},
+                     {},
+                     ""};
+    json comparisonJson = json::array();
+    double srfSeconds = 0, srfMonteCarloSeconds = 0, worstRatio = 1e300, bestRatio = 0;
+    for (const bake::AssetRecord& a : report.jobs.at(0).assets) {
+        const bake::AssetRecord& m = sameAsset(monteCarlo, a);
+        const bake::AssetRecord& r = sameAsset(reference, a);
+        const Field exact = readField(r.path);
+        const double error = trueError(readField(a.path), exact), monteCarloError = trueError(readField(m.path), exact);
+        for (const double ratio : {a.projectionNoise / error, m.projectionNoise / monteCarloError})
+            worstRatio = std::min(worstRatio, ratio), bestRatio = std::max(bestRatio, ratio);
+        if (a.kind == FieldKind::SourceRadiance) srfSeconds += a.bakeSeconds, srfMonteCarloSeconds += m.bakeSeconds;
+        const std::string name = fs::path(a.path).filename().string();
+        comparison.rows.push_back({name, estimatorOf(a), std::to_string(a.raysPerSample), formatNumber(a.bakeSeconds),
+                                   formatNumber(a.projectionNoise), formatNumber(error), std::to_string(m.raysPerSample),
+                                   formatNumber(m.bakeSeconds), formatNumber(m.projectionNoise),
+                                   formatNumber(monteCarloError), formatNumber(m.bakeSeconds / a.bakeSeconds)});
+        comparisonJson.push_back({{"asset", name},
+                                  {"estimator", estimatorOf(a)},
+                                  {"rays_per_sample", a.raysPerSample},
+                                  {"bake_seconds", a.bakeSeconds},
+                                  {"projection_noise", a.projectionNoise},
+                                  {"true_error", error},
+                                  {"monte_carlo_estimator", estimatorOf(m)},
+                                  {"monte_carlo_rays_per_sample", m.raysPerSample},
+                                  {"monte_carlo_bake_seconds", m.bakeSeconds},
+                                  {"monte_carlo_projection_noise", m.projectionNoise},
+                                  {"monte_carlo_true_error", monteCarloError},
+                                  {"reference_projection_noise", r.projectionNoise},
+                                  {"speedup", m.bakeSeconds / a.bakeSeconds}});
+    }
+    comparison.rows.push_back({"whole bake (wall)", "", "", formatNumber(total), "", "", "", formatNumber(monteCarloTotal),
+                               "", "", formatNumber(monteCarloTotal / total)});
+    double referenceNoise = 0;
+    for (const bake::AssetRecord& r : reference.jobs.at(0).assets) referenceNoise = std::max(referenceNoise, r.projectionNoise);
+    comparison.note =
+        "Seconds per asset include the automatic choice's pilots. noise / DC: the recorded haze:projection_noise "
+        "(format/SPEC.md §6.2.2: the estimated RMS projection error over the RMS DC term, worst shell). True error: "
+        "the same ratio measured against a reference bake, the largest over the shells. The reference is the "
+        "quadrature estimators at noise target " + formatNumber(referenceParameters.noiseTarget) +
+        " (recorded noise at most " + formatNumber(referenceNoise) +
+        "), not a 65536-ray Monte Carlo bake: that one's own worst-shell noise (5e-4 to 8e-4 here) is as large as "
+        "the errors it would measure. Recorded / true error over all eight estimates: " + formatNumber(worstRatio) +
+        " to " + formatNumber(bestRatio) + ". SRF alone: " + formatNumber(srfMonteCarloSeconds / srfSeconds) + "x.";
+
+    Table bake{"Monte Carlo bake against the bare-Embree ceiling (the same run's Monte Carlo bake)",
                {"asset", "rays/sample", "rays", "seconds", "M rays/s", "bare Embree M rays/s", "fraction of ceiling",
                 "noise / DC"},
                {},
@@ -162,6 +266,7 @@ Section paperBake(const RunConfig& config) {
     json assets = json::array();
     for (const bake::AssetRecord& a : report.jobs.at(0).assets) {
         const Field field = readField(a.path);
+        const bake::AssetRecord& mc = sameAsset(monteCarlo, a);
         // The ceiling: the same sample points and cone directions, a bare
         // Embree loop over the object's triangles, same thread count.
         const scene::Object* object = nullptr;
@@ -169,7 +274,7 @@ Section paperBake(const RunConfig& config) {
             if (o.name == a.objectName) object = &o;
         if (!object) throw Error(a.path + ": no object \"" + a.objectName + "\"");
         const std::vector<Vec3> world = scene::worldPositions(*object);
-        const int rays = int(std::max<std::int64_t>(16, a.raysPerSample));
+        const int rays = int(std::max<std::int64_t>(16, mc.raysPerSample));
         const std::size_t samples = field.layout.sampleCount();
         const std::size_t stride = std::max<std::size_t>(1, samples * std::size_t(rays) / 4'000'000);
         const bool srf = a.kind == FieldKind::SourceRadiance;
@@ -183,7 +288,7 @@ Section paperBake(const RunConfig& config) {
                 config.threads, srf ? scene::CeilingQuery::Intersect : scene::CeilingQuery::Occluded, 2);
             if (r.raysPerSecond > ceiling.raysPerSecond) ceiling = r;
         }
-        const double rate = double(a.raysTraced) / std::max(a.bakeSeconds, 1e-9);
+        const double rate = double(mc.raysTraced) / std::max(mc.bakeSeconds, 1e-9);
 
         // Plain half and the default (quantised) storage: write, read back,
         // compare per shell against the lossless bake.
@@ -232,23 +337,23 @@ Section paperBake(const RunConfig& config) {
             lightRgb += rgbSize;
         }
         const std::string name = fs::path(a.path).filename().string();
-        bake.rows.push_back({name, std::to_string(a.raysPerSample), formatNumber(double(a.raysTraced)),
-                             formatNumber(a.bakeSeconds), formatNumber(rate * 1e-6),
+        bake.rows.push_back({name, std::to_string(mc.raysPerSample), formatNumber(double(mc.raysTraced)),
+                             formatNumber(mc.bakeSeconds), formatNumber(rate * 1e-6),
                              formatNumber(ceiling.raysPerSecond * 1e-6), formatNumber(rate / ceiling.raysPerSecond),
-                             formatNumber(a.projectionNoise)});
+                             formatNumber(mc.projectionNoise)});
         size.rows.push_back({name, mb(double(a.fileSizeBytes)), mb(halfSize), mb(quantizedSize), mb(zipSize), mb(rgbSize), storedAs,
                              formatNumber(worstMax), formatNumber(worstRms), formatNumber(quantizedError.maxOverDc),
                              formatNumber(quantizedError.rmsOverDc)});
         assets.push_back({{"asset", name},
                           {"kind", srf ? "srf" : "oof"},
-                          {"rays_per_sample", a.raysPerSample},
-                          {"rays", a.raysTraced},
-                          {"bake_seconds", a.bakeSeconds},
-                          {"rays_per_second", rate},
+                          {"monte_carlo_rays_per_sample", mc.raysPerSample},
+                          {"monte_carlo_rays", mc.raysTraced},
+                          {"monte_carlo_bake_seconds", mc.bakeSeconds},
+                          {"monte_carlo_rays_per_second", rate},
                           {"ceiling_rays_per_second", ceiling.raysPerSecond},
                           {"ceiling_rays", ceiling.rays},
                           {"fraction_of_ceiling", rate / ceiling.raysPerSecond},
-                          {"projection_noise", a.projectionNoise},
+                          {"monte_carlo_projection_noise", mc.projectionNoise},
                           {"float_bytes", a.fileSizeBytes},
                           {"half_bytes", halfSize},
                           {"half_max_error_over_dc", worstMax},
@@ -262,7 +367,7 @@ Section paperBake(const RunConfig& config) {
                           {"default_max_error_over_dc", quantizedError.maxOverDc},
                           {"default_rms_error_over_dc", quantizedError.rmsOverDc}});
     }
-    bake.note = "Bake wall time in all: " + formatNumber(total) +
+    bake.note = "Monte Carlo bake wall time in all: " + formatNumber(monteCarloTotal) +
                 " s. Ceiling: the same sample points and cone-stratified directions (every k-th sample, ~4 M rays "
                 "per asset, twice; the best of three such runs), each sample's rays built in cache just before they are traced, as in the bake, "
                 "and only the tracing timed: rtcOccluded16 (OOF) / rtcIntersect16 (SRF) in a bare loop on the same "
@@ -272,9 +377,14 @@ Section paperBake(const RunConfig& config) {
                          "", "", "", ""});
     size.rows.push_back({"all assets", mb(floatBytes), mb(halfBytes), mb(quantizedBytes), mb(zipBytes), mb(rgbBytes), "",
                          formatNumber(worstHalf), "", formatNumber(worstQuantized), ""});
-    out.tables = {bake, size};
+    out.tables = {comparison, bake, size};
     out.json = {{"assets", assets},
+                {"comparison", comparisonJson},
                 {"bake_wall_seconds", total},
+                {"monte_carlo_bake_wall_seconds", monteCarloTotal},
+                {"whole_bake_speedup", monteCarloTotal / total},
+                {"srf_speedup", srfMonteCarloSeconds / srfSeconds},
+                {"recorded_over_true_error", {worstRatio, bestRatio}},
                 {"float_bytes", floatBytes},
                 {"half_bytes", halfBytes},
                 {"half_worst_max_error_over_dc", worstHalf},

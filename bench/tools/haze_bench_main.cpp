@@ -50,6 +50,8 @@ int main(int argc, char** argv) {
     app.add_option("-j,--threads", threads, "threads, 0: all cores (default: 0)")->check(CLI::Range(0, 4096));
     app.add_flag("--quick", quick, "small sweeps and few frames: a smoke test, not the table");
     app.add_flag("--no-scaling", noScaling, "skip the scaling sweeps");
+    bool bakeOnly = false;
+    app.add_flag("--bake-only", bakeOnly, "only the paper configuration's bake (no render, no sweeps)");
     std::string frameOnlyDir;
     app.add_option("--frame-only", frameOnlyDir,
                    "only time fields frames with the assets already baked in DIR (no bake, no reference)");
@@ -67,10 +69,12 @@ int main(int argc, char** argv) {
         } else {
             std::cerr << "haze-bench: paper bake...\n";
             sections.push_back({"paper_bake", haze::bench::paperBake(config)});
-            std::cerr << "haze-bench: paper render...\n";
-            sections.push_back({"paper_render", haze::bench::paperRender(config)});
+            if (!bakeOnly) {
+                std::cerr << "haze-bench: paper render...\n";
+                sections.push_back({"paper_render", haze::bench::paperRender(config)});
+            }
         }
-        if (!noScaling && frameOnlyDir.empty()) {
+        if (!noScaling && !bakeOnly && frameOnlyDir.empty()) {
             std::cerr << "haze-bench: scaling sweeps...\n";
             sections.push_back({"scaling", haze::bench::scaling(config)});
         }
