@@ -548,6 +548,24 @@ TEST(BakeDeterminism, AutomaticEstimatorsGiveByteIdenticalAssetsForAnyThreadCoun
                 << runs[0][a].path << " differs with " << run + 1 << " threads";
 }
 
+TEST(BakeOof, AutomaticEstimatorDoesNotPilotCellsThatCannotWin) {
+    // 81920 faces: the silhouette cells' per-sample edge loop alone is more
+    // work than Monte Carlo at the target, so only Monte Carlo is piloted.
+    scene::Scene scene;
+    scene.sourcePath = "<large occluder>";
+    scene.materials = {test::grey()};
+    scene.objects = {test::icosphere("Ball", {0, 0, 0}, 1.0, 6, nullptr)};
+    bake::BakeParameters p = smallLayout(0);
+    p.nShells = 2, p.nTheta = 4, p.nPhi = 4;
+    std::string log;
+    bake::BakeCallbacks callbacks;
+    callbacks.log = [&](bake::LogLevel, const std::string& message) { log += message + "\n"; };
+    const auto assets = bake::bake(scene, p, test::freshDirectory("oof-large"), {}, callbacks).jobs.at(0).assets;
+    ASSERT_EQ(assets.size(), 1u);
+    EXPECT_EQ(nlohmann::json::parse(assets[0].parametersJson)["estimator"], "monte-carlo-cone");
+    EXPECT_NE(log.find("quadrature not piloted: its edge loop alone is work"), std::string::npos) << log;
+}
+
 TEST(BakeErrors, RefusesBadParametersAndScenesBeforeWriting) {
     scene::Scene scene;
     scene.sourcePath = "lamp.gltf";

@@ -23,7 +23,8 @@ constexpr double kSqrtFourPi = 3.5449077018110320546;
 struct OwnedTarget {
     scene::RayTracer tracer;
     ProjectionTarget target;
-    OwnedTarget(std::vector<Vec3> positions, std::vector<scene::Triangle> triangles, Vec3 emission, bool doubleSided) {
+    OwnedTarget(std::vector<Vec3> positions, std::vector<scene::Triangle> triangles, Vec3 emission,
+                bool doubleSided) {
         target.positions = std::move(positions);
         target.triangles = std::move(triangles);
         target.triangleEmission.assign(target.triangles.size(), emission);
@@ -38,7 +39,8 @@ struct OwnedTarget {
             weighted += (a + b + c) * (triangleArea / 3);
         }
         target.centre = weighted / area;
-        for (const Vec3& p : target.positions) target.radius = std::max(target.radius, length(p - target.centre));
+        for (const Vec3& p : target.positions)
+            target.radius = std::max(target.radius, length(p - target.centre));
         tracer.addMesh(0, target.positions, target.triangles);
         tracer.commit();
         target.tracer = &tracer;
@@ -70,15 +72,20 @@ inline std::vector<double> exactOof(const ProjectionTarget& t, const Vec3& x, in
         for (const auto& tri : t.triangles) {
             const Vec3 a = t.positions[tri[0]], b = t.positions[tri[1]], c = t.positions[tri[2]];
             const bool front = dot(cross(b - a, c - a), x - a) > 0;
-            if (convexClosed && pass == 0 && !front) continue;
+            if (convexClosed && pass == 0 && !front)
+                continue;
             anyFront = anyFront || front;
-            sphericalTriangleProjection(order, normalize(a - x), normalize(b - x), normalize(c - x), one.data());
-            for (int i = 0; i < n; ++i) occlusion[std::size_t(i)] += one[std::size_t(i)];
+            sphericalTriangleProjection(order, normalize(a - x), normalize(b - x), normalize(c - x),
+                                        one.data());
+            for (int i = 0; i < n; ++i)
+                occlusion[std::size_t(i)] += one[std::size_t(i)];
         }
-        if (!convexClosed || anyFront) break; // inside a closed convex mesh: every face, in the second pass
+        if (!convexClosed || anyFront)
+            break; // inside a closed convex mesh: every face, in the second pass
     }
     std::vector<double> v(static_cast<std::size_t>(n));
-    for (int i = 0; i < n; ++i) v[std::size_t(i)] = (i == 0 ? kSqrtFourPi : 0.0) - occlusion[std::size_t(i)];
+    for (int i = 0; i < n; ++i)
+        v[std::size_t(i)] = (i == 0 ? kSqrtFourPi : 0.0) - occlusion[std::size_t(i)];
     return v;
 }
 
@@ -86,7 +93,8 @@ inline std::vector<double> exactOof(const ProjectionTarget& t, const Vec3& x, in
 /// or convex), by composite Gauss–Legendre over each visible face's area,
 /// with e^(−σt·|p − x|): dω = |n·(p − x)| / |p − x|³ dA. `panels`² cells of
 /// 8 × 8 points per face. 3 channels × order².
-inline std::vector<double> areaSrf(const ProjectionTarget& t, const Vec3& x, double sigmaT, int order, int panels) {
+inline std::vector<double> areaSrf(const ProjectionTarget& t, const Vec3& x, double sigmaT, int order,
+                                   int panels) {
     const int n = order * order;
     std::vector<double> out(std::size_t(3 * n), 0.0);
     const GaussRule01& g = gaussRule01(8);
@@ -98,15 +106,18 @@ inline std::vector<double> areaSrf(const ProjectionTarget& t, const Vec3& x, dou
         const double twiceArea = length(normal);
         const Vec3 unit = normal / twiceArea;
         const double side = dot(unit, x - a);
-        if (side == 0 || (side < 0 && !t.triangleDoubleSided[f])) continue;
+        if (side == 0 || (side < 0 && !t.triangleDoubleSided[f]))
+            continue;
         const Vec3& e = t.triangleEmission[f];
         const double emission[3] = {e.x, e.y, e.z};
         for (int ps = 0; ps < panels; ++ps)
             for (int i = 0; i < 8; ++i) {
-                const double s = (ps + g.nodes[std::size_t(i)]) / panels, ws = g.weights[std::size_t(i)] / panels;
+                const double s = (ps + g.nodes[std::size_t(i)]) / panels,
+                             ws = g.weights[std::size_t(i)] / panels;
                 for (int pt = 0; pt < panels; ++pt)
                     for (int j = 0; j < 8; ++j) {
-                        const double u = (pt + g.nodes[std::size_t(j)]) / panels, wt = g.weights[std::size_t(j)] / panels;
+                        const double u = (pt + g.nodes[std::size_t(j)]) / panels,
+                                     wt = g.weights[std::size_t(j)] / panels;
                         const Vec3 d = a + (b - a) * s + (c - b) * (s * u) - x;
                         const double r = length(d);
                         const double w = ws * wt * std::abs(dot(unit, d)) / (r * r * r) * twiceArea * s *
@@ -147,6 +158,8 @@ inline std::vector<double> shellErrors(const Field& baked, const std::vector<dou
     return out;
 }
 
-inline double largest(const std::vector<double>& v) { return *std::max_element(v.begin(), v.end()); }
+inline double largest(const std::vector<double>& v) {
+    return *std::max_element(v.begin(), v.end());
+}
 
 } // namespace haze::bake::test

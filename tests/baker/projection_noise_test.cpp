@@ -37,7 +37,8 @@ ProjectionPlan monteCarlo(int rays, OofEstimator oof = OofEstimator::ConeOcclusi
 }
 
 /// The quadrature estimator's plan as the automatic mode chooses it for `target`.
-ProjectionPlan quadraturePlan(Field field, const ProjectionTarget& target, double sigmaT, double noiseTarget) {
+ProjectionPlan quadraturePlan(Field field, const ProjectionTarget& target, double sigmaT,
+                              double noiseTarget) {
     BakeParameters p;
     p.estimator = Estimator::Quadrature;
     p.noiseTarget = noiseTarget;
@@ -54,7 +55,8 @@ void checkRecordedNoise(const Field& layoutOf, const ProjectionTarget& target, d
         const auto truth = test::shellErrors(field, reference);
         std::printf("%s, %s: recorded noise %.3g, true error %.3g (per shell recorded/true:", what.c_str(),
                     c.name.c_str(), statistics.relativeNoise, test::largest(truth));
-        for (std::size_t i = 0; i < truth.size(); ++i) std::printf(" %.2g/%.2g", statistics.shellNoise[i], truth[i]);
+        for (std::size_t i = 0; i < truth.size(); ++i)
+            std::printf(" %.2g/%.2g", statistics.shellNoise[i], truth[i]);
         std::printf(")\n");
         EXPECT_LE(statistics.relativeNoise, 2 * test::largest(truth)) << what << ", " << c.name;
         EXPECT_GE(statistics.relativeNoise, 0.5 * test::largest(truth)) << what << ", " << c.name;
@@ -64,7 +66,8 @@ void checkRecordedNoise(const Field& layoutOf, const ProjectionTarget& target, d
 OwnedTarget icosphereTarget(int level, Vec3 emission) {
     const scene::Object ball = haze::test::icosphere("Ball", {0.3, 1.0, -0.2}, 1.0, level, nullptr);
     std::vector<Vec3> positions;
-    for (const Vec3& p : ball.positions) positions.push_back(p + ball.worldFromObject.translation);
+    for (const Vec3& p : ball.positions)
+        positions.push_back(p + ball.worldFromObject.translation);
     return OwnedTarget(positions, ball.triangles, emission, false);
 }
 
@@ -103,18 +106,23 @@ void checkSphereEmitter(double sigmaT) {
                        "sphere SRF, σt " + std::to_string(sigmaT));
 }
 
-TEST(ProjectionNoise, SphereEmitterInFogEveryEstimatorRecordsItsTrueError) { checkSphereEmitter(0.4); }
-TEST(ProjectionNoise, SphereEmitterInClearMediumEveryEstimatorRecordsItsTrueError) { checkSphereEmitter(0.0); }
+TEST(ProjectionNoise, SphereEmitterInFogEveryEstimatorRecordsItsTrueError) {
+    checkSphereEmitter(0.4);
+}
+TEST(ProjectionNoise, SphereEmitterInClearMediumEveryEstimatorRecordsItsTrueError) {
+    checkSphereEmitter(0.0);
+}
 
 /// One object of the example scene, repaired and in world space as the bake prepares it.
 OwnedTarget exampleObject(const scene::Scene& scene, const std::string& name) {
     for (const scene::Object& o : scene.objects) {
-        if (o.name != name) continue;
+        if (o.name != name)
+            continue;
         scene::Object repaired = o;
         scene::repairObject(repaired, scene.sourcePath);
         const std::uint32_t material = repaired.triangleMaterials.at(0);
-        return OwnedTarget(scene::worldPositions(repaired), repaired.triangles, scene.materials.at(material).emission,
-                           scene.materials.at(material).doubleSided);
+        return OwnedTarget(scene::worldPositions(repaired), repaired.triangles,
+                           scene.materials.at(material).emission, scene.materials.at(material).doubleSided);
     }
     throw Error("no object " + name);
 }
@@ -125,7 +133,8 @@ TEST(ProjectionNoise, ExampleSceneEveryEstimatorRecordsItsTrueError) {
     for (const std::string name : {"Floor", "Table", "AreaLight"}) {
         const OwnedTarget object = exampleObject(scene, name);
         const ProjectionTarget& target = object.target;
-        const Field oof = test::makeField(target, FieldKind::ObjectOcclusion, 4, 12, 16, 0.2 * target.radius, 8 * target.radius);
+        const Field oof = test::makeField(target, FieldKind::ObjectOcclusion, 4, 12, 16, 0.2 * target.radius,
+                                          8 * target.radius);
         std::vector<double> reference(oof.coefficients.size());
         if (name == "Table") {
             // Not planar or convex: silhouette cells with leaves of 1e-3 rad
@@ -149,12 +158,14 @@ TEST(ProjectionNoise, ExampleSceneEveryEstimatorRecordsItsTrueError) {
                            {{"monte-carlo-cone 2048", monteCarlo(2048)},
                             {"silhouette-cells at 1e-3", quadraturePlan(oof, target, 0.0, 1e-3)}},
                            "example " + name + " OOF");
-        if (name != "AreaLight") continue;
+        if (name != "AreaLight")
+            continue;
         // The light's SRF (shells from 0.2 R, the near field of the panel):
         // the reference is the quadrature at its highest order, whose
         // agreement with quadrature over the area is checked where that
         // converges (quadrature_estimators_test.cpp).
-        const Field srf = test::makeField(target, FieldKind::SourceRadiance, 4, 12, 16, 0.2 * target.radius, 6);
+        const Field srf =
+            test::makeField(target, FieldKind::SourceRadiance, 4, 12, 16, 0.2 * target.radius, 6);
         const EmitterFaces faces(target);
         SrfQuadrature exact(faces, object.tracer, 4, sigmaT, 2.0, kMaxGaussPoints);
         std::vector<double> srfReference(srf.coefficients.size());

@@ -34,9 +34,12 @@ std::vector<double> cellByQuadrature(int order, double span, double u0, double u
             for (int j = 0; j < 16; ++j) {
                 const double phi = phi0 + (phi1 - phi0) * g.nodes[std::size_t(j)];
                 const double w = wt * (phi1 - phi0) * g.weights[std::size_t(j)];
-                sh::evaluateBasis(order, Vec3{std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi), std::cos(theta)},
-                                  y.data());
-                for (int k = 0; k < order * order; ++k) out[std::size_t(k)] += w * y[std::size_t(k)];
+                sh::evaluateBasis(
+                    order,
+                    Vec3{std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi), std::cos(theta)},
+                    y.data());
+                for (int k = 0; k < order * order; ++k)
+                    out[std::size_t(k)] += w * y[std::size_t(k)];
             }
         }
     return out;
@@ -57,7 +60,8 @@ TEST(SilhouetteCells, CellIntegralMatchesQuadratureAndTheCap) {
         const double area = c.span * (c.u1 - c.u0) * (c.phi1 - c.phi0);
         for (int k = 0; k < 64; ++k)
             EXPECT_NEAR(exact[std::size_t(k)], reference[std::size_t(k)], 1e-12 * std::max(area, 1e-3))
-                << "span " << c.span << " cell coefficient " << k << " antiderivatives: " << exact[std::size_t(k)]
+                << "span " << c.span << " cell coefficient " << k
+                << " antiderivatives: " << exact[std::size_t(k)]
                 << ", quadrature: " << reference[std::size_t(k)];
     }
     // The whole cone is the cap about +z: λ_l · y_l0(+z), nothing else.
@@ -66,16 +70,17 @@ TEST(SilhouetteCells, CellIntegralMatchesQuadratureAndTheCap) {
         SilhouetteCells::cellIntegral(4, span, 0, 1, 0, 2 * M_PI, cone.data());
         sh::kernelCoefficients(4, sh::capKernel(4, 1 - span), Vec3{0, 0, 1}, cap.data());
         for (int k = 0; k < 16; ++k)
-            EXPECT_NEAR(cone[std::size_t(k)], cap[std::size_t(k)], 1e-13) << "span " << span << " coefficient " << k;
+            EXPECT_NEAR(cone[std::size_t(k)], cap[std::size_t(k)], 1e-13)
+                << "span " << span << " coefficient " << k;
     }
 }
 
 /// The cells estimator on an occluder with an exact answer: true error per
 /// shell (the recorded quantity's definition) against the recorded noise.
-void checkCellsAgainstExact(const OwnedTarget& object, bool convexClosed, double leafSize, double expectedBelow,
-                            const char* what) {
-    Field field = test::makeField(object.target, FieldKind::ObjectOcclusion, 4, 12, 16, 0.2 * object.target.radius,
-                                  8 * object.target.radius);
+void checkCellsAgainstExact(const OwnedTarget& object, bool convexClosed, double leafSize,
+                            double expectedBelow, const char* what) {
+    Field field = test::makeField(object.target, FieldKind::ObjectOcclusion, 4, 12, 16,
+                                  0.2 * object.target.radius, 8 * object.target.radius);
     ProjectionPlan plan;
     plan.method = ProjectionPlan::Method::Quadrature;
     plan.shellLeafSize.assign(4, leafSize);
@@ -87,24 +92,28 @@ void checkCellsAgainstExact(const OwnedTarget& object, bool convexClosed, double
         for (int j = 0; j < layout.nTheta; ++j)
             for (int k = 0; k < layout.nPhi; ++k) {
                 const auto v = test::exactOof(object.target, layout.samplePosition(i, j, k), 4, convexClosed);
-                std::copy(v.begin(), v.end(), reference.begin() + std::ptrdiff_t(layout.sampleIndex(i, j, k) * 16));
+                std::copy(v.begin(), v.end(),
+                          reference.begin() + std::ptrdiff_t(layout.sampleIndex(i, j, k) * 16));
             }
     const auto truth = test::shellErrors(field, reference);
     for (int i = 0; i < layout.nShells; ++i) {
-        std::printf("%s shell %d: recorded noise %.3g, true error %.3g\n", what, i, statistics.shellNoise[std::size_t(i)],
-                    truth[std::size_t(i)]);
+        std::printf("%s shell %d: recorded noise %.3g, true error %.3g\n", what, i,
+                    statistics.shellNoise[std::size_t(i)], truth[std::size_t(i)]);
         // Both within a factor 2 of each other (format/SPEC.md
         // haze:projection_noise), where the error is above float rounding.
-        if (truth[std::size_t(i)] < 1e-6) continue;
+        if (truth[std::size_t(i)] < 1e-6)
+            continue;
         EXPECT_LE(statistics.shellNoise[std::size_t(i)], 2 * truth[std::size_t(i)]) << what << " shell " << i;
-        EXPECT_GE(statistics.shellNoise[std::size_t(i)], 0.5 * truth[std::size_t(i)]) << what << " shell " << i;
+        EXPECT_GE(statistics.shellNoise[std::size_t(i)], 0.5 * truth[std::size_t(i)])
+            << what << " shell " << i;
     }
     EXPECT_GT(statistics.exactCells, 0) << what;
     EXPECT_LT(test::largest(truth), expectedBelow) << what;
 }
 
 TEST(SilhouetteCells, SquareOccluderMatchesItsExactProjection) {
-    OwnedTarget square({{-0.5, -0.5, 0}, {0.5, -0.5, 0}, {0.5, 0.5, 0}, {-0.5, 0.5, 0}}, {{0, 1, 2}, {0, 2, 3}}, {}, false);
+    OwnedTarget square({{-0.5, -0.5, 0}, {0.5, -0.5, 0}, {0.5, 0.5, 0}, {-0.5, 0.5, 0}},
+                       {{0, 1, 2}, {0, 2, 3}}, {}, false);
     // The random leaves' error falls like their area (the silhouette's
     // corners): 16 times from 0.2 to 0.05 (measured 0.0084 and 0.00049).
     checkCellsAgainstExact(square, false, 0.05, 1e-3, "square, leaves 0.05");
@@ -114,7 +123,8 @@ TEST(SilhouetteCells, SquareOccluderMatchesItsExactProjection) {
 TEST(SilhouetteCells, ConvexOccluderMatchesItsExactProjection) {
     const scene::Object ball = haze::test::icosphere("Ball", {0.2, -0.1, 0.3}, 1.0, 2, nullptr);
     std::vector<Vec3> positions;
-    for (const Vec3& p : ball.positions) positions.push_back(p + ball.worldFromObject.translation);
+    for (const Vec3& p : ball.positions)
+        positions.push_back(p + ball.worldFromObject.translation);
     OwnedTarget sphere(positions, ball.triangles, {}, false);
     checkCellsAgainstExact(sphere, true, 0.05, 1e-3, "icosphere (320 faces), leaves 0.05");
 }
@@ -155,8 +165,10 @@ void checkQuadLight(double sigmaT, bool doubleSided, double tolerance) {
                 QuadratureCounters counters;
                 quadrature.project(x, tolerance, got.data(), estimate.data(), counters);
                 EXPECT_EQ(counters.rays, 0); // a planar light never hides itself
-                const auto fine = test::areaSrf(light.target, x, sigmaT, 4, 12), coarse = test::areaSrf(light.target, x, sigmaT, 4, 6);
-                if (x.y < 0 && !doubleSided) ++behind;
+                const auto fine = test::areaSrf(light.target, x, sigmaT, 4, 12),
+                           coarse = test::areaSrf(light.target, x, sigmaT, 4, 6);
+                if (x.y < 0 && !doubleSided)
+                    ++behind;
                 double sampleError = 0, sampleEstimate = 0, referenceError = 0;
                 for (int c = 0; c < 48; ++c) {
                     const double d = got[std::size_t(c)] - fine[std::size_t(c)];
@@ -172,9 +184,10 @@ void checkQuadLight(double sigmaT, bool doubleSided, double tolerance) {
                 // own convergence and rounding.
                 const double allowed = 2 * std::sqrt(sampleEstimate) + 4 * std::sqrt(referenceError) + 1e-12;
                 EXPECT_LE(std::sqrt(sampleError), allowed)
-                    << "σt " << sigmaT << " sample (" << i << "," << j << "," << k << "): error " << std::sqrt(sampleError)
-                    << ", estimate " << std::sqrt(sampleEstimate) << ", reference error " << std::sqrt(referenceError)
-                    << ", DC " << got[0] << " vs " << fine[0];
+                    << "σt " << sigmaT << " sample (" << i << "," << j << "," << k << "): error "
+                    << std::sqrt(sampleError) << ", estimate " << std::sqrt(sampleEstimate)
+                    << ", reference error " << std::sqrt(referenceError) << ", DC " << got[0] << " vs "
+                    << fine[0];
             }
     std::printf("quad light σt %g tolerance %g: RMS error %.3g, RMS estimate %.3g\n", sigmaT, tolerance,
                 std::sqrt(errorSquared), std::sqrt(estimateSquared));
@@ -208,8 +221,9 @@ TEST(QuadratureSrf, FoldedLightTracesItsSelfOcclusionAndAgreesWithMonteCarlo) {
     const auto difference = test::shellErrors(quadrature, reference);
     for (std::size_t i = 0; i < difference.size(); ++i) {
         const double combined = std::hypot(q.shellNoise[i], m.shellNoise[i]);
-        std::printf("folded light shell %zu: quadrature noise %.3g, Monte Carlo noise %.3g, difference %.3g\n", i,
-                    q.shellNoise[i], m.shellNoise[i], difference[i]);
+        std::printf(
+            "folded light shell %zu: quadrature noise %.3g, Monte Carlo noise %.3g, difference %.3g\n", i,
+            q.shellNoise[i], m.shellNoise[i], difference[i]);
         EXPECT_LE(difference[i], 2 * combined) << "shell " << i;
     }
 }

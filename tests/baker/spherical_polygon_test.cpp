@@ -39,12 +39,14 @@ Coefficients areaQuadrature(const Vec3& a, const Vec3& b, const Vec3& c, const V
             const double s = (ps + g.nodes[std::size_t(i)]) / panels, ws = g.weights[std::size_t(i)] / panels;
             for (int pt = 0; pt < panels; ++pt)
                 for (int j = 0; j < 16; ++j) {
-                    const double t = (pt + g.nodes[std::size_t(j)]) / panels, wt = g.weights[std::size_t(j)] / panels;
+                    const double t = (pt + g.nodes[std::size_t(j)]) / panels,
+                                 wt = g.weights[std::size_t(j)] / panels;
                     const Vec3 d = a + (b - a) * s + (c - b) * (s * t) - x;
                     const double r = length(d);
                     const double jacobian = std::abs(dot(unit, d)) / (r * r * r) * twiceArea * s;
                     sh::evaluateBasis(kOrder, d / r, y.data());
-                    for (int k = 0; k < kCount; ++k) out[std::size_t(k)] += ws * wt * jacobian * y[std::size_t(k)];
+                    for (int k = 0; k < kCount; ++k)
+                        out[std::size_t(k)] += ws * wt * jacobian * y[std::size_t(k)];
                 }
         }
     return out;
@@ -57,7 +59,8 @@ Coefficients areaQuadrature(const Vec3& a, const Vec3& b, const Vec3& c, const V
 double roundingBound(const Vec3& a, const Vec3& b, const Vec3& c) {
     const Vec3 v[3] = {a, b, c};
     double perimeter = 0;
-    for (int j = 0; j < 3; ++j) perimeter += std::acos(std::clamp(dot(v[j], v[(j + 1) % 3]), -1.0, 1.0));
+    for (int j = 0; j < 3; ++j)
+        perimeter += std::acos(std::clamp(dot(v[j], v[(j + 1) % 3]), -1.0, 1.0));
     return 1.1e-16 * 1e3 * perimeter;
 }
 
@@ -76,10 +79,13 @@ const Case kCases[] = {
 TEST(SphericalPolygon, ProjectionMatchesAreaQuadrature) {
     for (const Case& k : kCases) {
         Coefficients exact{};
-        sphericalTriangleProjection(kOrder, normalize(k.a - k.x), normalize(k.b - k.x), normalize(k.c - k.x), exact.data());
+        sphericalTriangleProjection(kOrder, normalize(k.a - k.x), normalize(k.b - k.x), normalize(k.c - k.x),
+                                    exact.data());
         // The reference at two resolutions: their difference bounds its own error.
-        const Coefficients fine = areaQuadrature(k.a, k.b, k.c, k.x, 24), coarse = areaQuadrature(k.a, k.b, k.c, k.x, 12);
-        const double rounding = roundingBound(normalize(k.a - k.x), normalize(k.b - k.x), normalize(k.c - k.x));
+        const Coefficients fine = areaQuadrature(k.a, k.b, k.c, k.x, 24),
+                           coarse = areaQuadrature(k.a, k.b, k.c, k.x, 12);
+        const double rounding =
+            roundingBound(normalize(k.a - k.x), normalize(k.b - k.x), normalize(k.c - k.x));
         for (int i = 0; i < kCount; ++i) {
             const double referenceError = std::abs(fine[std::size_t(i)] - coarse[std::size_t(i)]);
             const double tolerance = 4 * referenceError + rounding;
@@ -137,18 +143,21 @@ TEST(SphericalPolygon, ArvoMapStaysInsideAndPreservesArea) {
             for (int b = 0; b < 16; ++b) {
                 const double eta = rule.nodes[std::size_t(b)];
                 sh::evaluateBasis(4, map.point(edge, eta * eta), y.data());
-                const double w = rule.weights[std::size_t(a)] * rule.weights[std::size_t(b)] * 2 * eta * map.area();
-                for (int c = 0; c < 16; ++c) sum[std::size_t(c)] += w * y[std::size_t(c)];
+                const double w =
+                    rule.weights[std::size_t(a)] * rule.weights[std::size_t(b)] * 2 * eta * map.area();
+                for (int c = 0; c < 16; ++c)
+                    sum[std::size_t(c)] += w * y[std::size_t(c)];
             }
         }
         // 16 points resolve these smooth integrands to rounding except the
         // near-field case, whose map is steep near the horizon (the SRF
         // estimator subdivides such faces): 1e-4 of the area there.
-        const double tolerance =
-            (std::string(k.what) == "light from 10 cm" ? 1e-4 : 1e-11) * map.area() + 2 * roundingBound(v[0], v[1], v[2]);
+        const double tolerance = (std::string(k.what) == "light from 10 cm" ? 1e-4 : 1e-11) * map.area() +
+                                 2 * roundingBound(v[0], v[1], v[2]);
         for (int c = 0; c < 16; ++c)
             EXPECT_NEAR(sum[std::size_t(c)], exact[std::size_t(c)], tolerance)
-                << k.what << " coefficient " << c << " Arvo/Gauss: " << sum[std::size_t(c)] << ", analytic: " << exact[std::size_t(c)];
+                << k.what << " coefficient " << c << " Arvo/Gauss: " << sum[std::size_t(c)]
+                << ", analytic: " << exact[std::size_t(c)];
     }
 }
 
@@ -157,7 +166,8 @@ TEST(SphericalPolygon, GaussRulesIntegratePolynomialsExactly) {
         const GaussRule01& rule = gaussRule01(n);
         for (int k = 0; k <= 2 * n - 1; ++k) {
             double sum = 0;
-            for (int i = 0; i < n; ++i) sum += rule.weights[std::size_t(i)] * std::pow(rule.nodes[std::size_t(i)], k);
+            for (int i = 0; i < n; ++i)
+                sum += rule.weights[std::size_t(i)] * std::pow(rule.nodes[std::size_t(i)], k);
             EXPECT_NEAR(sum, 1.0 / (k + 1), 1e-14) << n << " points, x^" << k;
         }
     }

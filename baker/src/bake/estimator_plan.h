@@ -33,8 +33,9 @@ struct PlannedProjection {
 /// coefficients are overwritten by the pilots) by `parameters` (estimator,
 /// raysPerSample, noiseTarget). Throws haze::Error when cancelled (naming
 /// `where`).
-PlannedProjection planProjection(Field& field, const ProjectionTarget& target, const BakeParameters& parameters,
-                                 double sigmaT, int threads, const std::atomic<bool>* cancel, const std::string& where);
+PlannedProjection planProjection(Field& field, const ProjectionTarget& target,
+                                 const BakeParameters& parameters, double sigmaT, int threads,
+                                 const std::atomic<bool>* cancel, const std::string& where);
 
 /// The rays per sample a fixed ray count means (two replicates of two
 /// strategies: a multiple of 4).

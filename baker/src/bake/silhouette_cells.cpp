@@ -32,7 +32,8 @@ constexpr int kExactPoints = 3;
 // trips GCC 12's -Warray-bounds).
 void sortFew(double* v, int count) {
     for (int i = 1; i < count; ++i)
-        for (int j = i; j > 0 && v[j] < v[j - 1]; --j) std::swap(v[j], v[j - 1]);
+        for (int j = i; j > 0 && v[j] < v[j - 1]; --j)
+            std::swap(v[j], v[j - 1]);
 }
 
 double uniform01(std::uint32_t& state) {
@@ -45,24 +46,29 @@ using Polynomial = std::vector<double>;
 Polynomial multiply(const Polynomial& a, const Polynomial& b) {
     Polynomial c(a.size() + b.size() - 1, 0.0);
     for (std::size_t i = 0; i < a.size(); ++i)
-        for (std::size_t j = 0; j < b.size(); ++j) c[i + j] += a[i] * b[j];
+        for (std::size_t j = 0; j < b.size(); ++j)
+            c[i + j] += a[i] * b[j];
     return c;
 }
 Polynomial derivative(const Polynomial& a) {
-    if (a.size() <= 1) return {0.0};
+    if (a.size() <= 1)
+        return {0.0};
     Polynomial d(a.size() - 1);
-    for (std::size_t i = 1; i < a.size(); ++i) d[i - 1] = a[i] * double(i);
+    for (std::size_t i = 1; i < a.size(); ++i)
+        d[i - 1] = a[i] * double(i);
     return d;
 }
 double evaluate(const Polynomial& p, double z) {
     double v = 0;
-    for (std::size_t i = p.size(); i-- > 0;) v = v * z + p[i];
+    for (std::size_t i = p.size(); i-- > 0;)
+        v = v * z + p[i];
     return v;
 }
 
 double factorial(int n) {
     double f = 1;
-    for (int i = 2; i <= n; ++i) f *= i;
+    for (int i = 2; i <= n; ++i)
+        f *= i;
     return f;
 }
 
@@ -80,22 +86,29 @@ const PolarTables& polarTables() {
         std::vector<Polynomial> legendre = {{1.0}, {0.0, 1.0}};
         for (int l = 1; l + 1 < sh::kMaxOrder; ++l) {
             Polynomial next(std::size_t(l) + 2, 0.0);
-            for (int k = 0; k <= l; ++k) next[std::size_t(k) + 1] += (2 * l + 1) * legendre[std::size_t(l)][std::size_t(k)] / (l + 1);
-            for (int k = 0; k < l; ++k) next[std::size_t(k)] -= l * legendre[std::size_t(l) - 1][std::size_t(k)] / double(l + 1);
+            for (int k = 0; k <= l; ++k)
+                next[std::size_t(k) + 1] += (2 * l + 1) * legendre[std::size_t(l)][std::size_t(k)] / (l + 1);
+            for (int k = 0; k < l; ++k)
+                next[std::size_t(k)] -= l * legendre[std::size_t(l) - 1][std::size_t(k)] / double(l + 1);
             legendre.push_back(next);
         }
         const Polynomial oneMinusZ2 = {1.0, 0.0, -1.0};
         for (int l = 0; l < sh::kMaxOrder; ++l)
             for (int m = 0; m <= l; ++m) {
                 Polynomial r = legendre[std::size_t(l)];
-                for (int k = 0; k < m; ++k) r = derivative(r);
-                if (m % 2) for (double& c : r) c = -c; // (−1)^m
+                for (int k = 0; k < m; ++k)
+                    r = derivative(r);
+                if (m % 2)
+                    for (double& c : r)
+                        c = -c; // (−1)^m
                 Polynomial factor = {1.0};
-                for (int k = 0; k < m / 2; ++k) factor = multiply(factor, oneMinusZ2);
+                for (int k = 0; k < m / 2; ++k)
+                    factor = multiply(factor, oneMinusZ2);
                 Polynomial p = multiply(factor, r); // P_l^m for even m; S_lm for odd m
                 if (m % 2 == 0) {
                     Polynomial g(p.size() + 1, 0.0);
-                    for (std::size_t i = 0; i < p.size(); ++i) g[i + 1] = p[i] / double(i + 1);
+                    for (std::size_t i = 0; i < p.size(); ++i)
+                        g[i + 1] = p[i] / double(i + 1);
                     p = g;
                 }
                 t.polynomial.push_back(p);
@@ -111,7 +124,8 @@ const PolarTables& polarTables() {
 double phiWidth(int level) {
     static const std::array<double, 64> widths = [] {
         std::array<double, 64> w{};
-        for (int l = 0; l < 64; ++l) w[std::size_t(l)] = 2 * M_PI * std::ldexp(1.0, -l);
+        for (int l = 0; l < 64; ++l)
+            w[std::size_t(l)] = 2 * M_PI * std::ldexp(1.0, -l);
         return w;
     }();
     return widths[std::size_t(std::min(level, 63))];
@@ -134,8 +148,8 @@ const std::vector<std::pair<double, double>>& phiTable() {
 /// ∫ over u ∈ [u0, u1], φ ∈ [φ0, φ1] (given by cos/sin of both ends and
 /// φ1 − φ0) of the local-frame basis y_lm = N_lm P_l^m(cos θ)·trig(mφ), 1 − cos θ
 /// = u·span: polar parts from their antiderivatives, azimuthal parts exact.
-void cellIntegralCore(int order, double span, double u0, double u1, double c0, double s0, double c1, double s1,
-                      double dPhi, double scale, double* out) {
+void cellIntegralCore(int order, double span, double u0, double u1, double c0, double s0, double c1,
+                      double s1, double dPhi, double scale, double* out) {
     const PolarTables& tables = polarTables();
     std::array<double, sh::kMaxOrder*(sh::kMaxOrder + 1) / 2> polar{};
     for (int side = 0; side < 2; ++side) {
@@ -149,7 +163,8 @@ void cellIntegralCore(int order, double span, double u0, double u1, double c0, d
         double power = 1; // cos^{n−1}
         for (int n = 2; n < order + 2; ++n) {
             power *= z;
-            cosIntegral[std::size_t(n)] = power * sinTheta / n + (n - 1.0) / n * cosIntegral[std::size_t(n) - 2];
+            cosIntegral[std::size_t(n)] =
+                power * sinTheta / n + (n - 1.0) / n * cosIntegral[std::size_t(n) - 2];
         }
         const double sign = side == 0 ? -1.0 : 1.0;
         for (int l = 0; l < order; ++l)
@@ -161,7 +176,8 @@ void cellIntegralCore(int order, double span, double u0, double u1, double c0, d
                     f = -evaluate(p, z); // ∫_0^θ P(cos t) sin t dt = G(1) − G(cos θ); G(1) cancels
                 } else {
                     f = 0;
-                    for (std::size_t k = 0; k < p.size(); ++k) f += p[k] * (cosIntegral[k] - cosIntegral[k + 2]);
+                    for (std::size_t k = 0; k < p.size(); ++k)
+                        f += p[k] * (cosIntegral[k] - cosIntegral[k + 2]);
                 }
                 polar[at] += sign * f;
             }
@@ -179,7 +195,8 @@ void cellIntegralCore(int order, double span, double u0, double u1, double c0, d
             const std::size_t at = std::size_t(l * (l + 1) / 2 + m);
             const double t = scale * tables.norm[at] * polar[at];
             out[sh::index(l, m)] += t * cosPart;
-            if (m > 0) out[sh::index(l, -m)] += t * sinPart;
+            if (m > 0)
+                out[sh::index(l, -m)] += t * sinPart;
         }
     }
 }
@@ -189,7 +206,8 @@ void normalizedLegendre(int order, double z, double sinTheta, double* out) {
     const PolarTables& tables = polarTables();
     double pmm = 1; // P_m^m = (−1)^m (2m−1)!! sin^m θ
     for (int m = 0; m < order; ++m) {
-        if (m > 0) pmm *= -(2 * m - 1) * sinTheta;
+        if (m > 0)
+            pmm *= -(2 * m - 1) * sinTheta;
         double previous = 0, current = pmm;
         for (int l = m; l < order; ++l) {
             if (l == m + 1) {
@@ -214,8 +232,10 @@ SilhouetteMesh::SilhouetteMesh(const std::vector<Vec3>& p, const std::vector<sce
     std::map<std::pair<std::uint32_t, std::uint32_t>, std::vector<std::uint32_t>> faces;
     for (const scene::Triangle& t : triangles)
         for (int e = 0; e < 3; ++e) {
-            const std::uint32_t a = t[std::size_t(e)], b = t[std::size_t((e + 1) % 3)], c = t[std::size_t((e + 2) % 3)];
-            if (a == b) continue;
+            const std::uint32_t a = t[std::size_t(e)], b = t[std::size_t((e + 1) % 3)],
+                                c = t[std::size_t((e + 2) % 3)];
+            if (a == b)
+                continue;
             faces[std::minmax(a, b)].push_back(c);
         }
     edges.reserve(faces.size());
@@ -224,15 +244,16 @@ SilhouetteMesh::SilhouetteMesh(const std::vector<Vec3>& p, const std::vector<sce
 }
 
 SilhouetteCells::SilhouetteCells(const SilhouetteMesh& mesh, const scene::RayTracer& tracer, int order)
-    : mMesh(mesh), mTracer(tracer), mOrder(order), mDirX(kBatch), mDirY(kBatch), mDirZ(kBatch), mWeight(kBatch),
-      mBasis(std::size_t(order) * order * kBatch), mOccluded(kBatch) {
+    : mMesh(mesh), mTracer(tracer), mOrder(order), mDirX(kBatch), mDirY(kBatch), mDirZ(kBatch),
+      mWeight(kBatch), mBasis(std::size_t(order) * order * kBatch), mOccluded(kBatch) {
     polarTables();
     phiTable();
 }
 
-void SilhouetteCells::cellIntegral(int order, double span, double u0, double u1, double phi0, double phi1, double* out) {
-    cellIntegralCore(order, span, u0, u1, std::cos(phi0), std::sin(phi0), std::cos(phi1), std::sin(phi1), phi1 - phi0,
-                     1.0, out);
+void SilhouetteCells::cellIntegral(int order, double span, double u0, double u1, double phi0, double phi1,
+                                   double* out) {
+    cellIntegralCore(order, span, u0, u1, std::cos(phi0), std::sin(phi0), std::cos(phi1), std::sin(phi1),
+                     phi1 - phi0, 1.0, out);
 }
 
 void SilhouetteCells::phiOf(std::uint32_t index, int level, double& cosPhi, double& sinPhi) const {
@@ -252,8 +273,10 @@ Vec3 SilhouetteCells::localDirection(double u, double phiFraction, const Cell& c
     // sin δ and cos δ to δ¹³ / δ¹² (error below 1e-11), then the angle sum.
     const double delta = phiFraction * phiWidth(cell.phiLevel), d2 = delta * delta;
     const double sinDelta =
-        delta * (1 - d2 / 6 * (1 - d2 / 20 * (1 - d2 / 42 * (1 - d2 / 72 * (1 - d2 / 110 * (1 - d2 / 156))))));
-    const double cosDelta = 1 - d2 / 2 * (1 - d2 / 12 * (1 - d2 / 30 * (1 - d2 / 56 * (1 - d2 / 90 * (1 - d2 / 132)))));
+        delta *
+        (1 - d2 / 6 * (1 - d2 / 20 * (1 - d2 / 42 * (1 - d2 / 72 * (1 - d2 / 110 * (1 - d2 / 156))))));
+    const double cosDelta =
+        1 - d2 / 2 * (1 - d2 / 12 * (1 - d2 / 30 * (1 - d2 / 56 * (1 - d2 / 90 * (1 - d2 / 132)))));
     double c0, s0;
     phiOf(cell.phiIndex, cell.phiLevel, c0, s0);
     const double cosPhi = c0 * cosDelta - s0 * sinDelta, sinPhi = s0 * cosDelta + c0 * sinDelta;
@@ -263,7 +286,8 @@ Vec3 SilhouetteCells::localDirection(double u, double phiFraction, const Cell& c
 SilhouetteCells::Geometry SilhouetteCells::geometry(const Cell& cell, bool withCap) const {
     Geometry g;
     g.w0 = cell.u0 * mSpan, g.w1 = cell.u1 * mSpan;
-    g.sin0 = std::sqrt(std::max(0.0, g.w0 * (2 - g.w0))), g.sin1 = std::sqrt(std::max(0.0, g.w1 * (2 - g.w1)));
+    g.sin0 = std::sqrt(std::max(0.0, g.w0 * (2 - g.w0))),
+    g.sin1 = std::sqrt(std::max(0.0, g.w1 * (2 - g.w1)));
     g.dPhi = phiWidth(cell.phiLevel);
     phiOf(cell.phiIndex, cell.phiLevel, g.c0, g.s0);
     phiOf(cell.phiIndex + 1, cell.phiLevel, g.c1, g.s1);
@@ -271,7 +295,8 @@ SilhouetteCells::Geometry SilhouetteCells::geometry(const Cell& cell, bool withC
     // leaves); they steer the splits and the leaf size only.
     g.radial = std::sqrt((g.w1 - g.w0) * (g.w1 - g.w0) + (g.sin1 - g.sin0) * (g.sin1 - g.sin0));
     g.tangential = (g.w0 <= 1 && g.w1 >= 1 ? 1.0 : std::max(g.sin0, g.sin1)) * g.dPhi;
-    if (!withCap) return g;
+    if (!withCap)
+        return g;
     // Bounding cap: centre at the cell's middle, radius its farthest corner
     // (the farthest point of such a cell from its middle is a corner).
     double cm, sm;
@@ -284,7 +309,8 @@ SilhouetteCells::Geometry SilhouetteCells::geometry(const Cell& cell, bool withC
     g.corners[2] = {g.sin1 * g.c0, g.sin1 * g.s0, 1 - g.w1};
     g.corners[3] = {g.sin1 * g.c1, g.sin1 * g.s1, 1 - g.w1};
     double cosRadius = 1;
-    for (const Vec3& corner : g.corners) cosRadius = std::min(cosRadius, dot(g.centre, corner));
+    for (const Vec3& corner : g.corners)
+        cosRadius = std::min(cosRadius, dot(g.centre, corner));
     cosRadius = std::clamp(cosRadius, -1.0, 1.0);
     const double sinRadius = std::sqrt(std::max(0.0, 1 - cosRadius * cosRadius));
     g.cosInflated = cosRadius * mCosMargin - sinRadius * mSinMargin;
@@ -298,21 +324,26 @@ bool SilhouetteCells::exactPossible(const Cell& cell, const Geometry& g, const A
     // leaving through two different edges and not touching its highest or
     // lowest latitude inside: then each side of the circle is one connected
     // piece of the cell, of one status.
-    if (arc.point || cell.u0 <= 0 || (cell.u1 >= 1 && mSpan >= 2 - 1e-12)) return false;
-    if (dot(g.centre, arc.p) >= g.cosInflated || dot(g.centre, arc.q) >= g.cosInflated) return false;
+    if (arc.point || cell.u0 <= 0 || (cell.u1 >= 1 && mSpan >= 2 - 1e-12))
+        return false;
+    if (dot(g.centre, arc.p) >= g.cosInflated || dot(g.centre, arc.q) >= g.cosInflated)
+        return false;
     const Vec3& n = arc.normal;
-    if (std::abs(n.z) > 1 - 1e-9) return false;
+    if (std::abs(n.z) > 1 - 1e-9)
+        return false;
     const Vec3 top = normalize(Vec3{-n.z * n.x, -n.z * n.y, 1 - n.z * n.z});
     for (const Vec3& t : {top, -top}) {
         const double w = 1 - t.z;
         const bool inU = w >= g.w0 - 1e-9 && w <= g.w1 + 1e-9;
         const bool inPhi = t.y * g.c0 - t.x * g.s0 >= -1e-12 && t.x * g.s1 - t.y * g.c1 >= -1e-12;
-        if (inU && inPhi) return false;
+        if (inU && inPhi)
+            return false;
     }
     double v[4];
     for (int i = 0; i < 4; ++i) {
         v[i] = dot(n, g.corners[i]);
-        if (std::abs(v[i]) < 1e-12) return false;
+        if (std::abs(v[i]) < 1e-12)
+            return false;
     }
     int crossings = (v[0] > 0) != (v[2] > 0);
     crossings += (v[1] > 0) != (v[3] > 0);
@@ -328,7 +359,8 @@ bool SilhouetteCells::exactPossible(const Cell& cell, const Geometry& g, const A
         } else {
             roots = (va > 0) != (vb > 0);
         }
-        if (roots > 1) return false;
+        if (roots > 1)
+            return false;
         crossings += roots;
     }
     return crossings == 2;
@@ -350,10 +382,13 @@ bool SilhouetteCells::visit(const Cell& cell, std::size_t arcsBegin, std::size_t
             const Arc& arc = mArcs[mArcStack[a]];
             // Farther from the arc's great circle than the cap's radius: from
             // every point of the arc too (one dot product rejects most arcs).
-            if (!arc.point && std::abs(dot(g.centre, arc.normal)) > g.sinInflated) continue;
-            const bool nearEnd = dot(g.centre, arc.p) >= g.cosInflated || dot(g.centre, arc.q) >= g.cosInflated;
+            if (!arc.point && std::abs(dot(g.centre, arc.normal)) > g.sinInflated)
+                continue;
+            const bool nearEnd =
+                dot(g.centre, arc.p) >= g.cosInflated || dot(g.centre, arc.q) >= g.cosInflated;
             bool near = nearEnd;
-            if (!near && !arc.point) near = dot(g.centre, arc.pastP) >= 0 && dot(g.centre, arc.beforeQ) >= 0;
+            if (!near && !arc.point)
+                near = dot(g.centre, arc.pastP) >= 0 && dot(g.centre, arc.beforeQ) >= 0;
             if (near && !nearEnd && !arc.point) {
                 // The arc's great circle must cross the cell itself: n·ω takes
                 // both signs on it. Its extremes over the cell are at corners
@@ -362,9 +397,11 @@ bool SilhouetteCells::visit(const Cell& cell, std::size_t arcsBegin, std::size_t
                 const Vec3& n = arc.normal;
                 double lo = 1e300, hi = -1e300;
                 auto take = [&](double v) { lo = std::min(lo, v), hi = std::max(hi, v); };
-                for (const Vec3& corner : g.corners) take(dot(n, corner));
+                for (const Vec3& corner : g.corners)
+                    take(dot(n, corner));
                 // Latitude edges: sin θ (n_x cos φ + n_y sin φ) + n_z cos θ.
-                const double d0 = -n.x * g.s0 + n.y * g.c0, d1 = -n.x * g.s1 + n.y * g.c1; // its φ-derivative / sin θ
+                const double d0 = -n.x * g.s0 + n.y * g.c0,
+                             d1 = -n.x * g.s1 + n.y * g.c1; // its φ-derivative / sin θ
                 if (d0 * d1 < 0) {
                     const double amplitude = std::sqrt(n.x * n.x + n.y * n.y) * (d0 > 0 ? 1 : -1);
                     take(amplitude * g.sin0 + n.z * cos0);
@@ -373,12 +410,15 @@ bool SilhouetteCells::visit(const Cell& cell, std::size_t arcsBegin, std::size_t
                 // Meridian edges: c sin θ + n_z cos θ, c = n_x cos φ + n_y sin φ.
                 for (int side = 0; side < 2; ++side) {
                     const double c = side == 0 ? n.x * g.c0 + n.y * g.s0 : n.x * g.c1 + n.y * g.s1;
-                    const double f0 = c * cos0 - n.z * g.sin0, f1 = c * cos1 - n.z * g.sin1; // θ-derivative at both ends
-                    if (f0 * f1 < 0) take((f0 > 0 ? 1 : -1) * std::sqrt(c * c + n.z * n.z));
+                    const double f0 = c * cos0 - n.z * g.sin0,
+                                 f1 = c * cos1 - n.z * g.sin1; // θ-derivative at both ends
+                    if (f0 * f1 < 0)
+                        take((f0 > 0 ? 1 : -1) * std::sqrt(c * c + n.z * n.z));
                 }
                 near = lo <= mSinMargin && hi >= -mSinMargin;
             }
-            if (near) mArcStack.push_back(mArcStack[a]);
+            if (near)
+                mArcStack.push_back(mArcStack[a]);
         }
         end = mArcStack.size();
         if (begin == end) {
@@ -386,7 +426,8 @@ bool SilhouetteCells::visit(const Cell& cell, std::size_t arcsBegin, std::size_t
             mUniform.push_back(cell);
             return true;
         }
-        if (end - begin == 1 && extent <= kLargestExactCell && exactPossible(cell, g, mArcs[mArcStack[begin]])) {
+        if (end - begin == 1 && extent <= kLargestExactCell &&
+            exactPossible(cell, g, mArcs[mArcStack[begin]])) {
             // A status ray on each side of the arc: from the corner farthest
             // from its circle on that side, a quarter of the way to the
             // cell's middle (in (u, φ), so inside the cell). A side whose
@@ -396,8 +437,10 @@ bool SilhouetteCells::visit(const Cell& cell, std::size_t arcsBegin, std::size_t
             double values[4];
             for (int c = 0; c < 4; ++c) {
                 values[c] = dot(normal, g.corners[c]);
-                if (values[c] > values[most]) most = c;
-                if (values[c] < values[least]) least = c;
+                if (values[c] > values[most])
+                    most = c;
+                if (values[c] < values[least])
+                    least = c;
             }
             auto inward = [&](int corner) {
                 const double u = (corner < 2 ? cell.u0 : cell.u1) * 0.75 + 0.25 * 0.5 * (cell.u0 + cell.u1);
@@ -417,7 +460,8 @@ bool SilhouetteCells::visit(const Cell& cell, std::size_t arcsBegin, std::size_t
     }
     if (extent <= mLeafSize || depth >= kMaxDepth) {
         const Leaf leaf{cell, begin < end ? mArcStack[begin] : kNoArc};
-        if (begin != arcsBegin) mArcStack.resize(begin);
+        if (begin != arcsBegin)
+            mArcStack.resize(begin);
         mLeaves.push_back(leaf);
         return false;
     }
@@ -433,7 +477,8 @@ bool SilhouetteCells::visit(const Cell& cell, std::size_t arcsBegin, std::size_t
     }
     const bool firstUniform = visit(first, begin, end, depth + 1);
     const bool secondUniform = visit(second, begin, end, depth + 1);
-    if (begin != arcsBegin) mArcStack.resize(begin);
+    if (begin != arcsBegin)
+        mArcStack.resize(begin);
     if (firstUniform && secondUniform) {
         // Two adjacent cells free of silhouette arcs: their union is too, so
         // one ray and one integral serve both.
@@ -449,8 +494,7 @@ void SilhouetteCells::addCellIntegral(const Cell& cell, double scale, double* lo
     double c0, s0, c1, s1;
     phiOf(cell.phiIndex, cell.phiLevel, c0, s0);
     phiOf(cell.phiIndex + 1, cell.phiLevel, c1, s1);
-    cellIntegralCore(mOrder, mSpan, cell.u0, cell.u1, c0, s0, c1, s1, phiWidth(cell.phiLevel), scale,
-                     local);
+    cellIntegralCore(mOrder, mSpan, cell.u0, cell.u1, c0, s0, c1, s1, phiWidth(cell.phiLevel), scale, local);
 }
 
 void SilhouetteCells::sideIntegral(const Cell& cell, const Vec3& n, int points, double* out) const {
@@ -462,12 +506,15 @@ void SilhouetteCells::sideIntegral(const Cell& cell, const Vec3& n, int points, 
     for (int side = 0; side < 2; ++side) {
         const double c = side == 0 ? n.x * g.c0 + n.y * g.s0 : n.x * g.c1 + n.y * g.s1;
         const double r = std::sqrt(c * c + n.z * n.z);
-        if (!(r > 0)) continue;
+        if (!(r > 0))
+            continue;
         // c sin θ + n_z cos θ = 0 with sin θ ≥ 0.
         double cosTheta = c / r;
-        if (-n.z / r < 0) cosTheta = -cosTheta;
+        if (-n.z / r < 0)
+            cosTheta = -cosTheta;
         const double u = (1 - cosTheta) / mSpan;
-        if (u > cell.u0 && u < cell.u1) splits[std::size_t(splitCount++)] = u;
+        if (u > cell.u0 && u < cell.u1)
+            splits[std::size_t(splitCount++)] = u;
     }
     sortFew(splits.data(), splitCount);
     const double amplitude = std::sqrt(n.x * n.x + n.y * n.y);
@@ -478,7 +525,8 @@ void SilhouetteCells::sideIntegral(const Cell& cell, const Vec3& n, int points, 
     std::array<double, sh::kMaxOrder*(sh::kMaxOrder + 1) / 2> legendre;
     for (int piece = 0; piece + 1 < splitCount; ++piece) {
         const double a = splits[std::size_t(piece)], b = splits[std::size_t(piece) + 1];
-        if (!(b > a)) continue;
+        if (!(b > a))
+            continue;
         for (int q = 0; q < points; ++q) {
             const double u = a + (b - a) * rule.nodes[std::size_t(q)];
             const double weight = (b - a) * rule.weights[std::size_t(q)] * mSpan; // dω = span du dφ
@@ -486,15 +534,18 @@ void SilhouetteCells::sideIntegral(const Cell& cell, const Vec3& n, int points, 
             // The line's cuts by the circle, A sin θ cos(φ − β) = −n_z cos θ,
             // at φ = β ± α: their offsets from φ0 and their cos/sin (angle
             // sums); the line's ends are the offsets 0 and Δφ.
-            std::array<double, 4> offset = {0, g.dPhi, 0, 0}, cutCos = {g.c0, g.c1, 0, 0}, cutSin = {g.s0, g.s1, 0, 0};
+            std::array<double, 4> offset = {0, g.dPhi, 0, 0}, cutCos = {g.c0, g.c1, 0, 0},
+                                  cutSin = {g.s0, g.s1, 0, 0};
             int cutCount = 2;
             const double kappa = amplitude * sinTheta > 0 ? -n.z * z / (amplitude * sinTheta) : 2.0;
             if (std::abs(kappa) < 1) {
                 const double alpha = std::acos(kappa), sinAlpha = std::sqrt(1 - kappa * kappa);
                 for (const double sign : {1.0, -1.0}) {
                     double o = std::fmod(beta + sign * alpha - phi0, 2 * M_PI);
-                    if (o < 0) o += 2 * M_PI;
-                    if (!(o > 0 && o < g.dPhi)) continue;
+                    if (o < 0)
+                        o += 2 * M_PI;
+                    if (!(o > 0 && o < g.dPhi))
+                        continue;
                     offset[std::size_t(cutCount)] = o;
                     cutCos[std::size_t(cutCount)] = cosBeta * kappa - sign * sinBeta * sinAlpha;
                     cutSin[std::size_t(cutCount)] = sinBeta * kappa + sign * cosBeta * sinAlpha;
@@ -503,16 +554,21 @@ void SilhouetteCells::sideIntegral(const Cell& cell, const Vec3& n, int points, 
             }
             // Points in φ order: start, the cuts, end.
             std::array<int, 4> sequence = {0, 2, 3, 1};
-            if (cutCount == 4 && offset[3] < offset[2]) std::swap(sequence[1], sequence[2]);
-            if (cutCount == 3) sequence[2] = 1;
-            if (cutCount == 2) sequence[1] = 1;
+            if (cutCount == 4 && offset[3] < offset[2])
+                std::swap(sequence[1], sequence[2]);
+            if (cutCount == 3)
+                sequence[2] = 1;
+            if (cutCount == 2)
+                sequence[1] = 1;
             const int ends = cutCount;
             normalizedLegendre(mOrder, z, sinTheta, legendre.data());
             // The sign of n·ω at φ0, then alternating at each (transversal) cut.
             bool positive = sinTheta * (n.x * g.c0 + n.y * g.s0) + n.z * z > 0;
             for (int k = 0; k + 1 < ends; ++k, positive = !positive) {
-                if (!positive) continue;
-                const std::size_t ia = std::size_t(sequence[std::size_t(k)]), ib = std::size_t(sequence[std::size_t(k) + 1]);
+                if (!positive)
+                    continue;
+                const std::size_t ia = std::size_t(sequence[std::size_t(k)]),
+                                  ib = std::size_t(sequence[std::size_t(k) + 1]);
                 const double ca = cutCos[ia], sa = cutSin[ia], cb = cutCos[ib], sb = cutSin[ib];
                 const double length = offset[ib] - offset[ia];
                 double cma = 1, sma = 0, cmb = 1, smb = 0;
@@ -527,7 +583,8 @@ void SilhouetteCells::sideIntegral(const Cell& cell, const Vec3& n, int points, 
                     for (int l = m; l < mOrder; ++l) {
                         const double t = weight * legendre[std::size_t(l * (l + 1) / 2 + m)];
                         out[sh::index(l, m)] += t * cosPart;
-                        if (m > 0) out[sh::index(l, -m)] += t * sinPart;
+                        if (m > 0)
+                            out[sh::index(l, -m)] += t * sinPart;
                     }
                 }
             }
@@ -536,18 +593,23 @@ void SilhouetteCells::sideIntegral(const Cell& cell, const Vec3& n, int points, 
 }
 
 void SilhouetteCells::traceBatch(double* worldSum) {
-    if (mBatch == 0) return;
+    if (mBatch == 0)
+        return;
     const float origin[3] = {float(mPoint.x), float(mPoint.y), float(mPoint.z)};
-    mTracer.occluded(origin, std::size_t(mBatch), mDirX.data(), mDirY.data(), mDirZ.data(), 1e30f, mOccluded.data());
+    mTracer.occluded(origin, std::size_t(mBatch), mDirX.data(), mDirY.data(), mDirZ.data(), 1e30f,
+                     mOccluded.data());
     int hits = 0;
     for (int b = 0; b < mBatch; ++b) { // branchless compaction
         mDirX[std::size_t(hits)] = mDirX[std::size_t(b)], mDirY[std::size_t(hits)] = mDirY[std::size_t(b)];
-        mDirZ[std::size_t(hits)] = mDirZ[std::size_t(b)], mWeight[std::size_t(hits)] = mWeight[std::size_t(b)];
+        mDirZ[std::size_t(hits)] = mDirZ[std::size_t(b)],
+        mWeight[std::size_t(hits)] = mWeight[std::size_t(b)];
         hits += mOccluded[std::size_t(b)];
     }
     mBatch = 0;
-    if (hits == 0) return;
-    sh::evaluateBasisBatch(mOrder, std::size_t(hits), mDirX.data(), mDirY.data(), mDirZ.data(), mBasis.data(), kBatch);
+    if (hits == 0)
+        return;
+    sh::evaluateBasisBatch(mOrder, std::size_t(hits), mDirX.data(), mDirY.data(), mDirZ.data(), mBasis.data(),
+                           kBatch);
     constexpr int kLanes = 8;
     const int n = mOrder * mOrder, full = hits / kLanes * kLanes;
     const float* __restrict weight = mWeight.data();
@@ -555,17 +617,20 @@ void SilhouetteCells::traceBatch(double* worldSum) {
         const float* __restrict y = mBasis.data() + std::size_t(i) * kBatch;
         float lane[kLanes] = {};
         for (int b = 0; b < full; b += kLanes)
-            for (int l = 0; l < kLanes; ++l) lane[l] += weight[b + l] * y[b + l];
+            for (int l = 0; l < kLanes; ++l)
+                lane[l] += weight[b + l] * y[b + l];
         double sum = 0;
-        for (int l = 0; l < kLanes; ++l) sum += lane[l];
-        for (int b = full; b < hits; ++b) sum += double(weight[b]) * y[b];
+        for (int l = 0; l < kLanes; ++l)
+            sum += lane[l];
+        for (int b = full; b < hits; ++b)
+            sum += double(weight[b]) * y[b];
         worldSum[i] += sum;
     }
 }
 
-void SilhouetteCells::project(const Vec3& point, const Cone& cone, const Frame& frame, double leafSize, int raysPerLeaf,
-                              std::uint32_t seed, double* mean, double* delta, double& systematicSquared,
-                              CellCounters& counters) {
+void SilhouetteCells::project(const Vec3& point, const Cone& cone, const Frame& frame, double leafSize,
+                              int raysPerLeaf, std::uint32_t seed, double* mean, double* delta,
+                              double& systematicSquared, CellCounters& counters) {
     const int n = mOrder * mOrder;
     mPoint = point;
     mSpan = 1 - cone.cosHalfAngle;
@@ -582,7 +647,9 @@ void SilhouetteCells::project(const Vec3& point, const Cone& cone, const Frame& 
     mCellsVisited = 0;
 
     // Silhouette arcs in the cone's frame.
-    auto toLocal = [&](const Vec3& v) { return Vec3{dot(v, frame.tangent), dot(v, frame.bitangent), dot(v, frame.axis)}; };
+    auto toLocal = [&](const Vec3& v) {
+        return Vec3{dot(v, frame.tangent), dot(v, frame.bitangent), dot(v, frame.axis)};
+    };
     for (const SilhouetteMesh::Edge& e : mMesh.edges) {
         const Vec3 p = mMesh.positions[e.p] - point, q = mMesh.positions[e.q] - point;
         if (e.g != SilhouetteMesh::kNone) {
@@ -591,7 +658,8 @@ void SilhouetteCells::project(const Vec3& point, const Cone& cone, const Frame& 
             const double sf = dot(m, f), sg = dot(m, g);
             // Faces on opposite sides of the plane through x and the edge
             // cover both sides of its arc: not a silhouette edge.
-            if (sf * sg < -1e-9 * dot(m, m) * length(f) * length(g)) continue;
+            if (sf * sg < -1e-9 * dot(m, m) * length(f) * length(g))
+                continue;
         }
         const double lp = length(p), lq = length(q);
         if (!(lp > 0) || !(lq > 0)) {
@@ -604,7 +672,8 @@ void SilhouetteCells::project(const Vec3& point, const Cone& cone, const Frame& 
         const Vec3 normal = cross(arc.p, arc.q);
         const double sine = length(normal);
         if (sine < 1e-12) {
-            if (dot(arc.p, arc.q) < 0) mEverywhere = true; // the point is on the edge
+            if (dot(arc.p, arc.q) < 0)
+                mEverywhere = true; // the point is on the edge
             arc.point = true;
         } else {
             arc.normal = normal / sine;
@@ -618,7 +687,8 @@ void SilhouetteCells::project(const Vec3& point, const Cone& cone, const Frame& 
 
     // Base cells: the cone's eight azimuth sectors (φ is halved from there).
     const std::size_t rootArcs = mArcStack.size();
-    for (std::uint32_t k = 0; k < 8; ++k) visit(Cell{0.0, 1.0, k, 3}, 0, rootArcs, 0);
+    for (std::uint32_t k = 0; k < 8; ++k)
+        visit(Cell{0.0, 1.0, k, 3}, 0, rootArcs, 0);
     counters.cells += mCellsVisited;
 
     std::array<double, sh::kMaxOrder * sh::kMaxOrder> local{}, systematic{}, replicate[2]{};
@@ -629,7 +699,7 @@ void SilhouetteCells::project(const Vec3& point, const Cone& cone, const Frame& 
     auto statusDirection = [&](const Vec3& d) {
         const Vec3 world = frame.toWorld(d.x, d.y, d.z);
         mDirX[std::size_t(statusCount)] = float(world.x), mDirY[std::size_t(statusCount)] = float(world.y),
-                                       mDirZ[std::size_t(statusCount)] = float(world.z);
+        mDirZ[std::size_t(statusCount)] = float(world.z);
         ++statusCount;
     };
     auto traceStatus = [&] {
@@ -649,7 +719,8 @@ void SilhouetteCells::project(const Vec3& point, const Cone& cone, const Frame& 
         }
         traceStatus();
         for (std::size_t b = 0; b < count; ++b)
-            if (mOccluded[b]) addCellIntegral(mUniform[first + b], 1.0, local.data());
+            if (mOccluded[b])
+                addCellIntegral(mUniform[first + b], 1.0, local.data());
     }
 
     // Exact leaves: their two side rays.
@@ -658,7 +729,8 @@ void SilhouetteCells::project(const Vec3& point, const Cone& cone, const Frame& 
     for (std::size_t first = 0; first < sides.size(); first += kBatch) {
         const std::size_t count = std::min<std::size_t>(kBatch, sides.size() - first);
         statusCount = 0;
-        for (std::size_t b = 0; b < count; ++b) statusDirection(sides[first + b]);
+        for (std::size_t b = 0; b < count; ++b)
+            statusDirection(sides[first + b]);
         traceStatus();
         std::copy_n(mOccluded.data(), count, status.data() + first);
     }
@@ -666,7 +738,8 @@ void SilhouetteCells::project(const Vec3& point, const Cone& cone, const Frame& 
     for (std::size_t e = 0; e < mExact.size(); ++e) {
         const bool positiveOccluded = status[2 * e] != 0, negativeOccluded = status[2 * e + 1] != 0;
         if (positiveOccluded == negativeOccluded) {
-            if (positiveOccluded) addCellIntegral(mExact[e].cell, 1.0, local.data());
+            if (positiveOccluded)
+                addCellIntegral(mExact[e].cell, 1.0, local.data());
             continue;
         }
         // The positive side by Gauss in u (kExactPoints per piece; one more for
@@ -677,7 +750,8 @@ void SilhouetteCells::project(const Vec3& point, const Cone& cone, const Frame& 
         sideIntegral(mExact[e].cell, normal, kExactPoints, side.data());
         sideIntegral(mExact[e].cell, normal, kExactPoints + 1, check.data());
         const double sign = positiveOccluded ? 1.0 : -1.0;
-        if (negativeOccluded) addCellIntegral(mExact[e].cell, 1.0, local.data());
+        if (negativeOccluded)
+            addCellIntegral(mExact[e].cell, 1.0, local.data());
         for (int i = 0; i < n; ++i) {
             local[std::size_t(i)] += sign * side[std::size_t(i)];
             systematic[std::size_t(i)] += sign * (side[std::size_t(i)] - check[std::size_t(i)]);
@@ -708,7 +782,8 @@ void SilhouetteCells::project(const Vec3& point, const Cone& cone, const Frame& 
         }
     }
     const std::size_t rays = mLeaves.size() * std::size_t(raysPerLeaf);
-    mRayU0.resize(rays), mRayDu.resize(rays), mRayCos0.resize(rays), mRaySin0.resize(rays), mRayDphi.resize(rays);
+    mRayU0.resize(rays), mRayDu.resize(rays), mRayCos0.resize(rays), mRaySin0.resize(rays),
+        mRayDphi.resize(rays);
     mRayWeight.resize(rays), mRayAlong.resize(rays), mRayStratum.resize(rays);
     for (std::size_t l = 0; l < mLeaves.size(); ++l) {
         const Cell& cell = mLeaves[l].cell;
@@ -747,16 +822,22 @@ void SilhouetteCells::project(const Vec3& point, const Cone& cone, const Frame& 
                 std::uint32_t h2 = h1 + 0x9e3779b9u;
                 h1 ^= h1 >> 16, h1 *= 0x7feb352dU, h1 ^= h1 >> 15, h1 *= 0x846ca68bU, h1 ^= h1 >> 16;
                 h2 ^= h2 >> 16, h2 *= 0x7feb352dU, h2 ^= h2 >> 15, h2 *= 0x846ca68bU, h2 ^= h2 >> 16;
-                const float xa = float(h1 >> 8) * (1.0f / 16777216.0f), xb = float(h2 >> 8) * (1.0f / 16777216.0f);
+                const float xa = float(h1 >> 8) * (1.0f / 16777216.0f),
+                            xb = float(h2 >> 8) * (1.0f / 16777216.0f);
                 const float a = along[b] > 0 ? (stratum[b] + xa) * inverseK : xa;
                 const float c = along[b] > 0 ? xb : (stratum[b] + xb) * inverseK;
                 const float w = (u0[b] + du[b] * a) * span;
                 const float sinTheta = std::sqrt(std::max(0.0f, w * (2 - w)));
                 // δ ≤ π/4: sin and cos by their Taylor series to δ⁹ / δ⁸ (float accuracy).
                 const float delta = c * dphi[b], d2 = delta * delta;
-                const float sd = delta * (1 - d2 * (1.0f / 6) * (1 - d2 * (1.0f / 20) * (1 - d2 * (1.0f / 42) * (1 - d2 * (1.0f / 72)))));
-                const float cd = 1 - d2 * 0.5f * (1 - d2 * (1.0f / 12) * (1 - d2 * (1.0f / 30) * (1 - d2 * (1.0f / 56))));
-                const float x = sinTheta * (cos0[b] * cd - sin0[b] * sd), y = sinTheta * (sin0[b] * cd + cos0[b] * sd);
+                const float sd =
+                    delta *
+                    (1 - d2 * (1.0f / 6) *
+                             (1 - d2 * (1.0f / 20) * (1 - d2 * (1.0f / 42) * (1 - d2 * (1.0f / 72)))));
+                const float cd =
+                    1 - d2 * 0.5f * (1 - d2 * (1.0f / 12) * (1 - d2 * (1.0f / 30) * (1 - d2 * (1.0f / 56))));
+                const float x = sinTheta * (cos0[b] * cd - sin0[b] * sd),
+                            y = sinTheta * (sin0[b] * cd + cos0[b] * sd);
                 const float z = 1 - w;
                 dx[b] = tx * x + bx * y + ax * z;
                 dy[b] = ty * x + by * y + ay * z;
@@ -779,13 +860,15 @@ void SilhouetteCells::project(const Vec3& point, const Cone& cone, const Frame& 
     std::array<double, sh::kMaxOrder * sh::kMaxOrder> world{};
     sh::Rotation(mOrder, worldFromLocal).apply(local.data(), world.data());
     for (int i = 0; i < n; ++i) {
-        const double occlusion = world[std::size_t(i)] + 0.5 * (replicate[0][std::size_t(i)] + replicate[1][std::size_t(i)]);
+        const double occlusion =
+            world[std::size_t(i)] + 0.5 * (replicate[0][std::size_t(i)] + replicate[1][std::size_t(i)]);
         mean[i] = (i == 0 ? kSqrtFourPi : 0.0) - occlusion;
         delta[i] = 0.5 * (replicate[0][std::size_t(i)] - replicate[1][std::size_t(i)]);
     }
     // A rotation keeps every band's norm: the local error's norm is the world one's.
     systematicSquared = 0;
-    for (int i = 0; i < n; ++i) systematicSquared += systematic[std::size_t(i)] * systematic[std::size_t(i)];
+    for (int i = 0; i < n; ++i)
+        systematicSquared += systematic[std::size_t(i)] * systematic[std::size_t(i)];
 }
 
 } // namespace haze::bake

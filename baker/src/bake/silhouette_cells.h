@@ -34,7 +34,8 @@ struct SilhouetteMesh {
     static constexpr std::uint32_t kNone = 0xffffffffu;
     struct Edge {
         std::uint32_t p, q; ///< vertex indices of the edge
-        std::uint32_t f, g; ///< opposite vertices of its two faces; g = kNone: boundary or non-manifold (always a candidate)
+        std::uint32_t f, g; ///< opposite vertices of its two faces; g = kNone: boundary or non-manifold
+                            ///< (always a candidate)
     };
     std::vector<Vec3> positions;
     std::vector<Edge> edges;
@@ -43,15 +44,15 @@ struct SilhouetteMesh {
 
 /// Work counters of one or more samples (the automatic estimator's cost model).
 struct CellCounters {
-    std::int64_t rays = 0;   ///< status rays of uniform cells and rays of straddling leaves
-    std::int64_t cells = 0;  ///< cells visited
-    std::int64_t edges = 0;  ///< edges classified
+    std::int64_t rays = 0;       ///< status rays of uniform cells and rays of straddling leaves
+    std::int64_t cells = 0;      ///< cells visited
+    std::int64_t edges = 0;      ///< edges classified
     std::int64_t exactCells = 0; ///< leaves crossed by one arc, integrated exactly
 };
 
 /// One worker's scratch for the estimator (not thread-safe; one per thread).
 class SilhouetteCells {
-public:
+  public:
     SilhouetteCells(const SilhouetteMesh& mesh, const scene::RayTracer& tracer, int order);
 
     /// The OOF coefficients (visibility V = 1 − O, world frame) at `point`
@@ -63,14 +64,16 @@ public:
     /// `raysPerLeaf` its stratified rays per replicate; `seed` randomises the
     /// jitter (deterministic per sample).
     void project(const Vec3& point, const Cone& cone, const Frame& frame, double leafSize, int raysPerLeaf,
-                 std::uint32_t seed, double* mean, double* delta, double& systematicSquared, CellCounters& counters);
+                 std::uint32_t seed, double* mean, double* delta, double& systematicSquared,
+                 CellCounters& counters);
 
     /// ∫ over the cell u ∈ [u0, u1], φ ∈ [φ0, φ1] of the local-frame SH
     /// basis (polar axis = cone axis, φ from the frame's tangent), exact up
     /// to rounding; `span` = 1 − cos α of the cone. For the tests.
-    static void cellIntegral(int order, double span, double u0, double u1, double phi0, double phi1, double* out);
+    static void cellIntegral(int order, double span, double u0, double u1, double phi0, double phi1,
+                             double* out);
 
-private:
+  private:
     struct Arc {
         Vec3 p, q, normal, pastP, beforeQ; // local frame; pastP/beforeQ bound the arc's great circle
         bool point = false;                // too short for a normal: test the end points only
@@ -115,7 +118,8 @@ private:
     std::vector<std::uint32_t> mArcStack;
     std::vector<Cell> mUniform;
     std::vector<Leaf> mLeaves, mExact;
-    std::vector<Vec3> mSides; // per exact leaf: a direction on the positive, then the negative side of its arc
+    std::vector<Vec3>
+        mSides; // per exact leaf: a direction on the positive, then the negative side of its arc
     std::int64_t mCellsVisited = 0;
     std::vector<std::uint8_t> mAlongU;
     std::vector<float> mRayU0, mRayDu, mRayCos0, mRaySin0, mRayDphi, mRayWeight, mRayAlong, mRayStratum;

@@ -22,11 +22,13 @@ struct BandSolve {
 
 std::vector<double> invert(std::vector<double> m, int n) {
     std::vector<double> inv(std::size_t(n) * n, 0.0);
-    for (int i = 0; i < n; ++i) inv[std::size_t(i) * n + i] = 1;
+    for (int i = 0; i < n; ++i)
+        inv[std::size_t(i) * n + i] = 1;
     for (int col = 0; col < n; ++col) {
         int pivot = col;
         for (int r = col + 1; r < n; ++r)
-            if (std::abs(m[std::size_t(r) * n + col]) > std::abs(m[std::size_t(pivot) * n + col])) pivot = r;
+            if (std::abs(m[std::size_t(r) * n + col]) > std::abs(m[std::size_t(pivot) * n + col]))
+                pivot = r;
         if (!(std::abs(m[std::size_t(pivot) * n + col]) > 1e-12))
             throw Error("spherical polygon projection: singular axis matrix");
         for (int k = 0; k < n; ++k) {
@@ -39,9 +41,11 @@ std::vector<double> invert(std::vector<double> m, int n) {
             inv[std::size_t(col) * n + k] /= d;
         }
         for (int r = 0; r < n; ++r) {
-            if (r == col) continue;
+            if (r == col)
+                continue;
             const double f = m[std::size_t(r) * n + col];
-            if (f == 0) continue;
+            if (f == 0)
+                continue;
             for (int k = 0; k < n; ++k) {
                 m[std::size_t(r) * n + k] -= f * m[std::size_t(col) * n + k];
                 inv[std::size_t(r) * n + k] -= f * inv[std::size_t(col) * n + k];
@@ -57,8 +61,10 @@ const std::vector<BandSolve>& bandSolves() {
         std::vector<std::vector<double>> legendre = {{1.0}, {0.0, 1.0}};
         for (int l = 1; l + 1 < sh::kMaxOrder; ++l) {
             std::vector<double> next(std::size_t(l) + 2, 0.0);
-            for (int k = 0; k <= l; ++k) next[std::size_t(k) + 1] += (2 * l + 1) * legendre[std::size_t(l)][std::size_t(k)] / (l + 1);
-            for (int k = 0; k < l; ++k) next[std::size_t(k)] -= l * legendre[std::size_t(l) - 1][std::size_t(k)] / double(l + 1);
+            for (int k = 0; k <= l; ++k)
+                next[std::size_t(k) + 1] += (2 * l + 1) * legendre[std::size_t(l)][std::size_t(k)] / (l + 1);
+            for (int k = 0; k < l; ++k)
+                next[std::size_t(k)] -= l * legendre[std::size_t(l) - 1][std::size_t(k)] / double(l + 1);
             legendre.push_back(next);
         }
         for (int l = 0; l < sh::kMaxOrder; ++l) {
@@ -87,7 +93,8 @@ const std::vector<BandSolve>& bandSolves() {
                 for (int k = 0; k < n; ++k) {
                     sh::evaluateBasis(l + 1, axes[std::size_t(k)], y.data());
                     for (int mm = -l; mm <= l; ++mm)
-                        m[std::size_t(k) * n + std::size_t(mm + l)] = 4 * M_PI / n * y[std::size_t(sh::index(l, mm))];
+                        m[std::size_t(k) * n + std::size_t(mm + l)] =
+                            4 * M_PI / n * y[std::size_t(sh::index(l, mm))];
                 }
                 std::vector<double> inverse;
                 try {
@@ -96,7 +103,8 @@ const std::vector<BandSolve>& bandSolves() {
                     continue;
                 }
                 double norm = 0, inverseNorm = 0;
-                for (std::size_t e = 0; e < m.size(); ++e) norm += m[e] * m[e], inverseNorm += inverse[e] * inverse[e];
+                for (std::size_t e = 0; e < m.size(); ++e)
+                    norm += m[e] * m[e], inverseNorm += inverse[e] * inverse[e];
                 const double condition = std::sqrt(norm * inverseNorm);
                 if (condition < bestCondition) {
                     bestCondition = condition;
@@ -125,9 +133,11 @@ void sphericalTriangleProjection(int order, const Vec3& a, const Vec3& b, const 
     std::fill(out, out + n, 0.0);
     // Interior on the positive side of every edge normal v_j × v_{j+1}.
     std::array<Vec3, 3> v = {a, b, c};
-    if (dot(a, cross(b, c)) < 0) std::swap(v[1], v[2]);
+    if (dot(a, cross(b, c)) < 0)
+        std::swap(v[1], v[2]);
     const double area = sphericalTriangleArea(a, b, c);
-    if (!(area > 0)) return;
+    if (!(area > 0))
+        return;
     struct Edge {
         Vec3 start, end, normal, startTangent, endTangent;
         double angle = 0;
@@ -140,7 +150,8 @@ void sphericalTriangleProjection(int order, const Vec3& a, const Vec3& b, const 
         const Vec3 normal = cross(e.start, e.end);
         const double sine = length(normal);
         e.angle = std::atan2(sine, dot(e.start, e.end));
-        if (!(sine > 0)) continue; // a zero-length edge adds nothing
+        if (!(sine > 0))
+            continue; // a zero-length edge adds nothing
         e.normal = normal / sine;
         e.startTangent = cross(e.normal, e.start);
         e.endTangent = cross(e.normal, e.end);
@@ -158,14 +169,16 @@ void sphericalTriangleProjection(int order, const Vec3& a, const Vec3& b, const 
             // E^k = ((k − 1) c² E^{k−2} − [f^{k−1} f']) / k, f = w·ω(s), c² = f² + f'².
             std::array<double, sh::kMaxOrder> edgeSum{};
             for (const Edge& e : edges) {
-                if (!(e.angle > 0)) continue;
+                if (!(e.angle > 0))
+                    continue;
                 const double f0 = dot(w, e.start), fp0 = dot(w, e.startTangent);
                 const double f1 = dot(w, e.end), fp1 = dot(w, e.endTangent);
                 const double c2 = f0 * f0 + fp0 * fp0, wn = dot(w, e.normal);
                 double previous = e.angle, current = fp0 - fp1; // E^0, E^1
-                double power0 = 1, power1 = 1;                // f0^{k−1}, f1^{k−1}
+                double power0 = 1, power1 = 1;                  // f0^{k−1}, f1^{k−1}
                 edgeSum[0] += wn * previous;
-                if (l >= 2) edgeSum[1] += wn * current;
+                if (l >= 2)
+                    edgeSum[1] += wn * current;
                 for (int kk = 2; kk < l; ++kk) {
                     power0 *= f0, power1 *= f1;
                     const double next = ((kk - 1) * c2 * previous - (power1 * fp1 - power0 * fp0)) / kk;
@@ -176,21 +189,27 @@ void sphericalTriangleProjection(int order, const Vec3& a, const Vec3& b, const 
             }
             std::array<double, sh::kMaxOrder> tau{};
             tau[0] = area;
-            if (l >= 1) tau[1] = edgeSum[0] / 2;
-            for (int m = 2; m <= l; ++m) tau[std::size_t(m)] = ((m - 1) * tau[std::size_t(m) - 2] + edgeSum[std::size_t(m) - 1]) / (m + 1);
+            if (l >= 1)
+                tau[1] = edgeSum[0] / 2;
+            for (int m = 2; m <= l; ++m)
+                tau[std::size_t(m)] =
+                    ((m - 1) * tau[std::size_t(m) - 2] + edgeSum[std::size_t(m) - 1]) / (m + 1);
             double z = 0;
-            for (int m = 0; m <= l; ++m) z += band.legendre[std::size_t(m)] * tau[std::size_t(m)];
+            for (int m = 0; m <= l; ++m)
+                z += band.legendre[std::size_t(m)] * tau[std::size_t(m)];
             integrals[std::size_t(k)] = z;
         }
         for (int m = 0; m < axes; ++m) {
             double sum = 0;
-            for (int k = 0; k < axes; ++k) sum += band.inverse[std::size_t(m) * axes + k] * integrals[std::size_t(k)];
+            for (int k = 0; k < axes; ++k)
+                sum += band.inverse[std::size_t(m) * axes + k] * integrals[std::size_t(k)];
             out[sh::index(l, m - l)] = sum;
         }
     }
 }
 
-SphericalTriangleMap::SphericalTriangleMap(const Vec3& a, const Vec3& b, const Vec3& c) : mA(a), mB(b), mC(c) {
+SphericalTriangleMap::SphericalTriangleMap(const Vec3& a, const Vec3& b, const Vec3& c)
+    : mA(a), mB(b), mC(c) {
     mArea = sphericalTriangleArea(a, b, c);
     const Vec3 towardB = b - a * dot(a, b), towardC = c - a * dot(a, c);
     mCPerpendicular = normalize(towardC);
@@ -217,7 +236,8 @@ Vec3 SphericalTriangleMap::point(const Vec3& edgePoint, double xi2) const {
     const double oneMinusZ = xi2 * 0.5 * dot(chord, chord);
     const Vec3 perpendicular = edgePoint - mB * dot(edgePoint, mB);
     const double perpendicularLength = length(perpendicular);
-    if (!(perpendicularLength > 0)) return mB;
+    if (!(perpendicularLength > 0))
+        return mB;
     return mB * (1 - oneMinusZ) +
            perpendicular * (std::sqrt(std::max(0.0, oneMinusZ * (2 - oneMinusZ))) / perpendicularLength);
 }
@@ -241,7 +261,8 @@ const GaussRule01& gaussRule01(int n) {
                     derivative = count * (x * p1 - p0) / (x * x - 1);
                     const double step = p1 / derivative;
                     x -= step;
-                    if (std::abs(step) < 1e-16) break;
+                    if (std::abs(step) < 1e-16)
+                        break;
                 }
                 double p0 = 1, p1 = x;
                 for (int k = 2; k <= count; ++k) {
@@ -251,12 +272,15 @@ const GaussRule01& gaussRule01(int n) {
                 }
                 derivative = count * (x * p1 - p0) / (x * x - 1);
                 rule.nodes[std::size_t(i)] = 0.5 * (1 - x);
-                rule.weights[std::size_t(i)] = 1 / ((1 - x * x) * derivative * derivative); // 2/(…) on [−1,1], halved
+                rule.weights[std::size_t(i)] =
+                    1 / ((1 - x * x) * derivative * derivative); // 2/(…) on [−1,1], halved
             }
         }
         return out;
     }();
-    if (n < 1 || n > kMaxGaussPoints) throw Error("gaussRule01: " + std::to_string(n) + " points: must be 1.." + std::to_string(kMaxGaussPoints));
+    if (n < 1 || n > kMaxGaussPoints)
+        throw Error("gaussRule01: " + std::to_string(n) + " points: must be 1.." +
+                    std::to_string(kMaxGaussPoints));
     return rules[std::size_t(n)];
 }
 

@@ -34,7 +34,7 @@ void sphericalTriangleProjection(int order, const Vec3& a, const Vec3& b, const 
 /// area ξ1·area and places the point at the fraction ξ2 of the way in
 /// 1 − cos from B towards Ĉ. Precondition: a non-degenerate triangle.
 class SphericalTriangleMap {
-public:
+  public:
     SphericalTriangleMap(const Vec3& a, const Vec3& b, const Vec3& c);
     double area() const { return mArea; }
     /// Ĉ(ξ1): the far vertex of the sub-triangle of area ξ1·area (on arc AC).
@@ -42,7 +42,7 @@ public:
     /// The point at fraction ξ2 (in 1 − cos) from B towards Ĉ.
     Vec3 point(const Vec3& edgePoint, double xi2) const;
 
-private:
+  private:
     Vec3 mA, mB, mC, mCPerpendicular; // mCPerpendicular: unit, ⊥ A, in the plane of A and C
     double mArea = 0, mAlpha = 0, mCosAlpha = 0, mSinAlpha = 0, mCosC = 0;
 };

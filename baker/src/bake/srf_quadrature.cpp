@@ -23,9 +23,11 @@ constexpr int kLowestOrder = 2;
 
 } // namespace
 
-EmitterFaces::EmitterFaces(const ProjectionTarget& target) : positions(target.positions), triangles(target.triangles) {
+EmitterFaces::EmitterFaces(const ProjectionTarget& target)
+    : positions(target.positions), triangles(target.triangles) {
     double scale = target.radius;
-    for (const Vec3& p : positions) scale = std::max(scale, length(p - target.centre));
+    for (const Vec3& p : positions)
+        scale = std::max(scale, length(p - target.centre));
     const double epsilon = 1e-9 * std::max(scale, 1e-30);
     planeNormal.resize(triangles.size());
     std::size_t largest = 0;
@@ -36,8 +38,10 @@ EmitterFaces::EmitterFaces(const ProjectionTarget& target) : positions(target.po
         const Vec3 n = cross(b - a, c - a);
         const double area = 0.5 * length(n);
         planeNormal[t] = area > 0 ? n / (2 * area) : Vec3{};
-        if (area > largestArea) largestArea = area, largest = t;
-        if (!(area > 0) || target.triangleEmission[t] == Vec3{}) continue;
+        if (area > largestArea)
+            largestArea = area, largest = t;
+        if (!(area > 0) || target.triangleEmission[t] == Vec3{})
+            continue;
         Face f;
         f.a = a, f.b = b, f.c = c;
         f.normal = planeNormal[t];
@@ -52,9 +56,11 @@ EmitterFaces::EmitterFaces(const ProjectionTarget& target) : positions(target.po
         const Vec3 n = planeNormal[largest];
         const double offset = dot(n, positions[triangles[largest][0]]);
         for (const auto& tri : triangles)
-            for (std::uint32_t v : tri) planar = planar && std::abs(dot(n, positions[v]) - offset) <= epsilon;
+            for (std::uint32_t v : tri)
+                planar = planar && std::abs(dot(n, positions[v]) - offset) <= epsilon;
     }
-    if (planar) return;
+    if (planar)
+        return;
     const bool listed = double(faces.size()) * double(triangles.size()) <= kPairBudget;
     for (Face& f : faces) {
         if (!listed) {
@@ -70,30 +76,37 @@ EmitterFaces::EmitterFaces(const ProjectionTarget& target) : positions(target.po
                 front = front || s > epsilon;
                 back = back || s < -epsilon;
             }
-            if (front) f.frontOccluders.push_back(std::uint32_t(t));
-            if (back && f.doubleSided) f.backOccluders.push_back(std::uint32_t(t));
+            if (front)
+                f.frontOccluders.push_back(std::uint32_t(t));
+            if (back && f.doubleSided)
+                f.backOccluders.push_back(std::uint32_t(t));
         }
-        if (f.frontOccluders.size() > kMaxListed) f.frontAll = true, f.frontOccluders.clear();
-        if (f.backOccluders.size() > kMaxListed) f.backAll = true, f.backOccluders.clear();
+        if (f.frontOccluders.size() > kMaxListed)
+            f.frontAll = true, f.frontOccluders.clear();
+        if (f.backOccluders.size() > kMaxListed)
+            f.backAll = true, f.backOccluders.clear();
         mayOccludeItself = mayOccludeItself || f.frontAll || f.backAll || !f.frontOccluders.empty() ||
                            !f.backOccluders.empty();
     }
 }
 
-SrfQuadrature::SrfQuadrature(const EmitterFaces& faces, const scene::RayTracer& tracer, int order, double sigmaT,
-                             double kappa, int maxPoints)
+SrfQuadrature::SrfQuadrature(const EmitterFaces& faces, const scene::RayTracer& tracer, int order,
+                             double sigmaT, double kappa, int maxPoints)
     : mFaces(faces), mTracer(tracer), mOrder(order), mSigmaT(sigmaT), mKappa(kappa),
       mMaxPoints(std::clamp(maxPoints, 2, kMaxGaussPoints)), mActiveOf(faces.faces.size(), -1) {}
 
 bool SrfQuadrature::mayBeHidden(const EmitterFaces::Face& face, bool front, const Vec3& point) const {
-    if (front ? face.frontAll : face.backAll) return true;
+    if (front ? face.frontAll : face.backAll)
+        return true;
     const auto& candidates = front ? face.frontOccluders : face.backOccluders;
     for (std::uint32_t g : candidates) {
         const Vec3& n = mFaces.planeNormal[g];
-        if (n == Vec3{}) continue;
+        if (n == Vec3{})
+            continue;
         const double offset = dot(n, mFaces.positions[mFaces.triangles[g][0]]);
         const double side = dot(n, point) - offset;
-        if (side == 0) continue; // rays from a point in g's plane meet g edge-on only
+        if (side == 0)
+            continue; // rays from a point in g's plane meet g edge-on only
         // Every segment from the point to the face stays on the point's side
         // of g's plane when the whole face does: then g cannot cut it.
         const double tolerance = 1e-9 * (std::abs(offset) + length(point) + 1e-30);
@@ -102,7 +115,8 @@ bool SrfQuadrature::mayBeHidden(const EmitterFaces::Face& face, bool front, cons
             const double s = dot(n, *v) - offset;
             beyond = beyond || (side > 0 ? s < -tolerance : s > tolerance);
         }
-        if (beyond) return true;
+        if (beyond)
+            return true;
     }
     return false;
 }
@@ -111,7 +125,8 @@ void SrfQuadrature::subdivide(const Vec3& a, const Vec3& b, const Vec3& c, std::
     const double edge = std::max({length(b - a), length(c - b), length(a - c)});
     const Vec3 centre = (a + b + c) / 3;
     const double radius = std::max({length(a - centre), length(b - centre), length(c - centre)});
-    const double distance = std::max(mActive[std::size_t(mActiveOf[face])].height, length(centre - mPoint) - radius);
+    const double distance =
+        std::max(mActive[std::size_t(mActiveOf[face])].height, length(centre - mPoint) - radius);
     if (edge > mKappa * distance && depth < kMaxSubdivision) {
         const Vec3 ab = (a + b) / 2, bc = (b + c) / 2, ca = (c + a) / 2;
         subdivide(a, ab, ca, face, depth + 1);
@@ -132,7 +147,8 @@ void SrfQuadrature::gaussSums(int n, std::vector<double>& sums, QuadratureCounte
     std::vector<double> weights(std::size_t(n) * n), distances(std::size_t(n) * n);
     for (const Piece& piece : mPieces) {
         const SphericalTriangleMap map(piece.a, piece.b, piece.c);
-        if (!(map.area() > 0)) continue;
+        if (!(map.area() > 0))
+            continue;
         const int activeIndex = mActiveOf[piece.face];
         const Active& active = mActive[std::size_t(activeIndex)];
         const EmitterFaces::Face& face = mFaces.faces[piece.face];
@@ -143,7 +159,8 @@ void SrfQuadrature::gaussSums(int n, std::vector<double>& sums, QuadratureCounte
                 const Vec3 d = map.point(edgePoint, eta * eta);
                 const std::size_t k = std::size_t(i) * n + std::size_t(j);
                 nodes[k] = d;
-                weights[k] = rule.weights[std::size_t(i)] * rule.weights[std::size_t(j)] * 2 * eta * map.area();
+                weights[k] =
+                    rule.weights[std::size_t(i)] * rule.weights[std::size_t(j)] * 2 * eta * map.area();
                 distances[k] = active.height / std::max(std::abs(dot(face.normal, d)), 1e-300);
             }
         }
@@ -154,22 +171,28 @@ void SrfQuadrature::gaussSums(int n, std::vector<double>& sums, QuadratureCounte
             mOccluded.resize(total);
             for (std::size_t k = 0; k < total; ++k) {
                 scene::Ray& ray = mRays[k];
-                ray.origin[0] = float(mPoint.x), ray.origin[1] = float(mPoint.y), ray.origin[2] = float(mPoint.z);
-                ray.direction[0] = float(nodes[k].x), ray.direction[1] = float(nodes[k].y), ray.direction[2] = float(nodes[k].z);
+                ray.origin[0] = float(mPoint.x), ray.origin[1] = float(mPoint.y),
+                ray.origin[2] = float(mPoint.z);
+                ray.direction[0] = float(nodes[k].x), ray.direction[1] = float(nodes[k].y),
+                ray.direction[2] = float(nodes[k].z);
                 ray.tNear = 0;
                 ray.tFar = float(distances[k] * (1 - 1e-4)); // short of the face itself
             }
-            mTracer.occluded(std::span<const scene::Ray>(mRays.data(), total), std::span<std::uint8_t>(mOccluded.data(), total));
+            mTracer.occluded(std::span<const scene::Ray>(mRays.data(), total),
+                             std::span<std::uint8_t>(mOccluded.data(), total));
             counters.rays += std::int64_t(total);
         }
         double* out = sums.data() + std::size_t(activeIndex) * std::size_t(count);
         for (std::size_t k = 0; k < total; ++k) {
             double value = std::exp(-mSigmaT * distances[k]) - active.centreDecay;
-            if (active.traced && mOccluded[k]) value = 0;
-            if (value == 0) continue;
+            if (active.traced && mOccluded[k])
+                value = 0;
+            if (value == 0)
+                continue;
             sh::evaluateBasis(mOrder, nodes[k], y.data());
             const double w = weights[k] * value;
-            for (int c = 0; c < count; ++c) out[c] += w * y[std::size_t(c)];
+            for (int c = 0; c < count; ++c)
+                out[c] += w * y[std::size_t(c)];
         }
     }
 }
@@ -181,17 +204,22 @@ void SrfQuadrature::project(const Vec3& point, double tolerance, double* out, do
     std::fill(error, error + 3 * count, 0.0);
     mPoint = point;
     mPieces.clear();
-    for (const Active& a : mActive) mActiveOf[a.face] = -1;
+    for (const Active& a : mActive)
+        mActiveOf[a.face] = -1;
     mActive.clear();
     std::array<double, sh::kMaxOrder * sh::kMaxOrder> exact{};
     for (std::uint32_t f = 0; f < mFaces.faces.size(); ++f) {
         const EmitterFaces::Face& face = mFaces.faces[f];
         const double side = dot(face.normal, point) - face.offset;
-        if (!(std::abs(side) > 1e-12 * (std::abs(face.offset) + length(point)))) continue; // edge-on: no solid angle
+        if (!(std::abs(side) > 1e-12 * (std::abs(face.offset) + length(point))))
+            continue; // edge-on: no solid angle
         const bool front = side > 0;
-        if (!front && !face.doubleSided) continue;
-        const Vec3 a = normalize(face.a - point), b = normalize(face.b - point), c = normalize(face.c - point);
-        if (!(sphericalTriangleArea(a, b, c) > 0)) continue;
+        if (!front && !face.doubleSided)
+            continue;
+        const Vec3 a = normalize(face.a - point), b = normalize(face.b - point),
+                   c = normalize(face.c - point);
+        if (!(sphericalTriangleArea(a, b, c) > 0))
+            continue;
         Active active;
         active.face = f;
         active.height = std::abs(side);
@@ -204,15 +232,18 @@ void SrfQuadrature::project(const Vec3& point, double tolerance, double* out, do
             sphericalTriangleProjection(mOrder, a, b, c, exact.data());
             const double emission[3] = {face.emission.x, face.emission.y, face.emission.z};
             for (int ch = 0; ch < 3; ++ch)
-                for (int i = 0; i < count; ++i) out[ch * count + i] += emission[ch] * decay * exact[std::size_t(i)];
+                for (int i = 0; i < count; ++i)
+                    out[ch * count + i] += emission[ch] * decay * exact[std::size_t(i)];
             ++counters.faces;
-            if (mSigmaT == 0) continue; // the remainder is zero: exact
+            if (mSigmaT == 0)
+                continue; // the remainder is zero: exact
         }
         mActiveOf[f] = int(mActive.size());
         mActive.push_back(active);
         subdivide(face.a, face.b, face.c, f, 0);
     }
-    if (mActive.empty()) return;
+    if (mActive.empty())
+        return;
 
     // The remainder (or, for traced faces, everything): orders n and n + 1
     // until they agree to the tolerance; the n-point sums are kept.
@@ -226,20 +257,25 @@ void SrfQuadrature::project(const Vec3& point, double tolerance, double* out, do
             const Vec3& e = mFaces.faces[mActive[a].face].emission;
             const double emission[3] = {e.x, e.y, e.z};
             for (int i = 0; i < count; ++i) {
-                const double d = lower[a * std::size_t(count) + std::size_t(i)] - higher[a * std::size_t(count) + std::size_t(i)];
-                for (int ch = 0; ch < 3; ++ch) difference[std::size_t(ch * count + i)] += emission[ch] * d;
+                const double d = lower[a * std::size_t(count) + std::size_t(i)] -
+                                 higher[a * std::size_t(count) + std::size_t(i)];
+                for (int ch = 0; ch < 3; ++ch)
+                    difference[std::size_t(ch * count + i)] += emission[ch] * d;
             }
         }
         double squared = 0;
-        for (int k = 0; k < 3 * count; ++k) squared += difference[std::size_t(k)] * difference[std::size_t(k)];
-        if (std::sqrt(squared) <= tolerance || n + 1 >= mMaxPoints) break;
+        for (int k = 0; k < 3 * count; ++k)
+            squared += difference[std::size_t(k)] * difference[std::size_t(k)];
+        if (std::sqrt(squared) <= tolerance || n + 1 >= mMaxPoints)
+            break;
         std::swap(lower, higher);
     }
     for (std::size_t a = 0; a < mActive.size(); ++a) {
         const Vec3& e = mFaces.faces[mActive[a].face].emission;
         const double emission[3] = {e.x, e.y, e.z};
         for (int ch = 0; ch < 3; ++ch)
-            for (int i = 0; i < count; ++i) out[ch * count + i] += emission[ch] * lower[a * std::size_t(count) + std::size_t(i)];
+            for (int i = 0; i < count; ++i)
+                out[ch * count + i] += emission[ch] * lower[a * std::size_t(count) + std::size_t(i)];
     }
     std::copy(difference.begin(), difference.begin() + 3 * count, error);
 }

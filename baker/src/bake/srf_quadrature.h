@@ -40,10 +40,10 @@ struct ProjectionTarget;
 /// The light's faces as the estimator needs them, built once per object.
 struct EmitterFaces {
     struct Face {
-        Vec3 a, b, c;   ///< world space
-        Vec3 normal;    ///< unit, counter-clockwise
-        double offset;  ///< normal·a
-        Vec3 emission;  ///< linear RGB
+        Vec3 a, b, c;  ///< world space
+        Vec3 normal;   ///< unit, counter-clockwise
+        double offset; ///< normal·a
+        Vec3 emission; ///< linear RGB
         bool doubleSided;
         /// Faces that could hide this face's front (back) side from some
         /// point; empty: never hidden. kAll: too many to test per sample.
@@ -59,14 +59,14 @@ struct EmitterFaces {
 };
 
 struct QuadratureCounters {
-    std::int64_t nodes = 0;   ///< quadrature nodes evaluated (both orders)
-    std::int64_t rays = 0;    ///< self-occlusion rays
-    std::int64_t faces = 0;   ///< face sides projected (analytic part)
+    std::int64_t nodes = 0; ///< quadrature nodes evaluated (both orders)
+    std::int64_t rays = 0;  ///< self-occlusion rays
+    std::int64_t faces = 0; ///< face sides projected (analytic part)
 };
 
 /// One worker's scratch (not thread-safe; one per thread).
 class SrfQuadrature {
-public:
+  public:
     /// kappa: largest edge / distance of a piece; maxPoints: highest Gauss order per axis.
     SrfQuadrature(const EmitterFaces& faces, const scene::RayTracer& tracer, int order, double sigmaT,
                   double kappa = 2.0, int maxPoints = 12);
@@ -74,9 +74,10 @@ public:
     /// The SRF coefficients at `point` (3 channels × order², channel-major)
     /// into `out`, and their error estimate into `error` (same layout):
     /// the order rises until ‖error‖ ≤ tolerance (or the highest order).
-    void project(const Vec3& point, double tolerance, double* out, double* error, QuadratureCounters& counters);
+    void project(const Vec3& point, double tolerance, double* out, double* error,
+                 QuadratureCounters& counters);
 
-private:
+  private:
     struct Piece {
         Vec3 a, b, c; // unit directions from the point
         std::uint32_t face;
@@ -95,11 +96,11 @@ private:
     std::vector<Piece> mPieces;
     struct Active {
         std::uint32_t face;
-        double height;     // |normal·x − offset|
+        double height;      // |normal·x − offset|
         double centreDecay; // e^(−σt·d_c), 0 for a face without the exact part
-        bool traced;       // self-occlusion rays at every node
+        bool traced;        // self-occlusion rays at every node
     };
-    std::vector<Active> mActive;   // per face: index into mActive, or none
+    std::vector<Active> mActive; // per face: index into mActive, or none
     std::vector<int> mActiveOf;
     std::vector<scene::Ray> mRays;
     std::vector<std::uint8_t> mOccluded;
