@@ -120,6 +120,27 @@ TEST(SilhouetteCells, SquareOccluderMatchesItsExactProjection) {
     checkCellsAgainstExact(square, false, 0.2, 2e-2, "square, leaves 0.2");
 }
 
+TEST(SilhouetteCells, PointOnTheMeshIsSampledEverywhereAtACoarseLeafSize) {
+    // A sample at a vertex and one on an edge of the square: every cell may
+    // straddle, so the whole cone gets random leaves, at 0.1 rad however
+    // small the requested leaf size (1e-4 rad would be 1e9 cells). What the
+    // rays report from a point on the surface is the tracer's convention
+    // (a hit at t ≈ 0, as for the Monte Carlo estimator); only the bound and
+    // finiteness are asserted.
+    OwnedTarget square({{-0.5, -0.5, 0}, {0.5, -0.5, 0}, {0.5, 0.5, 0}, {-0.5, 0.5, 0}}, {{0, 1, 2}, {0, 2, 3}}, {},
+                       false);
+    const SilhouetteMesh mesh(square.target.positions, square.target.triangles);
+    SilhouetteCells cells(mesh, square.tracer, 4);
+    for (const Vec3& x : {Vec3{0.5, 0.5, 0}, Vec3{0.5, 0.1, 0}}) {
+        const Cone cone = boundingCone(x, square.target.centre, square.target.radius * (1 + 1e-4) + 1e-6);
+        double mean[16], delta[16], systematic = 0;
+        CellCounters counters;
+        cells.project(x, cone, Frame(cone.axis), 1e-4, 2, 7, mean, delta, systematic, counters);
+        EXPECT_LT(counters.cells, 20000) << "x = (" << x.x << ", " << x.y << "): the leaf size was not coarsened";
+        for (int i = 0; i < 16; ++i) EXPECT_TRUE(std::isfinite(mean[i]) && std::isfinite(delta[i]));
+    }
+}
+
 TEST(SilhouetteCells, ConvexOccluderMatchesItsExactProjection) {
     const scene::Object ball = haze::test::icosphere("Ball", {0.2, -0.1, 0.3}, 1.0, 2, nullptr);
     std::vector<Vec3> positions;

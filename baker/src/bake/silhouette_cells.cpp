@@ -27,6 +27,8 @@ constexpr double kMarginRadians = 1e-5;
 constexpr double kLargestExactCell = 0.5;
 // Gauss points in u per piece of an exact leaf; one more for its error estimate.
 constexpr int kExactPoints = 3;
+// The leaf size when the sample point lies on an edge or vertex of the mesh.
+constexpr double kEverywhereLeaf = 0.1;
 
 // Insertion sort of at most four values (std::sort on a std::array prefix
 // trips GCC 12's -Warray-bounds).
@@ -256,7 +258,7 @@ void SilhouetteCells::cellIntegral(int order, double span, double u0, double u1,
                      phi1 - phi0, 1.0, out);
 }
 
-void SilhouetteCells::phiOf(std::uint32_t index, int level, double& cosPhi, double& sinPhi) const {
+void SilhouetteCells::phiOf(std::uint64_t index, int level, double& cosPhi, double& sinPhi) const {
     if (level <= kPhiTableLevel) {
         const auto& [c, s] = phiTable()[std::size_t(index) << (kPhiTableLevel - level)];
         cosPhi = c, sinPhi = s;
@@ -466,7 +468,8 @@ bool SilhouetteCells::visit(const Cell& cell, std::size_t arcsBegin, std::size_t
         return false;
     }
     Cell first = cell, second = cell;
-    if (g.radial >= g.tangential) {
+    // φ indices stay exact in 64 bits up to level 60 (far below any leaf).
+    if (g.radial >= g.tangential || cell.phiLevel >= 60) {
         const double middle = 0.5 * (cell.u0 + cell.u1);
         first.u1 = middle;
         second.u0 = middle;
@@ -684,6 +687,9 @@ void SilhouetteCells::project(const Vec3& point, const Cone& cone, const Frame& 
         mArcs.push_back(arc);
     }
     counters.edges += std::int64_t(mMesh.edges.size());
+    // A point on the mesh itself (every cell may straddle) is sampled at a
+    // coarser leaf size: random leaves over the whole cone, still unbiased.
+    if (mEverywhere) mLeafSize = std::max(mLeafSize, kEverywhereLeaf);
 
     // Base cells: the cone's eight azimuth sectors (φ is halved from there).
     const std::size_t rootArcs = mArcStack.size();

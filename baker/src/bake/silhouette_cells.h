@@ -80,7 +80,7 @@ class SilhouetteCells {
     };
     struct Cell {
         double u0, u1;
-        std::uint32_t phiIndex; // φ0 = 2π·phiIndex/2^phiLevel
+        std::uint64_t phiIndex; // φ0 = 2π·phiIndex/2^phiLevel
         int phiLevel;
     };
     static constexpr std::uint32_t kNoArc = 0xffffffffu;
@@ -98,7 +98,7 @@ class SilhouetteCells {
     Geometry geometry(const Cell& cell, bool withCap) const;
     bool visit(const Cell& cell, std::size_t arcsBegin, std::size_t arcsEnd, int depth);
     bool exactPossible(const Cell& cell, const Geometry& g, const Arc& arc) const;
-    void phiOf(std::uint32_t index, int level, double& cosPhi, double& sinPhi) const;
+    void phiOf(std::uint64_t index, int level, double& cosPhi, double& sinPhi) const;
     void addCellIntegral(const Cell& cell, double scale, double* local) const;
     /// ∫ over the part of the cell with normal·ω > 0 of the local basis,
     /// Gauss in u with `points` nodes per piece (pieces split where the
