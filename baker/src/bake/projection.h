@@ -14,8 +14,8 @@
 //   Gauss quadrature of the attenuated remainder; rays only where a
 //   non-convex light can hide part of itself.
 // - Silhouette-cell OOF (silhouette_cells.h): direction cells the object's
-//   silhouette does not cross are exact with one ray each; rays only in the
-//   cells it crosses.
+//   silhouette does not cross are exact with one ray each, cells one
+//   silhouette edge crosses with two; random rays only where edges meet.
 
 #include <atomic>
 #include <cstdint>

@@ -46,7 +46,8 @@ struct EmitterFaces {
         Vec3 emission; ///< linear RGB
         bool doubleSided;
         /// Faces that could hide this face's front (back) side from some
-        /// point; empty: never hidden. kAll: too many to test per sample.
+        /// point; empty: never hidden. frontAll / backAll: too many to test
+        /// per sample, every node of that side is traced.
         std::vector<std::uint32_t> frontOccluders, backOccluders;
         bool frontAll = false, backAll = false;
     };
