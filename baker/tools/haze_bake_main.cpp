@@ -101,6 +101,12 @@ void addParameterOptions(CLI::App& app, haze::bake::BakeParameters& parameters) 
             app.add_flag_callback(spec.flag, [&parameters, &spec, set] { parameters.*(spec.boolean) = set; }, help);
             break;
         }
+        case Type::Choice:
+            app.add_option_function<std::string>(
+                   spec.flag, [&parameters, &spec](const std::string& v) { spec.assignChoice(parameters, v); }, help)
+                ->default_str(spec.defaultChoice())
+                ->check(CLI::IsMember(spec.choices));
+            break;
         }
     }
 }
@@ -234,8 +240,9 @@ int main(int argc, char** argv) {
         if (scenePath.empty() && manifestPath.empty()) throw CLI::RequiredError("scene or --manifest");
         if (!shard.empty() && !parseShard(shard, run))
             throw CLI::ValidationError("--shard", "must be I/N with 0 <= I < N (got " + shard + ")");
-        if (parameters.rMin && parameters.rMax && !(*parameters.rMin < *parameters.rMax))
-            throw CLI::ValidationError("--r-min", "must be smaller than --r-max");
+        if (const auto conflict = bake::parameterConflict(
+                parameters, [](const bake::BakeParameterSpec& s) { return std::string(s.flag ? s.flag : s.key); }))
+            throw CLI::ValidationError(conflict->spec->flag, conflict->problem);
     } catch (const CLI::ParseError& e) {
         const int code = app.exit(e);
         return code == 0 ? kExitOk : kExitUsage;

@@ -16,6 +16,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "estimator_plan.h"
 #include "haze/bake/bake.h"
 #include "haze/format/field.h"
 
@@ -57,7 +58,8 @@ ShellLayout planLayout(const PreparedObject& object, const BakeParameters& p, Fi
                        const std::string& where);
 
 /// The rays per sample as given (0, automatic, counts as kDefaultRaysPerSample
-/// for cost estimates), rounded up to the projection's multiple of 4.
+/// for cost estimates), rounded up to the projection's multiple of 4
+/// (bake::effectiveRays, estimator_plan.h).
 int effectiveRays(const BakeParameters& p);
 
 /// Removes temporaries left in `folder` by processes that no longer run.
@@ -78,9 +80,9 @@ struct AssetRecipe {
     /// `haze:cache_key` (format/SPEC.md §6.4 extras): SHA-256 of everything
     /// the asset's bytes depend on, so a cache hit costs one metadata read.
     std::string cacheKey() const;
-    /// `haze:bake_parameters`: the canonical parameters with the layout and
-    /// ray count the bake resolved.
-    Json parametersJson(const ShellLayout& layout, int rays) const;
+    /// `haze:bake_parameters`: the canonical parameters with the layout,
+    /// the estimator and the ray count the bake resolved.
+    Json parametersJson(const ShellLayout& layout, int rays, const PlannedProjection& planned) const;
 };
 
 // ---- A run's state (bake.cpp) ------------------------------------------------

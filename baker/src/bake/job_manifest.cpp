@@ -1,7 +1,6 @@
 #include "haze/bake/job_manifest.h"
 
 #include <cmath>
-#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -12,7 +11,6 @@
 
 #include "haze/bake/parameters.h"
 #include "haze/format/error.h"
-#include "haze/format/text.h"
 
 namespace haze::bake {
 namespace {
@@ -52,6 +50,10 @@ void applyParameters(const Json& object, BakeParameters& p, const std::string& w
             checkRange(*spec, value.get<double>(), where);
             p.*(spec->number) = value.get<double>();
             break;
+        case BakeParameterSpec::Type::Choice:
+            if (!value.is_string() || !spec->assignChoice(p, value.get<std::string>()))
+                fail(at, "must be " + spec->choicesText() + " (got " + value.dump() + ")");
+            break;
         case BakeParameterSpec::Type::OptionalNumber:
             if (value.is_null()) {
                 (p.*(spec->optional)).reset();
@@ -82,11 +84,12 @@ void checkParameters(const BakeParameters& p, const std::string& where) {
         case BakeParameterSpec::Type::OptionalNumber:
             if (p.*(spec.optional)) checkRange(spec, *(p.*(spec.optional)), where);
             break;
-        case BakeParameterSpec::Type::Boolean: break;
+        case BakeParameterSpec::Type::Boolean:
+        case BakeParameterSpec::Type::Choice: break;
         }
     }
-    if (p.rMin && p.rMax && !(*p.rMin < *p.rMax))
-        fail(where, "r_min must be smaller than r_max (got " + formatNumber(*p.rMin) + " and " + formatNumber(*p.rMax) + ")");
+    if (const auto conflict = parameterConflict(p, [](const BakeParameterSpec& s) { return std::string(s.key); }))
+        fail(where + "." + conflict->spec->key, conflict->problem);
 }
 
 std::vector<BakeJob> parseJobManifest(const std::string& jsonText, const std::string& path,

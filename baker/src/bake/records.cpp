@@ -27,7 +27,7 @@ Json repairJson(const scene::RepairReport& r, bool enabled) {
 } // namespace
 
 // Derived layout numbers are included so the record is complete.
-Json AssetRecipe::parametersJson(const ShellLayout& layout, int rays) const {
+Json AssetRecipe::parametersJson(const ShellLayout& layout, int rays, const PlannedProjection& planned) const {
     const BakeParameters& p = parameters;
     Json j;
     // The newest format the asset may be written in (an SRF of one colour is
@@ -48,7 +48,9 @@ Json AssetRecipe::parametersJson(const ShellLayout& layout, int rays) const {
     j["repair"] = p.repair;
     j["storage"] = p.storageTolerance > 0 ? "quantized" : (p.halfStorage ? "float16" : "float32");
     if (p.storageTolerance > 0) j["storage_tolerance"] = p.storageTolerance;
-    j["direction_set"] = "spherical-fibonacci-bounding-cone";
+    j["direction_set"] = planned.directionSet;
+    j["estimator"] = planned.estimator;
+    j["estimator_requested"] = toString(p.estimator);
     if (kind == FieldKind::SourceRadiance) {
         j["sigma_t"] = sigmaT;
         j["srf_cutoff"] = p.srfCutoff;
@@ -81,11 +83,10 @@ std::string AssetRecipe::cacheKey() const {
         j["sigma_t"] = sigmaT;
         j["srf_cutoff"] = p.srfCutoff;
         j["scalar_srf"] = p.scalarSrf;
-    } else {
-        // OOFs baked before the cone-only estimator (projection.h
-        // OofEstimator) have other bytes: a new key rebakes them.
-        j["estimator"] = "cone-occlusion";
     }
+    // Assets baked before the estimator choice or by another estimator have
+    // other bytes: a new key rebakes them.
+    j["estimator"] = toString(p.estimator);
     return sha256Hex(j.dump());
 }
 
