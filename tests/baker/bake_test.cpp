@@ -566,6 +566,77 @@ TEST(BakeOof, AutomaticEstimatorDoesNotPilotCellsThatCannotWin) {
     EXPECT_NE(log.find("quadrature not piloted: its edge loop alone is work"), std::string::npos) << log;
 }
 
+/// Per shell √(Σ‖a − b‖² / Σ DC_a²) over samples and channels, the largest
+/// shell: the relative difference of two bakes of one asset.
+double worstShellDifference(const Field& a, const Field& b) {
+    const std::size_t perShell = std::size_t(a.layout.nTheta) * a.layout.nPhi;
+    const std::size_t stride = std::size_t(a.sampleStride()), n = std::size_t(a.coefficientCount());
+    double worst = 0;
+    for (int i = 0; i < a.layout.nShells; ++i) {
+        double difference = 0, dc = 0;
+        for (std::size_t s = std::size_t(i) * perShell; s < std::size_t(i + 1) * perShell; ++s) {
+            for (std::size_t c = 0; c < stride; ++c)
+                difference += std::pow(double(a.coefficients[s * stride + c]) - b.coefficients[s * stride + c], 2);
+            for (std::size_t ch = 0; ch < std::size_t(a.channelCount()); ++ch)
+                dc += std::pow(double(a.coefficients[s * stride + ch * n]), 2);
+        }
+        if (dc > 0) worst = std::max(worst, std::sqrt(difference / dc));
+    }
+    return worst;
+}
+
+TEST(BakeSeed, AnotherSeedIsAnIndependentEstimateWithItsOwnCacheKey) {
+    scene::Scene scene;
+    scene.sourcePath = "<seed>";
+    scene.materials = {test::emitter({3, 2, 1}), test::grey()};
+    scene.objects = {test::quad("Lamp", 1, 2, false, 0), test::icosphere("Ball", {0.3, 1, 0}, 0.5, 2, nullptr, 1)};
+    bake::BakeParameters p = smallLayout(1024); // shells 1.5-6 m: outside both objects
+    p.estimator = bake::Estimator::MonteCarlo;
+    p.sigmaT = 0.2;
+    auto run = [&](const bake::BakeParameters& parameters, const std::string& name) {
+        return bake::bake(scene, parameters, test::freshDirectory(name)).jobs.at(0).assets;
+    };
+    const auto unset = run(p, "seed-unset");
+    bake::BakeParameters zero = p, one = p;
+    zero.seed = 0;
+    one.seed = 1;
+    const auto seed0 = run(zero, "seed-0"), seed1 = run(one, "seed-1");
+    ASSERT_EQ(unset.size(), 3u); // Lamp SRF + OOF, Ball OOF
+    for (std::size_t a = 0; a < unset.size(); ++a) {
+        EXPECT_EQ(unset[a].fileSha256, seed0[a].fileSha256) << unset[a].path << ": the default seed is 0";
+        EXPECT_EQ(unset[a].cacheKey, seed0[a].cacheKey) << unset[a].path;
+        EXPECT_NE(seed0[a].cacheKey, seed1[a].cacheKey) << seed1[a].path;
+        EXPECT_EQ(nlohmann::json::parse(seed1[a].parametersJson)["seed"], 1) << seed1[a].path;
+        // Independent replicates: their difference is their two errors added
+        // in quadrature, ‖x₀ − x₁‖² ≈ e₀² + e₁² per shell. The recorded noise
+        // n estimates the worst shell's e within a factor 2 (the suite's
+        // honesty bound, projection_noise_test.cpp), so the worst shell's
+        // difference lies between max(n₀, n₁)/2 and 2·√(n₀² + n₁²); the same
+        // random streams (a seed that changed nothing) would give 0.
+        const double n0 = seed0[a].projectionNoise, n1 = seed1[a].projectionNoise;
+        const double difference = worstShellDifference(readField(seed0[a].path), readField(seed1[a].path));
+        std::printf("%s: seeds 0 and 1 differ by %.3g of DC (worst shell); recorded noise %.3g and %.3g\n",
+                    seed1[a].path.c_str(), difference, n0, n1);
+        EXPECT_GE(difference, 0.5 * std::max(n0, n1)) << seed1[a].path << ": noises " << n0 << ", " << n1;
+        EXPECT_LE(difference, 2 * std::hypot(n0, n1)) << seed1[a].path << ": noises " << n0 << ", " << n1;
+    }
+    // The quadrature SRF has no randomisation: the same coefficients for any
+    // seed. The silhouette cells' random leaves follow the seed.
+    bake::BakeParameters quadrature = p, quadratureSeeded = p;
+    quadrature.raysPerSample = quadratureSeeded.raysPerSample = 0;
+    quadrature.estimator = quadratureSeeded.estimator = bake::Estimator::Quadrature;
+    quadratureSeeded.seed = 7;
+    const auto q0 = run(quadrature, "seed-quadrature-0"), q7 = run(quadratureSeeded, "seed-quadrature-7");
+    ASSERT_EQ(q0.size(), 3u);
+    for (std::size_t a = 0; a < q0.size(); ++a) {
+        const Field f0 = readField(q0[a].path), f7 = readField(q7[a].path);
+        if (q0[a].kind == FieldKind::SourceRadiance)
+            EXPECT_TRUE(f0.coefficients == f7.coefficients) << q0[a].path;
+        else
+            EXPECT_FALSE(f0.coefficients == f7.coefficients) << q0[a].path << ": the random leaves ignored the seed";
+    }
+}
+
 TEST(BakeErrors, RefusesBadParametersAndScenesBeforeWriting) {
     scene::Scene scene;
     scene.sourcePath = "lamp.gltf";

@@ -127,7 +127,7 @@ TEST(JobManifest, ErrorsNameTheJsonPath) {
     expectError(head + R"("sh_order": 4.5}]})", "jobs.json: jobs[1].sh_order: must be an integer");
     expectError(head + R"("shells": 4}]})",
                 "jobs.json: jobs[1].shells: unknown key (known: sigma_t, n_shells, n_theta, n_phi, sh_order, "
-                "rays_per_sample, r_min, r_max, srf_cutoff, noise_target, estimator, repair, half, storage_tolerance, "
+                "rays_per_sample, r_min, r_max, srf_cutoff, noise_target, estimator, seed, repair, half, storage_tolerance, "
                 "scalar_srf, name, only, "
                 "scene)");
     expectError(head + R"("name": "a"}]})",

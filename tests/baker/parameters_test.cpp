@@ -69,7 +69,7 @@ TEST(BakeParameters, EveryCliLimitEqualsTheTable) {
         }
         ++checked;
     }
-    EXPECT_EQ(checked, 11); // every numeric parameter has a flag
+    EXPECT_EQ(checked, 12); // every numeric parameter has a flag
 }
 
 // A choice's flag takes exactly the table's names (exit 2 naming the flag

@@ -65,6 +65,7 @@ PlannedProjection monteCarlo(Field& field, const ProjectionTarget& target, const
     PlannedProjection out;
     out.plan.method = ProjectionPlan::Method::MonteCarlo;
     out.plan.oofEstimator = OofEstimator::ConeOcclusion;
+    out.plan.seed = std::uint32_t(p.seed);
     out.estimator = srf ? "monte-carlo-mis" : "monte-carlo-cone";
     out.directionSet = "spherical-fibonacci-bounding-cone";
     if (p.raysPerSample > 0) {
@@ -98,6 +99,7 @@ PlannedProjection quadratureSrf(Field& field, const ProjectionTarget& target, co
     PlannedProjection out;
     out.plan.method = ProjectionPlan::Method::Quadrature;
     out.estimator = "quadrature";
+    out.plan.seed = std::uint32_t(p.seed);
     out.directionSet = "spherical-triangles-gauss-legendre";
     ProjectionPlan first = out.plan;
     first.shellTolerance.assign(std::size_t(layout.nShells), std::numeric_limits<double>::infinity());
@@ -135,6 +137,7 @@ PlannedProjection silhouetteCells(Field& field, const ProjectionTarget& target, 
     PlannedProjection out;
     out.plan.method = ProjectionPlan::Method::Quadrature;
     out.estimator = "silhouette-cells";
+    out.plan.seed = std::uint32_t(p.seed);
     out.directionSet = "silhouette-cells-bounding-cone";
     out.plan.shellLeafSize.assign(std::size_t(layout.nShells), kFirstLeaf);
     ProjectionStatistics statistics;

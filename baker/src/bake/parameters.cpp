@@ -41,6 +41,10 @@ const std::vector<BakeParameterSpec> kSpecs = {
      "quasi-Monte Carlo over the bounding cone",
      T::Choice, 0, 0, 0, nullptr, nullptr, nullptr, nullptr, kEstimatorNames,
      [](const P& p) { return int(p.estimator); }, [](P& p, int v) { p.estimator = Estimator(v); }},
+    {"seed", "--seed",
+     "Randomisation of the Monte Carlo rays and the silhouette cells' random leaves, pilots included (another seed: "
+     "an independent estimate; 0 as earlier bakes)",
+     T::Integer, 0, 2147483647, 0, &P::seed},
     {"repair", "--no-repair", "CGAL mesh repair before baking (--no-repair: bake the meshes as they are)", T::Boolean, 0,
      1, 0, nullptr, nullptr, &P::repair},
     {"half", nullptr, "With storage_tolerance 0: plain float16 instead of lossless float32 (haze-bake --storage float16)",

@@ -124,6 +124,14 @@ public:
     virtual void addCounters(ProjectionStatistics&) const {}
 };
 
+/// The seed of one sample's randomisation (Monte Carlo replicates,
+/// silhouette-cell leaves) for the bake's `seed` (BakeParameters::seed): seed
+/// 0 gives the sequence of bakes before the parameter existed.
+std::uint32_t sampleSeed(std::uint32_t sampleId, std::uint32_t seed) {
+    const std::uint32_t base = hash32(sampleId * 2654435761u + 0x9e3779b9u);
+    return seed == 0 ? base : hash32(base ^ hash32(seed * 0x85ebca6bu + 0x6a09e667u));
+}
+
 /// Rounds a sample's double coefficients to float32 as stored; returns the
 /// squared rounding error, which is part of the stored values' error.
 double storeRounded(const double* values, int count, float* out) {
@@ -138,9 +146,10 @@ double storeRounded(const double* values, int count, float* out) {
 
 struct Worker final : SampleProjector {
     Worker(const Field& f, const ProjectionTarget& t, const SurfaceSampler& s, const TriangleNormals& n,
-           const LocalDirections& l, int r, double sigma, bool isSrf, bool cone, int o, int cc, int ch)
+           const LocalDirections& l, int r, double sigma, bool isSrf, bool cone, int o, int cc, int ch,
+           std::uint32_t bakeSeed)
         : field(f), target(t), surface(s), normals(n), local(l), rays(r), sigmaT(sigma), srf(isSrf), coneOnly(cone),
-          order(o), coefficientCount(cc), channels(ch) {}
+          order(o), coefficientCount(cc), channels(ch), seed(bakeSeed) {}
     const Field& field;
     const ProjectionTarget& target;
     const SurfaceSampler& surface;
@@ -151,6 +160,7 @@ struct Worker final : SampleProjector {
     bool srf;
     bool coneOnly; // OofEstimator::ConeOcclusion for an OOF
     int order, coefficientCount, channels;
+    std::uint32_t seed; // BakeParameters::seed
 
     std::vector<scene::Ray> rayBatch = std::vector<scene::Ray>(kRayBatch);
     std::vector<Vec3> directions = std::vector<Vec3>(kRayBatch);
@@ -405,19 +415,19 @@ struct Worker final : SampleProjector {
 
         // Two independently randomised replicates of each point set (a
         // random rotation about the cone axis and Cranley–Patterson shifts,
-        // seeded by the sample index): their mean is the estimate, and half
-        // their difference is an honest estimate of its error (randomised
-        // quasi-Monte Carlo, Owen 1997) at no extra cost.
+        // seeded by the sample index and the bake's seed): their mean is the
+        // estimate, and half their difference is an honest estimate of its
+        // error (randomised quasi-Monte Carlo, Owen 1997) at no extra cost.
         const int coneRays = int(local.stratum.size());        // per replicate
         const int surfaceRays = surface.empty() ? 0 : rays / 4; // per replicate
         const MisWeight misWeight{coneRays, surfaceRays, 1 / cone.solidAngle(), surface.area};
         std::array<double, 2 * 3 * sh::kMaxOrder * sh::kMaxOrder> sums{};
         const int stride = channels * coefficientCount;
 
-        std::uint32_t seed = hash32(sampleId * 2654435761u + 0x9e3779b9u);
-        auto uniform = [&seed] {
-            seed = hash32(seed + 0x6d2b79f5u);
-            return seed * (1.0 / 4294967296.0);
+        std::uint32_t state = sampleSeed(sampleId, seed);
+        auto uniform = [&state] {
+            state = hash32(state + 0x6d2b79f5u);
+            return state * (1.0 / 4294967296.0);
         };
         for (int replicate = 0; replicate < 2; ++replicate) {
             double* bucket = sums.data() + replicate * stride;
@@ -499,7 +509,7 @@ public:
         std::array<double, sh::kMaxOrder * sh::kMaxOrder> mean{}, delta{};
         double systematicSquared = 0;
         mCells.project(point, cone, frame, mPlan.shellLeafSize[std::size_t(i)], mPlan.raysPerLeaf,
-                       hash32(sampleId * 2654435761u + 0x9e3779b9u), mean.data(), delta.data(), systematicSquared,
+                       sampleSeed(sampleId, mPlan.seed), mean.data(), delta.data(), systematicSquared,
                        mCounters);
         errorSquared = storeRounded(mean.data(), n, out) + systematicSquared;
         for (int c = 0; c < n; ++c) errorSquared += delta[std::size_t(c)] * delta[std::size_t(c)];
@@ -550,7 +560,7 @@ bool projectField(Field& field, const ProjectionTarget& target, const Projection
         if (quadrature && srf) return std::make_unique<QuadratureSrfProjector>(field, *emitter, target, plan, sigmaT);
         if (quadrature) return std::make_unique<SilhouetteCellProjector>(field, *silhouette, target, plan);
         return std::make_unique<Worker>(field, target, surface, normals, local, raysPerSample, sigmaT, srf, coneOnly,
-                                        field.shOrder, field.coefficientCount(), field.channelCount());
+                                        field.shOrder, field.coefficientCount(), field.channelCount(), plan.seed);
     };
 
     const std::size_t samples = layout.sampleCount();

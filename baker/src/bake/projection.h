@@ -94,6 +94,9 @@ struct ProjectionPlan {
     /// of a leaf cell the silhouette crosses, and its rays per replicate.
     std::vector<double> shellLeafSize;
     int raysPerLeaf = 2;
+    /// Randomisation of the Monte Carlo rays and the silhouette cells' random
+    /// leaves (BakeParameters::seed); the quadrature SRF has none.
+    std::uint32_t seed = 0;
 };
 
 /// Fills field.coefficients (already allocated for field.layout) with the SH

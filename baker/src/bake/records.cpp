@@ -51,6 +51,7 @@ Json AssetRecipe::parametersJson(const ShellLayout& layout, int rays, const Plan
     j["direction_set"] = planned.directionSet;
     j["estimator"] = planned.estimator;
     j["estimator_requested"] = toString(p.estimator);
+    j["seed"] = p.seed;
     if (kind == FieldKind::SourceRadiance) {
         j["sigma_t"] = sigmaT;
         j["srf_cutoff"] = p.srfCutoff;
@@ -84,9 +85,10 @@ std::string AssetRecipe::cacheKey() const {
         j["srf_cutoff"] = p.srfCutoff;
         j["scalar_srf"] = p.scalarSrf;
     }
-    // Assets baked before the estimator choice or by another estimator have
-    // other bytes: a new key rebakes them.
+    // Assets baked before the estimator choice, by another estimator or with
+    // another seed have other bytes: a new key rebakes them.
     j["estimator"] = toString(p.estimator);
+    j["seed"] = p.seed;
     return sha256Hex(j.dump());
 }
 

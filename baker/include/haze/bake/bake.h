@@ -66,6 +66,11 @@ struct BakeParameters {
     /// projection error / RMS DC term in every shell (haze:projection_noise).
     double noiseTarget = 1e-3;
     Estimator estimator = Estimator::Automatic; ///< estimator: "auto", "quadrature" or "monte-carlo"
+    /// seed: 0..2^31−1, randomises the Monte Carlo rays and the silhouette
+    /// cells' random leaves (pilots included); another seed gives an
+    /// independent estimate of the same asset (a reference for measuring
+    /// true error). 0, the default, keeps the randomisation of earlier bakes.
+    int seed = 0;
     std::optional<double> rMin;     ///< r_min: metres; default 0.2·R
     std::optional<double> rMax;     ///< r_max: metres; default 8·R (OOF), from srf_cutoff (SRF)
     double srfCutoff = 1e-3;        ///< srf_cutoff: SRF r_max is where the light's DC bound falls below this fraction of its peak
