@@ -163,84 +163,157 @@ const bake::AssetRecord& sameAsset(const bake::BakeReport& report, const bake::A
     throw Error(a.path + ": not in the other bake");
 }
 
-} // namespace
+/// The four bakes of the paper configuration in one run.
+struct EstimatorBakes {
+    bake::BakeParameters parameters;          ///< the default (automatic) bake's, storage lossless
+    bake::BakeReport automatic, monteCarlo;   ///< the default bake; estimator = monte-carlo at the same target
+    double automaticSeconds = 0, monteCarloSeconds = 0;
+    /// The quadrature estimators at a 100 times smaller target.
+    bake::BakeParameters quadratureReference;
+    bake::BakeReport quadrature;
+    /// The literal reference: 65536 Monte Carlo rays per sample with
+    /// seed 1, independent of every other bake here (the Monte Carlo and the
+    /// silhouette-cell bakes use seed 0; the quadrature SRF is not random).
+    bake::BakeParameters raysReference;
+    bake::BakeReport rays;
+    double raysSeconds = 0;
+};
 
-Section paperBake(const RunConfig& config) {
-    Section out;
-    const scene::Scene scene = scene::loadScene(config.scenePath);
-    const std::string floatDir = config.outputDir + "/fields", halfDir = config.outputDir + "/fields-half";
-    const std::string quantizedDir = config.outputDir + "/fields-quantized";
-    const std::string monteCarloDir = config.outputDir + "/fields-monte-carlo";
-    const std::string referenceDir = config.outputDir + "/fields-reference";
-    bake::BakeParameters parameters; // the paper's: 32 shells, 32 × 32 directions, L = 4
-    parameters.storageTolerance = 0; // lossless: the size table needs the exact values
-    // The default (automatic) bake, then the Monte Carlo estimator in the
-    // same run at the same noise target, then the reference for the true
-    // errors: the quadrature estimators at a 100 times smaller target.
-    const double t0 = nowSeconds();
-    const bake::BakeReport report = bakeQuietly(scene, parameters, floatDir, config.threads);
-    const double total = nowSeconds() - t0;
-    bake::BakeParameters monteCarloParameters = parameters;
-    monteCarloParameters.estimator = bake::Estimator::MonteCarlo;
-    const double t1 = nowSeconds();
-    const bake::BakeReport monteCarlo = bakeQuietly(scene, monteCarloParameters, monteCarloDir, config.threads);
-    const double monteCarloTotal = nowSeconds() - t1;
-    bake::BakeParameters referenceParameters = parameters;
-    referenceParameters.estimator = bake::Estimator::Quadrature;
-    referenceParameters.noiseTarget = parameters.noiseTarget / 100;
-    const bake::BakeReport reference = bakeQuietly(scene, referenceParameters, referenceDir, config.threads);
-    fs::create_directories(halfDir);
-    fs::create_directories(quantizedDir);
+EstimatorBakes bakeEstimators(const scene::Scene& scene, const RunConfig& config) {
+    EstimatorBakes b;
+    b.parameters.storageTolerance = 0; // lossless: the size table needs the exact values
+    double t = nowSeconds();
+    b.automatic = bakeQuietly(scene, b.parameters, config.outputDir + "/fields", config.threads);
+    b.automaticSeconds = nowSeconds() - t;
+    bake::BakeParameters monteCarlo = b.parameters;
+    monteCarlo.estimator = bake::Estimator::MonteCarlo;
+    t = nowSeconds();
+    b.monteCarlo = bakeQuietly(scene, monteCarlo, config.outputDir + "/fields-monte-carlo", config.threads);
+    b.monteCarloSeconds = nowSeconds() - t;
+    b.quadratureReference = b.parameters;
+    b.quadratureReference.estimator = bake::Estimator::Quadrature;
+    b.quadratureReference.noiseTarget = b.parameters.noiseTarget / 100;
+    b.quadrature = bakeQuietly(scene, b.quadratureReference, config.outputDir + "/fields-reference", config.threads);
+    b.raysReference = b.parameters;
+    b.raysReference.estimator = bake::Estimator::MonteCarlo;
+    b.raysReference.raysPerSample = 65536;
+    b.raysReference.seed = 1;
+    t = nowSeconds();
+    b.rays = bakeQuietly(scene, b.raysReference, config.outputDir + "/fields-reference-65536", config.threads);
+    b.raysSeconds = nowSeconds() - t;
+    return b;
+}
 
+/// The automatic estimators against Monte Carlo (seconds, recorded noise,
+/// true error against the quadrature reference, speed-ups), and the true
+/// errors against both references; `json` gets their figures.
+std::vector<Table> estimatorTables(const EstimatorBakes& b, const RunConfig& config, json& out) {
     Table comparison{"Bake: the automatic estimators against Monte Carlo (paper configuration: 32 shells, 32 × 32 "
-                     "directions, L = 4, noise target " + formatNumber(parameters.noiseTarget) + "; " +
+                     "directions, L = 4, noise target " + formatNumber(b.parameters.noiseTarget) + "; " +
                          std::to_string(config.threads) + " threads, one run)",
                      {"asset", "estimator", "rays/sample", "seconds", "noise / DC", "true error", "Monte Carlo rays/sample",
                       "Monte Carlo seconds", "Monte Carlo noise / DC", "Monte Carlo true error", "speed-up"},
                      {},
                      ""};
-    json comparisonJson = json::array();
+    Table references{"True error against both references (the same run)",
+                     {"asset", "estimator", "vs quadrature reference", "vs 65536-ray reference",
+                      "Monte Carlo vs quadrature reference", "Monte Carlo vs 65536-ray reference",
+                      "65536-ray reference: recorded noise", "65536-ray reference vs quadrature reference",
+                      "quadrature reference: recorded noise"},
+                     {},
+                     ""};
+    json rows = json::array();
     double srfSeconds = 0, srfMonteCarloSeconds = 0, worstRatio = 1e300, bestRatio = 0;
-    for (const bake::AssetRecord& a : report.jobs.at(0).assets) {
-        const bake::AssetRecord& m = sameAsset(monteCarlo, a);
-        const bake::AssetRecord& r = sameAsset(reference, a);
-        const Field exact = readField(r.path);
-        const double error = trueError(readField(a.path), exact), monteCarloError = trueError(readField(m.path), exact);
+    double worstLiteralRatio = 1e300, bestLiteralRatio = 0, quadratureNoise = 0;
+    for (const bake::AssetRecord& a : b.automatic.jobs.at(0).assets) {
+        const bake::AssetRecord& m = sameAsset(b.monteCarlo, a);
+        const bake::AssetRecord& q = sameAsset(b.quadrature, a);
+        const bake::AssetRecord& r = sameAsset(b.rays, a);
+        const Field quadrature = readField(q.path), rays = readField(r.path);
+        const Field automatic = readField(a.path), monteCarlo = readField(m.path);
+        const double error = trueError(automatic, quadrature), monteCarloError = trueError(monteCarlo, quadrature);
+        const double literal = trueError(automatic, rays), monteCarloLiteral = trueError(monteCarlo, rays);
+        const double raysError = trueError(rays, quadrature);
+        quadratureNoise = std::max(quadratureNoise, q.projectionNoise);
         for (const double ratio : {a.projectionNoise / error, m.projectionNoise / monteCarloError})
             worstRatio = std::min(worstRatio, ratio), bestRatio = std::max(bestRatio, ratio);
+        for (const double ratio : {a.projectionNoise / literal, m.projectionNoise / monteCarloLiteral})
+            worstLiteralRatio = std::min(worstLiteralRatio, ratio), bestLiteralRatio = std::max(bestLiteralRatio, ratio);
         if (a.kind == FieldKind::SourceRadiance) srfSeconds += a.bakeSeconds, srfMonteCarloSeconds += m.bakeSeconds;
         const std::string name = fs::path(a.path).filename().string();
         comparison.rows.push_back({name, estimatorOf(a), std::to_string(a.raysPerSample), formatNumber(a.bakeSeconds),
                                    formatNumber(a.projectionNoise), formatNumber(error), std::to_string(m.raysPerSample),
                                    formatNumber(m.bakeSeconds), formatNumber(m.projectionNoise),
                                    formatNumber(monteCarloError), formatNumber(m.bakeSeconds / a.bakeSeconds)});
-        comparisonJson.push_back({{"asset", name},
-                                  {"estimator", estimatorOf(a)},
-                                  {"rays_per_sample", a.raysPerSample},
-                                  {"bake_seconds", a.bakeSeconds},
-                                  {"projection_noise", a.projectionNoise},
-                                  {"true_error", error},
-                                  {"monte_carlo_estimator", estimatorOf(m)},
-                                  {"monte_carlo_rays_per_sample", m.raysPerSample},
-                                  {"monte_carlo_bake_seconds", m.bakeSeconds},
-                                  {"monte_carlo_projection_noise", m.projectionNoise},
-                                  {"monte_carlo_true_error", monteCarloError},
-                                  {"reference_projection_noise", r.projectionNoise},
-                                  {"speedup", m.bakeSeconds / a.bakeSeconds}});
+        references.rows.push_back({name, estimatorOf(a), formatNumber(error), formatNumber(literal),
+                                   formatNumber(monteCarloError), formatNumber(monteCarloLiteral),
+                                   formatNumber(r.projectionNoise), formatNumber(raysError),
+                                   formatNumber(q.projectionNoise)});
+        rows.push_back({{"asset", name},
+                        {"estimator", estimatorOf(a)},
+                        {"rays_per_sample", a.raysPerSample},
+                        {"bake_seconds", a.bakeSeconds},
+                        {"projection_noise", a.projectionNoise},
+                        {"true_error", error},
+                        {"true_error_vs_65536_rays", literal},
+                        {"monte_carlo_estimator", estimatorOf(m)},
+                        {"monte_carlo_rays_per_sample", m.raysPerSample},
+                        {"monte_carlo_bake_seconds", m.bakeSeconds},
+                        {"monte_carlo_projection_noise", m.projectionNoise},
+                        {"monte_carlo_true_error", monteCarloError},
+                        {"monte_carlo_true_error_vs_65536_rays", monteCarloLiteral},
+                        {"reference_projection_noise", q.projectionNoise},
+                        {"reference_65536_rays_projection_noise", r.projectionNoise},
+                        {"reference_65536_rays_true_error", raysError},
+                        {"reference_65536_rays_bake_seconds", r.bakeSeconds},
+                        {"speedup", m.bakeSeconds / a.bakeSeconds}});
     }
-    comparison.rows.push_back({"whole bake (wall)", "", "", formatNumber(total), "", "", "", formatNumber(monteCarloTotal),
-                               "", "", formatNumber(monteCarloTotal / total)});
-    double referenceNoise = 0;
-    for (const bake::AssetRecord& r : reference.jobs.at(0).assets) referenceNoise = std::max(referenceNoise, r.projectionNoise);
+    comparison.rows.push_back({"whole bake (wall)", "", "", formatNumber(b.automaticSeconds), "", "", "",
+                               formatNumber(b.monteCarloSeconds), "", "",
+                               formatNumber(b.monteCarloSeconds / b.automaticSeconds)});
     comparison.note =
         "Seconds per asset include the automatic choice's pilots. noise / DC: the recorded haze:projection_noise "
         "(format/SPEC.md §6.2.2: the estimated RMS projection error over the RMS DC term, worst shell). True error: "
-        "the same ratio measured against a reference bake, the largest over the shells. The reference is the "
-        "quadrature estimators at noise target " + formatNumber(referenceParameters.noiseTarget) +
-        " (recorded noise at most " + formatNumber(referenceNoise) +
-        "), not a 65536-ray Monte Carlo bake: that one's own worst-shell noise (5e-4 to 8e-4 here) is as large as "
-        "the errors it would measure. Recorded / true error over all eight estimates: " + formatNumber(worstRatio) +
-        " to " + formatNumber(bestRatio) + ". SRF alone: " + formatNumber(srfMonteCarloSeconds / srfSeconds) + "x.";
+        "the same ratio measured against a reference bake, the largest over the shells; here against the "
+        "quadrature estimators at noise target " + formatNumber(b.quadratureReference.noiseTarget) +
+        " (recorded noise at most " + formatNumber(quadratureNoise) +
+        "); the next table gives it against a 65536-ray Monte Carlo bake too. Recorded / true error over all eight "
+        "estimates: " + formatNumber(worstRatio) + " to " + formatNumber(bestRatio) +
+        ". SRF alone: " + formatNumber(srfMonteCarloSeconds / srfSeconds) + "x.";
+    references.note =
+        "The 65536-ray reference is the issue's literal one: the Monte Carlo estimator at 65536 rays per sample with "
+        "seed 1 (haze-bake --estimator monte-carlo --rays 65536 --seed 1; wall time " + formatNumber(b.raysSeconds) +
+        " s), independent of the bakes it measures. Its own error (recorded, and measured against the quadrature "
+        "reference) enters every figure against it: the errors add in quadrature per shell, so against it every "
+        "estimator looks at least about as bad as the reference itself. Recorded / true error against it over all "
+        "eight estimates: " + formatNumber(worstLiteralRatio) + " to " + formatNumber(bestLiteralRatio) + ".";
+    out["comparison"] = rows;
+    out["bake_wall_seconds"] = b.automaticSeconds;
+    out["monte_carlo_bake_wall_seconds"] = b.monteCarloSeconds;
+    out["reference_65536_rays_bake_wall_seconds"] = b.raysSeconds;
+    out["whole_bake_speedup"] = b.monteCarloSeconds / b.automaticSeconds;
+    out["srf_speedup"] = srfMonteCarloSeconds / srfSeconds;
+    out["recorded_over_true_error"] = {worstRatio, bestRatio};
+    out["recorded_over_true_error_vs_65536_rays"] = {worstLiteralRatio, bestLiteralRatio};
+    return {comparison, references};
+}
+
+} // namespace
+
+Section paperBake(const RunConfig& config) {
+    Section out;
+    const scene::Scene scene = scene::loadScene(config.scenePath);
+    const std::string halfDir = config.outputDir + "/fields-half";
+    const std::string quantizedDir = config.outputDir + "/fields-quantized";
+    // The default (automatic) bake, the Monte Carlo estimator in the same run
+    // at the same noise target, and two references for the true errors.
+    const EstimatorBakes bakes = bakeEstimators(scene, config);
+    const bake::BakeReport& report = bakes.automatic;
+    const bake::BakeReport& monteCarlo = bakes.monteCarlo;
+    fs::create_directories(halfDir);
+    fs::create_directories(quantizedDir);
+    json estimatorJson;
+    const std::vector<Table> estimators = estimatorTables(bakes, config, estimatorJson);
 
     Table bake{"Monte Carlo bake against the bare-Embree ceiling (the same run's Monte Carlo bake)",
                {"asset", "rays/sample", "rays", "seconds", "M rays/s", "bare Embree M rays/s", "fraction of ceiling",
@@ -367,7 +440,7 @@ Section paperBake(const RunConfig& config) {
                           {"default_max_error_over_dc", quantizedError.maxOverDc},
                           {"default_rms_error_over_dc", quantizedError.rmsOverDc}});
     }
-    bake.note = "Monte Carlo bake wall time in all: " + formatNumber(monteCarloTotal) +
+    bake.note = "Monte Carlo bake wall time in all: " + formatNumber(bakes.monteCarloSeconds) +
                 " s. Ceiling: the same sample points and cone-stratified directions (every k-th sample, ~4 M rays "
                 "per asset, twice; the best of three such runs), each sample's rays built in cache just before they are traced, as in the bake, "
                 "and only the tracing timed: rtcOccluded16 (OOF) / rtcIntersect16 (SRF) in a bare loop on the same "
@@ -377,14 +450,11 @@ Section paperBake(const RunConfig& config) {
                          "", "", "", ""});
     size.rows.push_back({"all assets", mb(floatBytes), mb(halfBytes), mb(quantizedBytes), mb(zipBytes), mb(rgbBytes), "",
                          formatNumber(worstHalf), "", formatNumber(worstQuantized), ""});
-    out.tables = {comparison, bake, size};
-    out.json = {{"assets", assets},
-                {"comparison", comparisonJson},
-                {"bake_wall_seconds", total},
-                {"monte_carlo_bake_wall_seconds", monteCarloTotal},
-                {"whole_bake_speedup", monteCarloTotal / total},
-                {"srf_speedup", srfMonteCarloSeconds / srfSeconds},
-                {"recorded_over_true_error", {worstRatio, bestRatio}},
+    out.tables = estimators;
+    out.tables.push_back(bake);
+    out.tables.push_back(size);
+    out.json = estimatorJson;
+    out.json.update(json{{"assets", assets},
                 {"float_bytes", floatBytes},
                 {"half_bytes", halfBytes},
                 {"half_worst_max_error_over_dc", worstHalf},
@@ -396,7 +466,7 @@ Section paperBake(const RunConfig& config) {
                 {"light_srf_plus_oof_half_bytes", lightHalf},
                 {"light_srf_plus_oof_default_bytes", lightQuantized},
                 {"light_srf_plus_oof_default_zip_bytes", lightZip},
-                {"light_srf_plus_oof_default_format1_bytes", lightRgb}};
+                {"light_srf_plus_oof_default_format1_bytes", lightRgb}});
     return out;
 }
 
