@@ -51,7 +51,7 @@ TEST(BakeParameters, EveryCliLimitEqualsTheTable) {
                              test::shellQuote((dir / "out").string()) + " -q ";
     int checked = 0;
     for (const BakeParameterSpec& spec : bakeParameterSpecs()) {
-        if (!spec.flag || spec.type == Type::Boolean) continue;
+        if (!spec.flag || spec.type == Type::Boolean || spec.type == Type::Choice) continue;
         std::vector<double> inside = {spec.lo, spec.hi}, outside = {below(spec), above(spec)};
         if (spec.minNonZero > 0) {
             inside.push_back(spec.minNonZero);
@@ -69,13 +69,81 @@ TEST(BakeParameters, EveryCliLimitEqualsTheTable) {
         }
         ++checked;
     }
-    EXPECT_EQ(checked, 11); // every numeric parameter has a flag
+    EXPECT_EQ(checked, 12); // every numeric parameter has a flag
+}
+
+// A choice's flag takes exactly the table's names (exit 2 naming the flag
+// otherwise), and the manifest the same names, in one wording.
+TEST(BakeParameters, ChoicesEqualTheTable) {
+    const std::filesystem::path dir = test::freshDir("parameters", "choices");
+    const std::string head = test::shellQuote(HAZE_BAKE_EXE) + " /nonexistent/scene.gltf -o " +
+                             test::shellQuote((dir / "out").string()) + " -q ";
+    int checked = 0;
+    for (const BakeParameterSpec& spec : bakeParameterSpecs()) {
+        if (spec.type != Type::Choice) continue;
+        ASSERT_NE(spec.flag, nullptr) << spec.key;
+        ASSERT_FALSE(spec.choices.empty()) << spec.key;
+        for (std::size_t i = 0; i < spec.choices.size(); ++i) {
+            const std::string& name = spec.choices[i];
+            const test::CommandResult r = test::runCommand(head + spec.flag + " " + name, dir);
+            EXPECT_EQ(r.exitCode, 1) << spec.flag << " " << name << " must be accepted: " << r.err;
+            BakeParameters p;
+            ASSERT_TRUE(spec.assignChoice(p, name)) << name;
+            EXPECT_EQ(spec.getChoice(p), int(i)) << name;
+            const std::string text = R"({"schema_version": 1, "jobs": [{"scene": "a.gltf", ")" + std::string(spec.key) +
+                                     "\": \"" + name + "\"}]}";
+            EXPECT_NO_THROW(parseJobManifest(text, "jobs.json")) << spec.key << " = " << name;
+        }
+        const test::CommandResult bad = test::runCommand(head + spec.flag + " no-such-choice", dir);
+        EXPECT_EQ(bad.exitCode, 2) << bad.err;
+        EXPECT_NE(bad.err.find(spec.flag), std::string::npos) << bad.err;
+        for (const char* value : {"\"no-such-choice\"", "1"}) {
+            const std::string text = R"({"schema_version": 1, "jobs": [{"scene": "a.gltf", ")" + std::string(spec.key) +
+                                     "\": " + value + "}]}";
+            try {
+                parseJobManifest(text, "jobs.json");
+                ADD_FAILURE() << spec.key << " = " << value << " was accepted";
+            } catch (const Error& e) {
+                EXPECT_EQ(std::string(e.what()), std::string("jobs.json: jobs[0].") + spec.key + ": must be " +
+                                                     spec.choicesText() + " (got " + value + ")");
+            }
+        }
+        ++checked;
+    }
+    EXPECT_EQ(checked, 1); // estimator
+    EXPECT_EQ(findBakeParameter("estimator")->defaultChoice(), "auto");
+}
+
+// The rules between parameters: one wording, naming manifest keys in the
+// manifest and flags on the command line (a usage error there).
+TEST(BakeParameters, ConflictsNameBothParameters) {
+    const std::filesystem::path dir = test::freshDir("parameters", "conflicts");
+    const std::string head = test::shellQuote(HAZE_BAKE_EXE) + " /nonexistent/scene.gltf -o " +
+                             test::shellQuote((dir / "out").string()) + " -q ";
+    const test::CommandResult rays = test::runCommand(head + "--estimator quadrature --rays 256", dir);
+    EXPECT_EQ(rays.exitCode, 2) << rays.err;
+    EXPECT_NE(rays.err.find("--rays: must be 0 with --estimator quadrature (its settings follow --noise-target; got 256)"),
+              std::string::npos)
+        << rays.err;
+    EXPECT_EQ(test::runCommand(head + "--estimator monte-carlo --rays 256", dir).exitCode, 1);
+    const test::CommandResult radii = test::runCommand(head + "--r-min 2 --r-max 1", dir);
+    EXPECT_EQ(radii.exitCode, 2) << radii.err;
+    EXPECT_NE(radii.err.find("--r-min: must be smaller than --r-max (got 2 and 1)"), std::string::npos) << radii.err;
+    try {
+        parseJobManifest(R"({"schema_version": 1, "jobs": [{"scene": "a.gltf", "estimator": "quadrature",
+                             "rays_per_sample": 64}]})",
+                         "jobs.json");
+        ADD_FAILURE() << "quadrature with 64 rays was accepted";
+    } catch (const Error& e) {
+        EXPECT_EQ(std::string(e.what()), "jobs.json: jobs[0].rays_per_sample: must be 0 with estimator quadrature (its "
+                                         "settings follow noise_target; got 64)");
+    }
 }
 
 // The manifest refuses the same values, naming the JSON path.
 TEST(BakeParameters, ManifestLimitsEqualTheTable) {
     for (const BakeParameterSpec& spec : bakeParameterSpecs()) {
-        if (spec.type == Type::Boolean) continue;
+        if (spec.type == Type::Boolean || spec.type == Type::Choice) continue;
         for (double v : {below(spec), above(spec)}) {
             const std::string text = R"({"schema_version": 1, "jobs": [{"scene": "a.gltf", ")" + std::string(spec.key) +
                                      "\": " + exact(v) + "}]}";
@@ -106,6 +174,16 @@ TEST(BakeParameters, SchemaAgreesWithTheTable) {
         keys.insert(spec.key);
         ASSERT_TRUE(properties.contains(spec.key)) << spec.key;
         const nlohmann::json& p = properties[spec.key];
+        for (const char* object : {"parameters", "job"})
+            EXPECT_EQ(schema["definitions"][object]["properties"][spec.key]["$ref"],
+                      "#/definitions/parameterProperties/" + std::string(spec.key))
+                << object << "." << spec.key;
+        if (spec.type == Type::Choice) {
+            EXPECT_EQ(p["enum"], nlohmann::json(spec.choices)) << spec.key;
+            EXPECT_EQ(p["default"], spec.defaultChoice()) << spec.key;
+            EXPECT_FALSE(p.contains("type")) << spec.key;
+            continue;
+        }
         const nlohmann::json type = spec.type == Type::Integer          ? nlohmann::json("integer")
                                     : spec.type == Type::Number         ? nlohmann::json("number")
                                     : spec.type == Type::Boolean        ? nlohmann::json("boolean")
@@ -129,10 +207,6 @@ TEST(BakeParameters, SchemaAgreesWithTheTable) {
             EXPECT_EQ(spec.type == Type::Boolean ? double(p["default"].get<bool>()) : p["default"].get<double>(), *fallback)
                 << spec.key;
         }
-        for (const char* object : {"parameters", "job"})
-            EXPECT_EQ(schema["definitions"][object]["properties"][spec.key]["$ref"],
-                      "#/definitions/parameterProperties/" + std::string(spec.key))
-                << object << "." << spec.key;
     }
     std::set<std::string> inSchema, inParameters, inJob;
     for (const auto& [key, value] : properties.items()) inSchema.insert(key);

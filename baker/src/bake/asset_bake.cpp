@@ -1,5 +1,5 @@
-// Baking one asset: the projection target, the ray count (a pilot bake when
-// automatic), the projection, the one-colour SRF and the OOF's far field,
+// Baking one asset: the projection target, the estimator and its settings
+// (pilot bakes when automatic, estimator_plan.h), the projection, the one-colour SRF and the OOF's far field,
 // the metadata, the file, the record.
 #include <algorithm>
 #include <cmath>
@@ -36,25 +36,6 @@ ProjectionTarget projectionTarget(const PreparedObject& object, const scene::Sce
         target.triangleDoubleSided.push_back(material.doubleSided ? 1 : 0);
     }
     return target;
-}
-
-/// Rays per sample: as given, or chosen by a pilot bake of every 16th
-/// sample at kPilotRays so that the full bake's estimated projection noise
-/// meets the noise target, assuming the error falls like N^−0.75 (SRF, MIS)
-/// and N^−0.7 (OOF, cone-only): slower than measured on the example scene
-/// (bench/results/notes.md), so the count errs towards more rays.
-int raysFor(Field& field, const ProjectionTarget& target, const BakeParameters& p, double sigmaT,
-            const std::string& where, const AssetBakeContext& context) {
-    if (p.raysPerSample > 0) return effectiveRays(p);
-    constexpr int kPilotRays = 1024, kPilotStride = 16, kMaxAutoRays = 1 << 16;
-    ProjectionStatistics pilot;
-    if (!projectField(field, target, kPilotRays, sigmaT, context.threads, {}, context.cancel, pilot, kPilotStride))
-        throw Error(where + ": bake cancelled");
-    const double rate = field.kind == FieldKind::SourceRadiance ? 0.75 : 0.7;
-    const double ratio = pilot.relativeNoise / p.noiseTarget;
-    double rays = kPilotRays * (ratio > 1 ? std::pow(ratio, 1 / rate) : 1.0);
-    rays = std::clamp(std::ceil(rays / 256) * 256, double(kPilotRays), double(kMaxAutoRays));
-    return int(rays);
 }
 
 /// A light whose emitting triangles all have one emission e has an SRF that
@@ -97,7 +78,7 @@ void setFarFieldCap(Field& field) {
 }
 
 /// Provenance and bake facts recorded in the asset (format/SPEC.md §6.2).
-void setMetadata(Field& field, const AssetTask& t, int rays, double projectionNoise) {
+void setMetadata(Field& field, const AssetTask& t, int rays, const PlannedProjection& planned, double projectionNoise) {
     const ObjectState& o = *t.object;
     const bool srf = t.recipe.kind == FieldKind::SourceRadiance;
     FieldMetadata& meta = field.metadata;
@@ -105,7 +86,7 @@ void setMetadata(Field& field, const AssetTask& t, int rays, double projectionNo
     meta.sourceFile = o.job->scene->sourcePath;
     meta.nodeName = o.object->name;
     meta.sourceMeshHash = o.meshHash;
-    meta.bakeParametersJson = t.recipe.parametersJson(field.layout, rays).dump();
+    meta.bakeParametersJson = t.recipe.parametersJson(field.layout, rays, planned).dump();
     meta.bakeParametersHash = sha256Hex(meta.bakeParametersJson);
     meta.worldFromObject = o.object->worldFromObject;
     meta.sigmaT = srf ? t.recipe.sigmaT : 0.0;
@@ -124,24 +105,27 @@ FieldWriteOptions writeOptions(const BakeParameters& p) {
     return options;
 }
 
-void logBake(const AssetTask& t, const AssetBakeContext& context) {
+void logBake(const AssetTask& t, const PlannedProjection& planned, const AssetBakeContext& context) {
     if (!context.log) return;
     const AssetRecord& record = t.record;
     const BakeParameters& p = t.recipe.parameters;
     char text[512];
-    std::snprintf(text, sizeof text, "%s: %lld rays in %.2f s (%.1f M rays/s), projection noise %.2e of DC",
-                  t.path.c_str(), (long long)record.raysTraced, record.bakeSeconds,
+    std::snprintf(text, sizeof text, "%s: %s, %lld rays in %.2f s (%.1f M rays/s), projection noise %.2e of DC",
+                  t.path.c_str(), planned.estimator.c_str(), (long long)record.raysTraced, record.bakeSeconds,
                   record.raysTraced / std::max(record.bakeSeconds, 1e-9) * 1e-6, record.projectionNoise);
     context.log(LogLevel::Info, text);
     if (!record.proxy.empty())
         context.log(record.proxyMissing ? LogLevel::Warning : LogLevel::Info,
                     t.path + ": proxy " + record.proxy +
                         (record.proxyMissing ? " (renderers use the plain SH path for this object)" : ""));
-    if (record.projectionNoise > p.noiseTarget)
-        context.log(LogLevel::Warning, t.path + ": projection noise " + formatNumber(record.projectionNoise) +
-                                           " of the DC term is above the target " + formatNumber(p.noiseTarget) +
-                                           (p.raysPerSample > 0 ? "; raise --rays"
-                                                                : " (the automatic ray count is capped at 65536)"));
+    if (record.projectionNoise <= p.noiseTarget) return;
+    const bool monteCarlo = planned.plan.method == ProjectionPlan::Method::MonteCarlo;
+    const std::string remedy = monteCarlo && p.raysPerSample > 0 ? "; raise --rays"
+                               : monteCarlo ? " (the automatic ray count is capped at 65536)"
+                                            : " (" + planned.estimator +
+                                                  " reached its finest settings; try --estimator monte-carlo)";
+    context.log(LogLevel::Warning, t.path + ": projection noise " + formatNumber(record.projectionNoise) +
+                                       " of the DC term is above the target " + formatNumber(p.noiseTarget) + remedy);
 }
 
 } // namespace
@@ -163,19 +147,25 @@ void bakeAsset(AssetTask& t, const AssetBakeContext& context) {
     field.allocate();
     scene::RayTracer tracer;
     const ProjectionTarget target = projectionTarget(object, *o.job->scene, tracer);
-    const int rays = raysFor(field, target, p, sigmaT, where, context);
+    const PlannedProjection planned =
+        planProjection(field, target, p, sigmaT, context.threads, context.cancel, where);
+    if (context.log) context.log(LogLevel::Detail, t.path + ": estimator " + planned.summary);
     const double samples = double(field.layout.sampleCount());
     auto onProgress = [&](std::int64_t done) {
         if (context.progress) context.progress(double(done) / samples);
     };
     ProjectionStatistics statistics;
-    if (!projectField(field, target, rays, sigmaT, context.threads, onProgress, context.cancel, statistics))
+    if (!projectField(field, target, planned.plan, sigmaT, context.threads, onProgress, context.cancel, statistics))
         throw Error(where + ": bake cancelled before " + t.path + " was written");
     onProgress(std::int64_t(samples));
     if (srf) makeMonochrome(field, target);
     if (srf && p.proxies) field.metadata.lightProxy = scene::fitLightProxy(object.repaired, o.job->scene->materials);
+    // Monte Carlo: its ray count; the others: the rays they traced, per sample.
+    const int rays = planned.plan.method == ProjectionPlan::Method::MonteCarlo
+                         ? planned.plan.raysPerSample
+                         : int(std::ceil(double(statistics.raysTraced) / samples));
     const double bakeSeconds = secondsSince(assetStart);
-    setMetadata(field, t, rays, statistics.relativeNoise);
+    setMetadata(field, t, rays, planned, statistics.relativeNoise);
     if (!srf) setFarFieldCap(field);
 
     if (cancelled()) throw Error(where + ": bake cancelled before " + t.path + " was written");
@@ -196,7 +186,7 @@ void bakeAsset(AssetTask& t, const AssetBakeContext& context) {
         record.proxy = describe(*proxy);
         record.proxyMissing = proxy->shape == LightProxy::Shape::None;
     }
-    logBake(t, context);
+    logBake(t, planned, context);
 }
 
 } // namespace haze::bake::detail

@@ -12,6 +12,9 @@ namespace {
 using T = BakeParameterSpec::Type;
 using P = BakeParameters;
 
+// The estimator's names, indexed by Estimator's values: the one list of them.
+const std::vector<std::string> kEstimatorNames = {"auto", "quadrature", "monte-carlo"};
+
 const std::vector<BakeParameterSpec> kSpecs = {
     {"sigma_t", "--sigma-t", "Extinction σt in 1/m (default: the scene's extras.haze.medium.sigma_t; required with lights)",
      T::OptionalNumber, 0, 1e6, 0, nullptr, nullptr, nullptr, &P::sigmaT},
@@ -20,16 +23,28 @@ const std::vector<BakeParameterSpec> kSpecs = {
     {"n_phi", "--phi", "Azimuth samples per shell", T::Integer, 1, kMaxPhi, 0, &P::nPhi},
     {"sh_order", "--sh-order", "SH order L (N = L² coefficients)", T::Integer, sh::kMinOrder, sh::kMaxOrder, 0,
      &P::shOrder},
-    {"rays_per_sample", "--rays", "Rays per sample (0: automatic, enough for the noise target)", T::Integer, 0,
-     1 << 22, 16, &P::raysPerSample},
+    {"rays_per_sample", "--rays", "Monte Carlo rays per sample (0: automatic, enough for the noise target)",
+     T::Integer, 0, 1 << 22, 16, &P::raysPerSample},
     {"r_min", "--r-min", "Innermost shell radius in m (default: 0.2 × bounding radius)", T::OptionalNumber, 1e-9, 1e9,
      0, nullptr, nullptr, nullptr, &P::rMin},
     {"r_max", "--r-max", "Outermost shell radius in m (default: 8 × R for OOFs, from the SRF cutoff for SRFs)",
      T::OptionalNumber, 1e-9, 1e9, 0, nullptr, nullptr, nullptr, &P::rMax},
     {"srf_cutoff", "--srf-cutoff", "SRF r_max: fraction of the peak left beyond it", T::Number, 1e-9, 0.5, 0, nullptr,
      &P::srfCutoff},
-    {"noise_target", "--noise-target", "Automatic rays: RMS projection noise / RMS DC to reach", T::Number, 1e-6, 1, 0,
+    {"noise_target", "--noise-target",
+     "Automatic settings: estimated RMS projection error / RMS DC term to reach in every shell", T::Number, 1e-6, 1, 0,
      nullptr, &P::noiseTarget},
+    {"estimator", "--estimator",
+     "auto: with rays_per_sample 0, the estimator whose pilot meets the noise target at the least work (with "
+     "rays_per_sample N: monte-carlo); quadrature: SRFs face by face over their spherical triangles, OOFs by "
+     "silhouette cells (rays only where the silhouette is; rays_per_sample must be 0); monte-carlo: randomised "
+     "quasi-Monte Carlo over the bounding cone",
+     T::Choice, 0, 0, 0, nullptr, nullptr, nullptr, nullptr, kEstimatorNames,
+     [](const P& p) { return int(p.estimator); }, [](P& p, int v) { p.estimator = Estimator(v); }},
+    {"seed", "--seed",
+     "Randomisation of the Monte Carlo rays and the silhouette cells' random leaves, pilots included (another seed: "
+     "an independent estimate; 0 as earlier bakes)",
+     T::Integer, 0, 2147483647, 0, &P::seed},
     {"repair", "--no-repair", "CGAL mesh repair before baking (--no-repair: bake the meshes as they are)", T::Boolean, 0,
      1, 0, nullptr, nullptr, &P::repair},
     {"half", nullptr, "With storage_tolerance 0: plain float16 instead of lossless float32 (haze-bake --storage float16)",
@@ -55,8 +70,30 @@ std::optional<double> BakeParameterSpec::defaultValue() const {
     case Type::Number: return defaults.*number;
     case Type::Boolean: return defaults.*boolean ? 1.0 : 0.0;
     case Type::OptionalNumber: return defaults.*optional;
+    case Type::Choice: return std::nullopt;
     }
     return std::nullopt;
+}
+
+std::string BakeParameterSpec::defaultChoice() const {
+    static const BakeParameters defaults;
+    return type == Type::Choice ? choices.at(std::size_t(getChoice(defaults))) : std::string();
+}
+
+std::string BakeParameterSpec::choicesText() const {
+    std::string text;
+    for (std::size_t i = 0; i < choices.size(); ++i)
+        text += (i == 0 ? "" : i + 1 == choices.size() ? " or " : ", ") + ("\"" + choices[i] + "\"");
+    return text;
+}
+
+bool BakeParameterSpec::assignChoice(BakeParameters& p, const std::string& name) const {
+    for (std::size_t i = 0; i < choices.size(); ++i)
+        if (choices[i] == name) {
+            setChoice(p, int(i));
+            return true;
+        }
+    return false;
 }
 
 std::string BakeParameterSpec::rangeText() const {
@@ -77,6 +114,29 @@ const BakeParameterSpec* findBakeParameter(const std::string& key) {
     for (const BakeParameterSpec& spec : kSpecs)
         if (key == spec.key) return &spec;
     return nullptr;
+}
+
+std::optional<ParameterConflict> parameterConflict(const BakeParameters& p,
+                                                   const std::function<std::string(const BakeParameterSpec&)>& name) {
+    auto spec = [](const char* key) { return findBakeParameter(key); };
+    if (p.estimator == Estimator::Quadrature && p.raysPerSample != 0)
+        return ParameterConflict{spec("rays_per_sample"), "must be 0 with " + name(*spec("estimator")) +
+                                                              " quadrature (its settings follow " +
+                                                              name(*spec("noise_target")) + "; got " +
+                                                              std::to_string(p.raysPerSample) + ")"};
+    if (p.rMin && p.rMax && !(*p.rMin < *p.rMax))
+        return ParameterConflict{spec("r_min"), "must be smaller than " + name(*spec("r_max")) + " (got " +
+                                                    formatNumber(*p.rMin) + " and " + formatNumber(*p.rMax) + ")"};
+    return std::nullopt;
+}
+
+const char* toString(Estimator estimator) { return kEstimatorNames.at(std::size_t(estimator)).c_str(); }
+
+bool parseEstimator(const std::string& name, Estimator& estimator) {
+    BakeParameters p;
+    if (!findBakeParameter("estimator")->assignChoice(p, name)) return false;
+    estimator = p.estimator;
+    return true;
 }
 
 } // namespace haze::bake

@@ -88,10 +88,7 @@ double srfOuterRadius(double radius, double sigmaT, double cutoff) {
     return hi;
 }
 
-int effectiveRays(const BakeParameters& p) {
-    const int rays = p.raysPerSample > 0 ? p.raysPerSample : kDefaultRaysPerSample;
-    return (rays + 3) / 4 * 4; // two replicates of two strategies (projection.cpp)
-}
+int effectiveRays(const BakeParameters& p) { return bake::effectiveRays(p.raysPerSample); }
 
 ShellLayout planLayout(const PreparedObject& object, const BakeParameters& p, FieldKind kind, double sigmaT,
                        const std::string& where) {

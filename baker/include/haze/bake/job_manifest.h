@@ -22,9 +22,10 @@ std::vector<BakeJob> parseJobManifest(const std::string& jsonText, const std::st
 /// Reads and parses a job manifest file.
 std::vector<BakeJob> loadJobManifest(const std::string& path, const std::string& outputRoot);
 
-/// Checks every parameter's range (bakeParameterSpecs()) and that r_min <
-/// r_max when both are set; `where` prefixes the message
-/// (e.g. "bake parameters" or "jobs.json: jobs[3]"). Throws haze::Error.
+/// Checks every parameter's range (bakeParameterSpecs()) and the rules
+/// between them (parameterConflict: r_min < r_max, rays_per_sample 0 with
+/// the quadrature estimator); `where` prefixes the message (e.g. "bake
+/// parameters.rays_per_sample" or "jobs.json: jobs[3].r_min"). Throws haze::Error.
 void checkParameters(const BakeParameters& parameters, const std::string& where);
 
 } // namespace haze::bake
