@@ -7,6 +7,8 @@
 #include <cmath>
 
 #include "haze/format/light_integral.h"
+#include "bake_internal.h"
+#include "haze/bake/parameters.h"
 #include "haze/scene/proxy_fit.h"
 
 namespace haze::scene {
@@ -174,6 +176,69 @@ TEST(LightProxyFit, WhatFitsNoProxyIsSaidWhy) {
     const LightProxy ball = fitLightProxy(uvSphere(1, 8, 16, 2), materials());
     EXPECT_EQ(ball.shape, LightProxy::Shape::None);
     EXPECT_NE(ball.reason.find("two-sided and not planar"), std::string::npos) << ball.reason;
+}
+
+// A closed UV sphere: one vertex per pole, outward winding.
+Object closedSphere(double r, int lat, int lon) {
+    Object o;
+    o.positions.push_back(Vec3(0, r, 0));
+    for (int i = 1; i < lat; ++i)
+        for (int j = 0; j < lon; ++j) {
+            const double th = kPi * i / lat, ph = 2 * kPi * j / lon;
+            o.positions.push_back(Vec3(r * std::sin(th) * std::cos(ph), r * std::cos(th), r * std::sin(th) * std::sin(ph)));
+        }
+    o.positions.push_back(Vec3(0, -r, 0));
+    const std::uint32_t south = std::uint32_t(o.positions.size() - 1);
+    auto at = [&](int i, int j) { return std::uint32_t(1 + (i - 1) * lon + (j % lon)); };
+    for (int j = 0; j < lon; ++j) {
+        o.triangles.push_back({0, at(1, j + 1), at(1, j)});
+        o.triangles.push_back({south, at(lat - 1, j), at(lat - 1, j + 1)});
+    }
+    for (int i = 1; i + 1 < lat; ++i)
+        for (int j = 0; j < lon; ++j) {
+            o.triangles.push_back({at(i, j), at(i, j + 1), at(i + 1, j)});
+            o.triangles.push_back({at(i, j + 1), at(i + 1, j + 1), at(i + 1, j)});
+        }
+    for (Triangle& t : o.triangles) {
+        const Vec3 a = o.positions[t[0]], b = o.positions[t[1]], c = o.positions[t[2]];
+        if (dot(cross(b - a, c - a), a + b + c) < 0) std::swap(t[1], t[2]);
+    }
+    o.triangleMaterials.assign(o.triangles.size(), 0);
+    return o;
+}
+
+// The default r_min: an object that fills its bounding sphere (a closed UV
+// sphere: faces within r(1 − cos(π/lat)) of it) gets its first shell just
+// outside; a cube (surface 1/√3 of its radius from the centre) and an open
+// quad keep 0.2 × R.
+TEST(LayoutPlan, FirstShellOutsideAnObjectThatFillsItsBoundingSphere) {
+    Scene scene;
+    scene.sourcePath = "layout.gltf";
+    scene.materials = materials();
+    bake::BakeParameters parameters;
+    auto rMinOf = [&](Object o) {
+        o.name = std::string("obj");
+        o.nodeName = o.name;
+        const bake::detail::PreparedObject prepared = bake::detail::prepareObject(scene, o, parameters, {});
+        const ShellLayout layout =
+            bake::detail::planLayout(prepared, parameters, FieldKind::ObjectOcclusion, 0.0, "layout.gltf: obj");
+        return layout.rMin / prepared.radius;
+    };
+    EXPECT_DOUBLE_EQ(rMinOf(closedSphere(0.4, 16, 32)), bake::detail::kRMinOutsideFilled);
+    Object cube;
+    const double h = 0.5;
+    addQuad(cube, {-h, h, -h}, {-h, h, h}, {h, h, h}, {h, h, -h}, 0);
+    addQuad(cube, {-h, -h, -h}, {h, -h, -h}, {h, -h, h}, {-h, -h, h}, 0);
+    addQuad(cube, {h, -h, -h}, {h, h, -h}, {h, h, h}, {h, -h, h}, 0);
+    addQuad(cube, {-h, -h, -h}, {-h, -h, h}, {-h, h, h}, {-h, h, -h}, 0);
+    addQuad(cube, {-h, -h, h}, {h, -h, h}, {h, h, h}, {-h, h, h}, 0);
+    addQuad(cube, {-h, -h, -h}, {-h, h, -h}, {h, h, -h}, {h, -h, -h}, 0);
+    EXPECT_DOUBLE_EQ(rMinOf(cube), 0.2);
+    Object quad;
+    addQuad(quad, {-h, 0, -h}, {-h, 0, h}, {h, 0, h}, {h, 0, -h}, 0);
+    EXPECT_DOUBLE_EQ(rMinOf(quad), 0.2);
+    parameters.rMin = 0.05; // an explicit r_min wins
+    EXPECT_NEAR(rMinOf(closedSphere(0.4, 16, 32)), 0.05 / 0.4, 1e-9); // the radius is 0.4 to rounding
 }
 
 } // namespace

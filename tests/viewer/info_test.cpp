@@ -209,3 +209,39 @@ TEST(HazeViewInfo, ExitCodesAndMessages) {
 
 } // namespace
 } // namespace haze::view
+
+namespace haze::view {
+namespace {
+
+// The proxies of the golden 1.1/2.1 files (format/SPEC.md §6.9) in the text
+// report, in the JSON (validated against the schema) and what renderers do.
+TEST(HazeViewInfo, ProxiesAreReported) {
+    const fs::path golden = fs::path(HAZE_TEST_DATA_DIR) / "golden";
+    const InfoReport srf = describeFieldFile((golden / "v2.1" / "golden.srf.vdb").string());
+    EXPECT_NE(srf.output.find("light proxy:       polygons (1 polygon, 4 vertices, one-sided), fit error 0.00781"),
+              std::string::npos)
+        << srf.output;
+    const InfoReport oldSrf = describeFieldFile((golden / "v2.0" / "golden.srf.vdb").string());
+    EXPECT_NE(oldSrf.output.find("light proxy:       none stored (format 1.0/2.0): renderers use the plain SH path"),
+              std::string::npos)
+        << oldSrf.output;
+    const InfoReport oof = describeFieldFile((golden / "v1.1" / "golden.oof.vdb").string());
+    EXPECT_NE(oof.output.find("occluder proxy:    "), std::string::npos) << oof.output;
+
+    const fs::path dir = freshDir("proxies");
+    const fs::path schema = fs::path(HAZE_SOURCE_DIR) / "schemas" / "field-metadata.schema.json";
+    const std::string validator = "/usr/bin/python3 -c 'import json,sys,jsonschema; "
+                                  "jsonschema.validate(json.load(open(sys.argv[2])), json.load(open(sys.argv[1])))' ";
+    for (const char* file : {"v2.1/golden.srf.vdb", "v1.1/golden.oof.vdb"}) {
+        const fs::path out = dir / (std::string(file).substr(0, 4) + ".json");
+        ASSERT_EQ(run(std::string(HAZE_VIEW_EXE) + " info --json " + quoted(golden / file) + " > " + quoted(out)), 0);
+        EXPECT_EQ(run(validator + quoted(schema) + " " + quoted(out) + " 2>&1"), 0) << slurp(out);
+        const nlohmann::json j = nlohmann::json::parse(slurp(out));
+        const char* key = std::string(file).find("srf") != std::string::npos ? "light_proxy" : "occluder_proxy";
+        ASSERT_TRUE(j.contains(key)) << file;
+        EXPECT_EQ(j[key]["renderers_use"], "proxy") << file;
+    }
+}
+
+} // namespace
+} // namespace haze::view

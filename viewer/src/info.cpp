@@ -14,6 +14,7 @@
 
 #include "haze/format/error.h"
 #include "haze/format/field_io.h"
+#include "haze/format/proxy.h"
 #include "haze/format/sh.h"
 #include "haze/format/version.h"
 
@@ -117,6 +118,18 @@ Json toJson(const FieldFileInfo& info, const Statistics* stats, bool valid, cons
                        {"projection_noise", m.projectionNoise},
                        {"far_field", m.farField == FarField::Cap ? "cap" : "none"},
                        {"far_field_radius", m.farFieldRadius}};
+    // The proxy: its shape, or null with the reason renderers fall back (format/SPEC.md §6.9).
+    const auto proxyJson = [](const auto& proxy, const char* fallback, bool none, const std::string& encoded) {
+        return Json{{"summary", describe(proxy)},
+                    {"renderers_use", none ? fallback : "proxy"},
+                    {"value", Json::parse(encoded)}};
+    };
+    if (m.lightProxy)
+        j["light_proxy"] = proxyJson(*m.lightProxy, "plain SH path", m.lightProxy->shape == LightProxy::Shape::None,
+                                     encodeLightProxy(*m.lightProxy));
+    if (m.occluderProxy)
+        j["occluder_proxy"] = proxyJson(*m.occluderProxy, "OOF only", m.occluderProxy->method == OccluderProxy::Method::None,
+                                        encodeOccluderProxy(*m.occluderProxy));
     Json extra = Json::object();
     for (const auto& [key, value] : m.extra) extra[key] = extraToJson(value);
     j["extra"] = extra;
@@ -200,6 +213,14 @@ std::string toText(const FieldFileInfo& info, const Statistics* stats, bool vali
     o << "rays per sample:   " << m.raysPerSample << ", projection noise " << number(m.projectionNoise) << "\n";
     o << "far field:         "
       << (m.farField == FarField::Cap ? "cap, radius " + number(m.farFieldRadius) + " m" : std::string("none")) << "\n";
+    if (f.kind == FieldKind::SourceRadiance)
+        o << "light proxy:       "
+          << (!m.lightProxy ? std::string("none stored (format 1.0/2.0): renderers use the plain SH path")
+              : m.lightProxy->shape == LightProxy::Shape::None
+                  ? describe(*m.lightProxy) + " (renderers use the plain SH path)"
+                  : describe(*m.lightProxy))
+          << "\n";
+    if (m.occluderProxy) o << "occluder proxy:    " << describe(*m.occluderProxy) << "\n";
     for (const auto& [key, value] : m.extra) {
         o << "extra:             " << key << " = ";
         std::visit(

@@ -174,6 +174,9 @@ Json reportDocument(const QaResult& result, const QaSettings& settings, const Qa
         render["seed"] = r.seed;
         render["allow_sigma_mismatch"] = r.allowSigmaMismatch;
         doc["render"] = std::move(render);
+        if (provenance.inScatter)
+            doc["in_scatter"] = {{"method", *provenance.inScatter == InScatterMethod::Proxy ? "fields" : "fields-sh"},
+                                 {"plain_sh_lights", provenance.inScatterNotes}};
     } else {
         doc["render"] = nullptr;
     }
@@ -266,7 +269,17 @@ std::string reportHtml(const QaResult& result, const QaSettings& settings, const
     if (provenance.fieldsSeconds >= 0) h << "Fields render " << formatFigure(provenance.fieldsSeconds) << " s. ";
     if (provenance.referenceSeconds >= 0)
         h << "Reference render " << formatFigure(provenance.referenceSeconds) << " s. ";
+    if (provenance.inScatter)
+        h << "In-scatter: "
+          << (*provenance.inScatter == InScatterMethod::Proxy ? "each light's phase lobe over its proxy"
+                                                             : "the plain SH product (fields-sh)")
+          << ". ";
     h << "</p>\n";
+    if (!provenance.inScatterNotes.empty()) {
+        h << "<ul id=\"qa-in-scatter-notes\">\n";
+        for (const std::string& line : provenance.inScatterNotes) h << "<li>" << htmlEscape(line) << "</li>\n";
+        h << "</ul>\n";
+    }
 
     char exposure[64];
     std::snprintf(exposure, sizeof exposure, "%+.2f", exposureEv);
@@ -394,7 +407,12 @@ QaRun renderAndEvaluateQa(const scene::Scene& scene, const std::string& fieldsDi
     RenderSettings fieldsSettings = render;
     fieldsSettings.method = RenderMethod::Fields;
     auto start = Clock::now();
-    run.fields = view::render(scene, fieldsDir, fieldsSettings, callbacks);
+    const FieldSet fields = loadFieldSet(scene, fieldsDir, fieldsSettings, callbacks);
+    run.provenance.inScatter = fieldsSettings.inScatter;
+    run.provenance.inScatterNotes = inScatterNotes(fields, fieldsSettings, *run.provenance.medium);
+    for (const std::string& line : run.provenance.inScatterNotes)
+        if (callbacks.log) callbacks.log(line);
+    run.fields = renderFields(scene, fields, fieldsSettings, callbacks);
     run.provenance.fieldsSeconds = std::chrono::duration<double>(Clock::now() - start).count();
 
     RenderSettings referenceSettings = render;

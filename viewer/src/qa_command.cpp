@@ -40,6 +40,10 @@ int runQa(int argc, char** argv) {
     app.add_option("SCENE", scenePath, "scene (.gltf, .glb, ...)")->required();
     app.add_option("--output,-o", reportDir, "report folder (created if missing)")->required();
     detail::addRenderOptions(app, render, fieldsDir, true);
+    std::string method = "fields";
+    cli::addChoice(app, "-m,--method", method, {"fields", "fields-sh"},
+                   "the fields side: fields (each light's phase lobe over its proxy) or fields-sh (the paper's "
+                   "plain SH product)");
     app.add_option("--max-rel-error", qa.maxRelativeError, "gate threshold on the relative RMSE (> 0)")
         ->capture_default_str()
         ->check(CLI::PositiveNumber);
@@ -61,6 +65,7 @@ int runQa(int argc, char** argv) {
                "(a bad flag value among them).");
     if (int code = 0; !cli::parse(app, argc, argv, code)) return code; // --help, --version or a usage error
     if (*exposure) qa.exposureEv = exposureEv;
+    render.inScatter = method == "fields-sh" ? InScatterMethod::PlainSh : InScatterMethod::Proxy;
 
     try {
         scene::LoadOptions load;

@@ -85,28 +85,37 @@ Image render(const scene::Scene& scene, const std::string& fieldsDir, const Rend
     detail::checkSettings(settings);
     if (settings.method == RenderMethod::Reference) return renderReference(scene, settings, callbacks);
     selectCamera(scene, settings.camera); // a missing camera is reported before any asset
+    const FieldSet fields = loadFieldSet(scene, fieldsDir, settings, callbacks);
+    logInScatterMethod(fields, settings, resolveMedium(scene, settings), callbacks);
+    return renderFields(scene, fields, settings, callbacks);
+}
+
+FieldSet loadFieldSet(const scene::Scene& scene, const std::string& fieldsDir, const RenderSettings& settings,
+                      const RenderCallbacks& callbacks) {
     if (fieldsDir.empty()) throw Error("render: the fields method needs a fields folder (--fields DIR)");
-    const Medium medium = resolveMedium(scene, settings);
     FieldSet::Options options;
-    options.sigmaT = medium.sigmaT;
+    options.sigmaT = resolveMedium(scene, settings).sigmaT;
     options.allowSigmaMismatch = settings.allowSigmaMismatch;
     options.maxMemoryBytes = settings.maxMemoryBytes;
     options.log = callbacks.log;
-    const FieldSet fields = FieldSet::load(scene, fieldsDir, options);
-    logInScatterMethod(fields, settings, medium, callbacks);
-    return renderFields(scene, fields, settings, callbacks);
+    return FieldSet::load(scene, fieldsDir, options);
+}
+
+std::vector<std::string> inScatterNotes(const FieldSet& fields, const RenderSettings& settings, const Medium& medium) {
+    if (settings.inScatter != InScatterMethod::Proxy) return {};
+    if (std::abs(medium.g) > lobe::kMaxTableG)
+        return {"g = " + formatNumber(medium.g) + " is beyond the lobe tables (|g| <= " +
+                formatNumber(lobe::kMaxTableG) + "): every light uses the plain SH product (fields-sh)"};
+    std::vector<std::string> out;
+    for (const FieldEvaluator::LightNote& note : fields.evaluator().lightNotes())
+        if (!note.usesProxy) out.push_back("light \"" + note.object + "\": " + note.text);
+    return out;
 }
 
 void logInScatterMethod(const FieldSet& fields, const RenderSettings& settings, const Medium& medium,
                         const RenderCallbacks& callbacks) {
-    if (!callbacks.log || settings.inScatter != InScatterMethod::Proxy) return;
-    if (std::abs(medium.g) > lobe::kMaxTableG) {
-        callbacks.log("g = " + formatNumber(medium.g) + " is beyond the lobe tables (|g| <= " +
-                      formatNumber(lobe::kMaxTableG) + "): every light uses the plain SH product (fields-sh)");
-        return;
-    }
-    for (const FieldEvaluator::LightNote& note : fields.evaluator().lightNotes())
-        if (!note.usesProxy) callbacks.log("light \"" + note.object + "\": " + note.text);
+    if (!callbacks.log) return;
+    for (const std::string& line : inScatterNotes(fields, settings, medium)) callbacks.log(line);
 }
 
 namespace detail {

@@ -50,6 +50,16 @@ struct PreparedObject {
 PreparedObject prepareObject(const scene::Scene& scene, const scene::Object& object, const BakeParameters& parameters,
                              const std::function<void(LogLevel, const std::string&)>& log);
 
+/// Closed objects whose surface stays within this fraction of the bounding
+/// radius from the centre (spheres, rounded bulbs) fill their bounding sphere.
+constexpr double kFillsBoundingSphere = 0.9;
+/// Their default r_min, × the bounding radius: the first shell just outside
+/// the surface (samples inside an opaque object never light the fog).
+constexpr double kRMinOutsideFilled = 1.02;
+/// Whether `object` is closed, contains its centre, and no point of its
+/// surface is nearer the centre than kFillsBoundingSphere × its radius.
+bool fillsBoundingSphere(const PreparedObject& object);
+
 /// SRF r_max: where an upper bound of the DC term falls below `cutoff` of its peak.
 double srfOuterRadius(double radius, double sigmaT, double cutoff);
 

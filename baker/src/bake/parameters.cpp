@@ -25,7 +25,7 @@ const std::vector<BakeParameterSpec> kSpecs = {
      &P::shOrder},
     {"rays_per_sample", "--rays", "Monte Carlo rays per sample (0: automatic, enough for the noise target)",
      T::Integer, 0, 1 << 22, 16, &P::raysPerSample},
-    {"r_min", "--r-min", "Innermost shell radius in m (default: 0.2 × bounding radius)", T::OptionalNumber, 1e-9, 1e9,
+    {"r_min", "--r-min", "Innermost shell radius in m (default: 0.2 × bounding radius; 1.02 × for a closed object that fills its bounding sphere)", T::OptionalNumber, 1e-9, 1e9,
      0, nullptr, nullptr, nullptr, &P::rMin},
     {"r_max", "--r-max", "Outermost shell radius in m (default: 8 × R for OOFs, from the SRF cutoff for SRFs)",
      T::OptionalNumber, 1e-9, 1e9, 0, nullptr, nullptr, nullptr, &P::rMax},

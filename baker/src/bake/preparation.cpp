@@ -17,7 +17,44 @@ namespace {
 
 double triangleArea(const Vec3& a, const Vec3& b, const Vec3& c) { return 0.5 * length(cross(b - a, c - a)); }
 
+// Distance from p to the triangle abc (Ericson, Real-Time Collision Detection §5.1.5).
+double pointTriangleDistance(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
+    const Vec3 ab = b - a, ac = c - a, ap = p - a;
+    const double d1 = dot(ab, ap), d2 = dot(ac, ap);
+    if (d1 <= 0 && d2 <= 0) return length(ap);
+    const Vec3 bp = p - b;
+    const double d3 = dot(ab, bp), d4 = dot(ac, bp);
+    if (d3 >= 0 && d4 <= d3) return length(bp);
+    const double vc = d1 * d4 - d3 * d2;
+    if (vc <= 0 && d1 >= 0 && d3 <= 0) return length(ap - ab * (d1 / (d1 - d3)));
+    const Vec3 cp = p - c;
+    const double d5 = dot(ab, cp), d6 = dot(ac, cp);
+    if (d6 >= 0 && d5 <= d6) return length(cp);
+    const double vb = d5 * d2 - d1 * d6;
+    if (vb <= 0 && d2 >= 0 && d6 <= 0) return length(ap - ac * (d2 / (d2 - d6)));
+    const double va = d3 * d6 - d5 * d4;
+    if (va <= 0 && d4 - d3 >= 0 && d5 - d6 >= 0) return length(bp - (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6))));
+    const double denom = 1 / (va + vb + vc);
+    return length(ap - ab * (vb * denom) - ac * (vc * denom));
+}
+
 } // namespace
+
+bool fillsBoundingSphere(const PreparedObject& object) {
+    if (!object.repair.closed || object.repaired.triangles.empty()) return false;
+    const std::vector<Vec3>& p = object.worldPositions;
+    double solidAngle = 0, inner = 1e300;
+    for (const scene::Triangle& t : object.repaired.triangles) {
+        const Vec3 a = p[t[0]] - object.centre, b = p[t[1]] - object.centre, c = p[t[2]] - object.centre;
+        // Van Oosterom–Strackee: the signed solid angle of the triangle seen from the centre.
+        const double la = length(a), lb = length(b), lc = length(c);
+        solidAngle += 2 * std::atan2(dot(a, cross(b, c)), la * lb * lc + dot(a, b) * lc + dot(a, c) * lb + dot(b, c) * la);
+        inner = std::min(inner, pointTriangleDistance(Vec3(), a, b, c));
+    }
+    // Inside a closed mesh the solid angles add to ±4π (sign: the winding); outside to 0.
+    return std::abs(std::abs(solidAngle) - 4 * 3.14159265358979323846) < 1e-6 &&
+           inner >= kFillsBoundingSphere * object.radius;
+}
 
 PreparedObject prepareObject(const scene::Scene& scene, const scene::Object& object, const BakeParameters& parameters,
                              const std::function<void(LogLevel, const std::string&)>& log) {
@@ -99,7 +136,9 @@ ShellLayout planLayout(const PreparedObject& object, const BakeParameters& p, Fi
     layout.nShells = p.nShells;
     layout.nTheta = p.nTheta;
     layout.nPhi = p.nPhi;
-    layout.rMin = p.rMin.value_or(0.2 * object.radius);
+    // An object that fills its bounding sphere hides the fog inside it: shells
+    // there would only blend the inside into the brightest fog outside.
+    layout.rMin = p.rMin.value_or(fillsBoundingSphere(object) ? kRMinOutsideFilled * object.radius : 0.2 * object.radius);
     layout.rMax = p.rMax.value_or(kind == FieldKind::SourceRadiance ? srfOuterRadius(object.radius, sigmaT, p.srfCutoff)
                                                                     : 8 * object.radius);
     if (!(layout.rMin < layout.rMax))

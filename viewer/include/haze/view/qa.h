@@ -65,6 +65,10 @@ struct QaProvenance {
     std::optional<RenderSettings> render; ///< the settings both renders used
     std::optional<Medium> medium;         ///< the resolved medium
     double fieldsSeconds = -1, referenceSeconds = -1; ///< < 0: unknown
+    /// The fields render's in-scatter method and the lights it could not
+    /// evaluate that way (inScatterNotes); unset: unknown.
+    std::optional<InScatterMethod> inScatter;
+    std::vector<std::string> inScatterNotes;
 };
 
 /// Compares `fields` against `reference` (every layer present in both; the

@@ -225,9 +225,17 @@ private:
     std::unique_ptr<Impl> mImpl;
 };
 
-/// Through callbacks.log, one line per light that the default in-scatter
-/// method (InScatterMethod::Proxy) evaluates with the plain SH product, and
-/// why (no proxy recorded, none fits, |g| beyond the lobe tables).
+/// The FieldSet that render() matches for `settings`: FieldSet::load with the
+/// resolved medium's σt, the memory budget and the σt-mismatch switch of
+/// `settings`. Throws haze::Error as render() does.
+FieldSet loadFieldSet(const scene::Scene& scene, const std::string& fieldsDir, const RenderSettings& settings,
+                      const RenderCallbacks& callbacks = {});
+/// One line per light that the default in-scatter method
+/// (InScatterMethod::Proxy) evaluates with the plain SH product, and why (no
+/// proxy recorded, none fits, |g| beyond the lobe tables); empty when every
+/// light uses its proxy or when `settings` asks for the plain product.
+std::vector<std::string> inScatterNotes(const FieldSet& fields, const RenderSettings& settings, const Medium& medium);
+/// inScatterNotes through callbacks.log.
 void logInScatterMethod(const FieldSet& fields, const RenderSettings& settings, const Medium& medium,
                         const RenderCallbacks& callbacks);
 
