@@ -18,3 +18,9 @@ target_include_directories(haze-bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src
   ${CMAKE_SOURCE_DIR}/baker/src/bake ${CMAKE_SOURCE_DIR}/baker/src/scene ${CMAKE_SOURCE_DIR}/viewer/src)
 target_link_libraries(haze-bench PRIVATE haze_bake haze_view nlohmann_json::nlohmann_json CLI11::CLI11 Threads::Threads)
 haze_target_defaults(haze-bench)
+
+# haze-reference-mis: the reference's airlight strategies at equal time (issue 16).
+add_executable(haze-reference-mis ${CMAKE_CURRENT_SOURCE_DIR}/tools/reference_mis_main.cpp)
+target_include_directories(haze-reference-mis PRIVATE ${CMAKE_SOURCE_DIR}/viewer/src)
+target_link_libraries(haze-reference-mis PRIVATE haze_view Threads::Threads)
+haze_target_defaults(haze-reference-mis)

@@ -63,6 +63,11 @@ if(HAZE_BUILD_FUZZERS)
   add_subdirectory(fuzz)
 endif()
 
+# render_reference_test.cpp picks the reference's strategies (viewer/src/render_internal.h).
+if(TARGET haze_viewer_tests)
+  target_include_directories(haze_viewer_tests PRIVATE ${CMAKE_SOURCE_DIR}/viewer/src)
+endif()
+
 # tests/viewer/example_scene_test.cpp bakes the example scene in-process.
 if(TARGET haze_viewer_tests AND TARGET haze_bake)
   target_link_libraries(haze_viewer_tests PRIVATE haze_bake)

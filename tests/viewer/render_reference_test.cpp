@@ -8,7 +8,9 @@
 #include <vector>
 
 #include "analytic_fields.h"
+#include "haze/format/error.h"
 #include "haze/view/render.h"
+#include "render_internal.h"
 
 namespace haze::view {
 namespace {
@@ -17,14 +19,67 @@ using test::kPi;
 
 constexpr double kRadius = 0.5;
 
-scene::Scene emitterScene(const Vec3& emission, const scene::Camera& camera, double sigmaT, double sigmaS, double g) {
+scene::Scene emitterScene(const Vec3& emission, const scene::Camera& camera, double sigmaT, double sigmaS, double g,
+                          double radius = kRadius) {
     scene::Scene s = test::baseScene(emission);
-    s.objects.push_back(test::uvSphere("Lamp", kRadius, 64, 128, 1, test::translation({0, 0, 0})));
+    s.objects.push_back(test::uvSphere("Lamp", radius, 64, 128, 1, test::translation({0, 0, 0})));
     s.cameras.push_back(camera);
     s.medium.sigmaT = sigmaT;
     s.medium.sigmaS = sigmaS;
     s.medium.g = g;
     return s;
+}
+
+// ∫ over the cap of the sphere (c, a) seen from x of e^(−σt·d)·HG(ω·v) dω by
+// Gauss–Legendre in s (cos θ = cos α + (1 − cos α)·s²) times the midpoint
+// rule in φ, with `n` and `4n` nodes (test::capIntegral is n = 32, 2n in φ;
+// a lobe of g = 0.9 near a cap that fills half the sky needs more).
+double capIntegralFine(const Vec3& x, const Vec3& c, double a, const Vec3& v, double sigmaT, double g, int n) {
+    const Vec3 toC = c - x;
+    const double r = length(toC);
+    const Vec3 axis = toC / r;
+    const Vec3 helper = std::abs(axis.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0);
+    const Vec3 e1 = normalize(cross(helper, axis)), e2 = cross(axis, e1);
+    const double cosAlpha = std::sqrt(std::max(0.0, 1 - (a / r) * (a / r)));
+    std::vector<double> s, w;
+    test::gaussLegendre(n, 0, 1, s, w);
+    const int nPhi = 4 * n;
+    double sum = 0;
+    for (std::size_t q = 0; q < s.size(); ++q) {
+        const double t = cosAlpha + (1 - cosAlpha) * s[q] * s[q];
+        const double jac = 2 * (1 - cosAlpha) * s[q];
+        const double sinT = std::sqrt(std::max(0.0, 1 - t * t));
+        const double att = std::exp(-sigmaT * test::nearSurfaceDistance(r, a, t));
+        double ring = 0;
+        for (int k = 0; k < nPhi; ++k) {
+            const double phi = 2 * kPi * (k + 0.5) / nPhi;
+            const Vec3 omega = axis * t + e1 * (sinT * std::cos(phi)) + e2 * (sinT * std::sin(phi));
+            ring += test::hg(g, dot(omega, v));
+        }
+        sum += w[q] * jac * att * ring * (2 * kPi / nPhi);
+    }
+    return sum;
+}
+
+// The airlight of the ray o + t·v, t ∈ [0, tMax), with capIntegralFine at
+// `n` nodes and `n` Gauss–Legendre nodes per t panel, panels refined near
+// the closest approach tc (where a narrow lobe makes the integrand peak).
+double airlightQuadratureFine(const Vec3& o, const Vec3& v, const Vec3& c, double a, double sigmaT, double sigmaS,
+                              double g, double tMax, int n) {
+    const double tc = std::max(0.0, dot(c - o, v));
+    std::vector<double> edges = {0};
+    for (double e : {tc - 2, tc - 1, tc - 0.5, tc - 0.25, tc, tc + 0.25, tc + 0.5, tc + 1, tc + 2, tc + 10, tc + 80})
+        if (e > edges.back()) edges.push_back(e);
+    double total = 0;
+    std::vector<double> t, w;
+    for (std::size_t p = 0; p + 1 < edges.size(); ++p) {
+        const double lo = std::min(edges[p], tMax), hi = std::min(edges[p + 1], tMax);
+        if (hi <= lo) continue;
+        test::gaussLegendre(n, lo, hi, t, w);
+        for (std::size_t q = 0; q < t.size(); ++q)
+            total += w[q] * sigmaS * std::exp(-sigmaT * t[q]) * capIntegralFine(o + v * t[q], c, a, v, sigmaT, g, n);
+    }
+    return total;
 }
 
 // Airlight of the ray o + t·v, t ∈ [0, tMax), by Gauss–Legendre panels.
@@ -57,11 +112,12 @@ struct Estimate {
 
 // Mean and standard error of one pixel's channel over `seeds` independent renders.
 std::vector<Estimate> estimatePixels(const scene::Scene& s, RenderSettings settings, int seeds,
-                                     const std::vector<std::pair<int, int>>& pixels, const char* layer) {
+                                     const std::vector<std::pair<int, int>>& pixels, const char* layer,
+                                     unsigned strategies = detail::kStrategyDefault) {
     std::vector<std::vector<double>> values(pixels.size());
     for (int k = 0; k < seeds; ++k) {
         settings.seed = std::uint64_t(1000 + k);
-        const Image image = renderReference(s, settings);
+        const Image image = detail::renderReference(s, settings, strategies);
         const Layer* l = image.find(layer);
         for (std::size_t p = 0; p < pixels.size(); ++p)
             values[p].push_back(
@@ -187,6 +243,91 @@ TEST(RenderReference, ConvergesWithSamples) {
         EXPECT_GT(low[p].standardError / high[p].standardError, 3.0);
         EXPECT_NEAR(low[p].mean, high[p].mean, 4 * low[p].standardError);
     }
+}
+
+// Strong forward (g = 0.9) and backward (g = −0.5) scattering from a small
+// spherical emitter (r = 0.2 m) seen from 4 m, for the default strategies and
+// for A + B + C and A + B + D alone (each set is unbiased by itself), against
+// quadrature at two resolutions (their difference bounds the quadrature's
+// error, asserted below 1e-3). Tolerance: 4 standard errors from 8 seeds ×
+// 512 spp plus the faceting of the UV sphere (2e-3, as above).
+TEST(RenderReference, MatchesQuadratureAtStrongForwardAndBackwardScattering) {
+    const double sigmaT = 0.2, sigmaS = 0.16, radius = 0.2;
+    const Vec3 emission(2, 1, 0.5);
+    const scene::Camera cam = test::lookAt("cam", {0, 0, 4}, {0, 0, 0}, 0.5);
+    RenderSettings settings;
+    settings.method = RenderMethod::Reference;
+    settings.width = settings.height = 15;
+    settings.spp = 512;
+    settings.threads = 2;
+    // Beside the lamp (two distances), and ending on it.
+    const std::vector<std::pair<int, int>> pixels = {{7, 5}, {7, 3}, {10, 10}, {7, 7}};
+    const PinholeCamera camera(cam, settings.width, settings.height);
+    const struct {
+        const char* name;
+        unsigned set;
+    } sets[] = {{"A+B+C+D", detail::kStrategyDefault},
+                {"A+B+C", detail::kStrategyArea | detail::kStrategyCone | detail::kStrategyPhase},
+                {"A+B+D", detail::kStrategyArea | detail::kStrategyCone | detail::kStrategyPhaseCone}};
+    for (const double g : {0.9, -0.5}) {
+        const scene::Scene s = emitterScene(emission, cam, sigmaT, sigmaS, g, radius);
+        std::vector<double> quad;
+        for (const auto& px : pixels) {
+            const Vec3 v = camera.pixelDirection(px.first, px.second);
+            const double tMax = sphereHit(camera.origin(), v, {0, 0, 0}, radius);
+            const double coarse = airlightQuadratureFine(camera.origin(), v, {0, 0, 0}, radius, sigmaT, sigmaS, g, tMax, 32);
+            const double fine = airlightQuadratureFine(camera.origin(), v, {0, 0, 0}, radius, sigmaT, sigmaS, g, tMax, 64);
+            EXPECT_LT(std::abs(fine - coarse), 1e-3 * fine) << "quadrature at g = " << g << ": " << coarse << " vs " << fine;
+            quad.push_back(emission.x * fine);
+        }
+        for (const auto& set : sets) {
+            const std::vector<Estimate> est = estimatePixels(s, settings, 8, pixels, "airlight", set.set);
+            for (std::size_t p = 0; p < pixels.size(); ++p) {
+                std::printf("g = %.1f, %s, pixel (%d,%d): reference %.6g ± %.2g (SE), quadrature %.6g (%.2f SE)\n", g,
+                            set.name, pixels[p].first, pixels[p].second, est[p].mean, est[p].standardError, quad[p],
+                            (est[p].mean - quad[p]) / est[p].standardError);
+                EXPECT_LT(std::abs(est[p].mean - quad[p]), 4 * est[p].standardError + 2e-3 * quad[p])
+                    << set.name << ", g = " << g << ": reference " << est[p].mean << " ± " << est[p].standardError
+                    << ", quadrature " << quad[p];
+            }
+        }
+    }
+}
+
+// With an occluder (a ball between the lamp and the rays, g = 0.9): the
+// default strategies agree with the two-strategy estimator A + B within 4
+// combined standard errors (8 seeds × 512 spp each), in the shadow, at its
+// edge and outside it.
+TEST(RenderReference, AllStrategiesAgreeWithTwoStrategiesBehindAnOccluder) {
+    const scene::Camera cam = test::lookAt("cam", {0, 0, 4}, {0, 0, 0}, 0.6);
+    scene::Scene s = emitterScene({2, 1, 0.5}, cam, 0.2, 0.16, 0.9, 0.2);
+    s.objects.push_back(test::uvSphere("Ball", 0.15, 32, 64, 0, test::translation({0.1, 0.05, 0.6})));
+    RenderSettings settings;
+    settings.method = RenderMethod::Reference;
+    settings.width = settings.height = 15;
+    settings.spp = 512;
+    settings.threads = 2;
+    const std::vector<std::pair<int, int>> pixels = {{7, 5}, {8, 6}, {6, 8}, {9, 7}, {7, 10}};
+    const std::vector<Estimate> all = estimatePixels(s, settings, 8, pixels, "airlight");
+    const std::vector<Estimate> two =
+        estimatePixels(s, settings, 8, pixels, "airlight", detail::kStrategyArea | detail::kStrategyCone);
+    for (std::size_t p = 0; p < pixels.size(); ++p) {
+        const double se = std::sqrt(all[p].standardError * all[p].standardError + two[p].standardError * two[p].standardError);
+        std::printf("occluded, pixel (%d,%d): A+B+C+D %.6g ± %.2g, A+B %.6g ± %.2g (%.2f combined SE)\n", pixels[p].first,
+                    pixels[p].second, all[p].mean, all[p].standardError, two[p].mean, two[p].standardError,
+                    (all[p].mean - two[p].mean) / se);
+        EXPECT_LT(std::abs(all[p].mean - two[p].mean), 4 * se)
+            << "A+B+C+D " << all[p].mean << " ± " << all[p].standardError << ", A+B " << two[p].mean << " ± "
+            << two[p].standardError;
+    }
+}
+
+TEST(RenderReference, RefusesAStrategySetWithoutAOrB) {
+    const scene::Scene s = emitterScene({2, 1, 0.5}, test::lookAt("cam", {0, 0, 4}, {0, 0, 0}, 0.7), 0.2, 0.16, 0.3);
+    RenderSettings settings;
+    settings.width = settings.height = 4;
+    EXPECT_THROW(detail::renderReference(s, settings, detail::kStrategyPhase), Error);
+    EXPECT_THROW(detail::renderReference(s, settings, 16), Error);
 }
 
 TEST(RenderReference, DeterministicPerSeedForAnyThreadCount) {

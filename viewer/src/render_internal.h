@@ -74,4 +74,22 @@ Image makeImage(int width, int height);
 /// Checks width/height/planes/lattice/spp/threads; throws haze::Error.
 void checkSettings(const RenderSettings& settings);
 
+/// The airlight strategies of the reference method (render_reference.cpp's
+/// header), a bit set. renderReference() uses kStrategyDefault; the other
+/// sets exist for the tests and bench/ (the two-strategy estimator it replaced).
+enum ReferenceStrategy : unsigned {
+    kStrategyArea = 1,      ///< (A) emitter point by area, t equiangular toward it, shadow ray
+    kStrategyCone = 2,      ///< (B) t equiangular toward a light's bounding sphere, direction in its cone
+    kStrategyPhase = 4,     ///< (C) t by the phase distance, direction by the Henyey–Greenstein lobe
+    kStrategyPhaseCone = 8, ///< (D) t by the phase distance, direction in the light's cone
+    kStrategyAll = 15,
+    kStrategyDefault = kStrategyAll,
+};
+
+/// The reference method with a chosen set of airlight strategies (each set is
+/// unbiased; the balance heuristic runs over the set). Throws haze::Error for
+/// bad settings or a set without A or B (the strategies that cover every path).
+Image renderReference(const scene::Scene& scene, const RenderSettings& settings, unsigned strategies,
+                      const RenderCallbacks& callbacks = {});
+
 } // namespace haze::view::detail

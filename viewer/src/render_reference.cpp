@@ -26,8 +26,11 @@
 // estimates whose spread measures the error.
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
+#include <string>
+#include <vector>
 
 #include "haze/format/error.h"
 #include "render_internal.h"
@@ -182,15 +185,109 @@ std::uint64_t mix64(std::uint64_t z) {
 }
 double toUnit(std::uint64_t bits) { return double(bits >> 11) * (1.0 / 9007199254740992.0); }
 
-constexpr int kDimensions = 4;
-// α_k = φ_4^−(k+1) with φ_4 the real root of x^5 = x + 1 (Roberts' R_d).
-const double kAlpha[kDimensions] = {0.8566748838545029, 0.733891856627126, 0.6287067210378086,
-                                    0.53859725722361};
+// Sample dimensions: (A, B) 0–3, (C) 4–7, (D) 8–11.
+constexpr int kDimensions = 12;
+// α_k = φ_12^−(k+1) with φ_12 = 1.0570505752212284, the real root of
+// x^13 = x + 1 (Roberts' R_d, 2018).
+const double kAlpha[kDimensions] = {0.9460285282856136, 0.894969976330244,  0.8466671295675112,
+                                    0.8009712585325576, 0.7577416609086312, 0.7168452282900888,
+                                    0.6781560363278375, 0.6415549569952292, 0.6069292917805368,
+                                    0.574172424676571,  0.5431834938989588, 0.5138670813222696};
+// The two-strategy estimator (A, B) keeps its own 4-D lattice, α_k = φ_4^−(k+1)
+// with φ_4 the real root of x^5 = x + 1, so that it renders as it always did.
+constexpr int kDimensionsAB = 4;
+const double kAlphaAB[kDimensionsAB] = {0.8566748838545029, 0.733891856627126, 0.6287067210378086,
+                                        0.53859725722361};
 
 double henyeyGreenstein(double g, double mu) {
     const double denom = 1 + g * g - 2 * g * mu;
     return (1 - g * g) / (4 * kPi * denom * std::sqrt(denom));
 }
+
+// μ = ω·axis distributed as HG(g, μ): the exact inverse CDF, written as
+// μ = (2(1 + g²)·u·(1 − g + g·u) − (1 − g)²) / (1 − g + 2g·u)², which has no
+// 1/g (so no cancellation as g → 0, where it is 2u − 1) and stays accurate
+// for |g| near 1 (the denominator is ≥ (1 − |g|)²).
+double sampleHenyeyGreenstein(double g, double u) {
+    const double a = 1 - g, k = a + 2 * g * u;
+    return std::clamp((2 * (1 + g * g) * u * (a + g * u) - a * a) / (k * k), -1.0, 1.0);
+}
+
+// A unit direction at angle acos(μ) from the unit axis, azimuth 2π·u.
+Vec3 aroundAxis(const Vec3& axis, double mu, double u) {
+    const Vec3 helper = std::abs(axis.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0);
+    const Vec3 b1 = normalize(cross(helper, axis)), b2 = cross(axis, b1);
+    const double phi = 2 * kPi * u, sr = std::sqrt(std::max(0.0, 1 - mu * mu));
+    return normalize(axis * mu + b1 * (sr * std::cos(phi)) + b2 * (sr * std::sin(phi)));
+}
+
+// Strategies C and D: distance density toward one light along the pixel's
+// ray, piecewise constant in the equiangular angle θ (t = δ + D·tan θ, so
+// the light's solid angle × dt/dθ is nearly constant) and ∝ e^(−σt(t + r))
+// times the largest phase value over the light's bounding cone times its
+// solid angle × dt/dθ: the t-marginal of the integrand for a light small
+// against the lobe, which equiangular sampling (∝ solid angle only) misses
+// by the whole range of the lobe (≈ 2600× at g = 0.9). Any positive density
+// would stay unbiased (B covers every t); this one only has to be close.
+class PhaseDistance {
+public:
+    static constexpr int kBins = 128;
+
+    PhaseDistance(const Equiangular& eq, double radius, double sigmaT, double g) : mEq(eq) {
+        if (!eq.valid()) return;
+        mWidth = (eq.thetaB - eq.thetaA) / kBins;
+        const auto h = [&](double theta) {
+            const double c = std::cos(theta);
+            if (!(c > 0)) return 0.0;
+            const double r = eq.dd / c, t = eq.delta + eq.dd * std::tan(theta);
+            const double transmittance = sigmaT > 0 ? (std::isfinite(t) ? std::exp(-sigmaT * (t + r)) : 0.0) : 1.0;
+            const double phiCentre = theta + 0.5 * kPi; // the angle between v and x → centre
+            double solidAngle = 4 * kPi, phiMin = 0;
+            if (r > radius) {
+                const double x = radius * radius / (r * r);
+                solidAngle = 2 * kPi * x / (1 + std::sqrt(1 - x));
+                phiMin = std::max(0.0, phiCentre - std::asin(radius / r));
+            }
+            return henyeyGreenstein(g, std::cos(phiMin)) * solidAngle * r * r / eq.dd * transmittance;
+        };
+        double running = 0, left = h(eq.thetaA);
+        for (int i = 0; i < kBins; ++i) {
+            const double t0 = eq.thetaA + i * mWidth;
+            const double right = h(t0 + mWidth);
+            mMass[i] = (left + 4 * h(t0 + 0.5 * mWidth) + right) / 6; // Simpson: do not miss a narrow lobe
+            running += mMass[i];
+            mCdf[i] = running;
+            left = right;
+        }
+        if (!(running > 0) || !std::isfinite(running)) return;
+        for (int i = 0; i < kBins; ++i) {
+            mMass[i] /= running;
+            mCdf[i] /= running;
+        }
+        mCdf[kBins - 1] = 1;
+        mValid = true;
+    }
+    bool valid() const { return mValid; }
+    double sample(double u) const {
+        const int i = std::min(int(std::upper_bound(mCdf.begin(), mCdf.end(), u) - mCdf.begin()), kBins - 1);
+        const double lo = i == 0 ? 0.0 : mCdf[std::size_t(i - 1)];
+        const double f = std::clamp((u - lo) / mMass[std::size_t(i)], 0.0, 1 - 1e-12);
+        return mEq.delta + mEq.dd * std::tan(mEq.thetaA + (i + f) * mWidth);
+    }
+    double pdf(double t) const {
+        if (!mValid) return 0;
+        const double theta = std::atan2(t - mEq.delta, mEq.dd);
+        if (!(theta >= mEq.thetaA && theta <= mEq.thetaB)) return 0;
+        const int i = std::clamp(int((theta - mEq.thetaA) / mWidth), 0, kBins - 1);
+        return mMass[std::size_t(i)] / mWidth * mEq.dd / (mEq.dd * mEq.dd + (t - mEq.delta) * (t - mEq.delta));
+    }
+
+private:
+    Equiangular mEq;
+    double mWidth = 0;
+    std::array<double, kBins> mMass{}, mCdf{};
+    bool mValid = false;
+};
 
 /// What every sample of every pixel shares.
 struct ReferenceScene {
@@ -198,17 +295,75 @@ struct ReferenceScene {
     const Emitters& emitters;
     Vec3 origin;
     double sigmaT, sigmaS, g;
+    unsigned strategies;
 };
 
-/// One pixel's primary ray: direction v, surface at tHit (∞ when none).
+bool has(unsigned strategies, detail::ReferenceStrategy s) { return (strategies & unsigned(s)) != 0; }
+
+/// One pixel's primary ray: direction v, surface at tHit (∞ when none), and
+/// per light the distance samplers toward its bounding sphere's centre.
 struct PixelRay {
     Vec3 v;
     double tHit;
+    std::vector<Equiangular> toCentre;  // strategy B
+    std::vector<PhaseDistance> byPhase; // strategies C and D (empty when neither is on)
+
+    PixelRay(const ReferenceScene& r, const Vec3& v_, double tHit_) : v(v_), tHit(tHit_) {
+        const bool phase = has(r.strategies, detail::kStrategyPhase) || has(r.strategies, detail::kStrategyPhaseCone);
+        for (const LightBound& l : r.emitters.lights) {
+            toCentre.emplace_back(r.origin, v, l.centre, tHit);
+            if (phase) byPhase.emplace_back(toCentre.back(), l.radius, r.sigmaT, r.g);
+        }
+    }
 };
 
-// Airlight, strategy A: y by area, t equiangular toward y; MIS with B.
-Vec3 airlightByArea(const ReferenceScene& r, const PixelRay& ray, const EmitterTriangle& e, const Vec3& y,
-                    double pdfY, double u3) {
+/// A point x = o + t·v and a direction w from it that reaches the emitting
+/// side of triangle `e` (light `e.light`) at distance `dist`, cosine cosE.
+struct Path {
+    double t;
+    Vec3 x, w;
+    const EmitterTriangle* e;
+    std::size_t triangle;
+    double dist, cosE;
+};
+
+// The sum of the densities (solid angle at x × density of t) with which every
+// enabled strategy produces `p` as a contribution of its light:
+//   pA = eq_y(t) · P_tri/area · d²/cosE             (y = x + d·w)
+//   pB = P_l · eq_c(l)(t) · cone_l(x, w)
+//   pC = Σ_l' P_l' · q_l'(t) · HG(g, v·w)            (C keeps a hit on any light)
+//   pD = P_l · q_l(t) · cone_l(x, w)
+double densitySum(const ReferenceScene& r, const PixelRay& ray, const Path& p, const Equiangular* toY) {
+    const LightBound& lb = r.emitters.lights[p.e->light];
+    double sum = 0;
+    if (has(r.strategies, detail::kStrategyArea)) {
+        const double eqY = toY ? toY->pdf(p.t) : Equiangular(r.origin, ray.v, p.x + p.w * p.dist, ray.tHit).pdf(p.t);
+        sum += eqY * r.emitters.probability[p.triangle] / p.e->area * p.dist * p.dist / p.cosE;
+    }
+    if (has(r.strategies, detail::kStrategyCone))
+        sum += lb.probability * ray.toCentre[p.e->light].pdf(p.t) * coneDensity(lb, p.x, p.w);
+    if (has(r.strategies, detail::kStrategyPhase)) {
+        double q = 0;
+        for (std::size_t l = 0; l < r.emitters.lights.size(); ++l)
+            q += r.emitters.lights[l].probability * ray.byPhase[l].pdf(p.t);
+        sum += q * henyeyGreenstein(r.g, dot(p.w, ray.v));
+    }
+    if (has(r.strategies, detail::kStrategyPhaseCone))
+        sum += lb.probability * ray.byPhase[p.e->light].pdf(p.t) * coneDensity(lb, p.x, p.w);
+    return sum;
+}
+
+// The balance-heuristic contribution of a path sampled by any strategy.
+Vec3 contribution(const ReferenceScene& r, const PixelRay& ray, const Path& p, const Equiangular* toY = nullptr) {
+    const double density = densitySum(r, ray, p, toY);
+    if (!(density > 0)) return {};
+    return p.e->emission *
+           (r.sigmaS * henyeyGreenstein(r.g, dot(p.w, ray.v)) * std::exp(-r.sigmaT * (p.t + p.dist)) / density);
+}
+
+// Airlight, strategy A: y by area, t equiangular toward y, a shadow ray.
+Vec3 airlightByArea(const ReferenceScene& r, const PixelRay& ray, std::size_t ti, const Vec3& y, double u3) {
+    const EmitterTriangle& e = r.emitters.triangles[ti];
     const Equiangular eq(r.origin, ray.v, y, ray.tHit);
     if (!eq.valid()) return {};
     const double t = eq.sample(u3);
@@ -220,11 +375,7 @@ Vec3 airlightByArea(const ReferenceScene& r, const PixelRay& ray, const EmitterT
     double cosE = -dot(e.normal, w);
     if (e.doubleSided) cosE = std::abs(cosE);
     if (!(cosE > 0) || r.geometry.tracer().occluded(detail::makeRay(x, w, 0.f, float(dist * (1 - 1e-4))))) return {};
-    const LightBound& lb = r.emitters.lights[e.light];
-    const double pA = eq.pdf(t) * pdfY * dist * dist / cosE;
-    const double pB = lb.probability * Equiangular(r.origin, ray.v, lb.centre, ray.tHit).pdf(t) * coneDensity(lb, x, w);
-    const double f = r.sigmaS * henyeyGreenstein(r.g, dot(w, ray.v)) * std::exp(-r.sigmaT * (t + dist)) / (pA + pB);
-    return e.emission * f;
+    return contribution(r, ray, Path{t, x, w, &e, ti, dist, cosE}, &eq);
 }
 
 // A direction in the cone the bounding sphere of `lb` subtends from x (any
@@ -245,31 +396,51 @@ Vec3 coneDirection(const LightBound& lb, const Vec3& x, double u1, double u2) {
     return normalize(axis * z + b1 * (sr * std::cos(phi)) + b2 * (sr * std::sin(phi)));
 }
 
-// Airlight, strategy B: a light by power, t equiangular toward its bounding
-// sphere, a direction in the cone it subtends; MIS with A.
-Vec3 airlightByCone(const ReferenceScene& r, const PixelRay& ray, const double u[kDimensions]) {
-    const LightBound& lb = r.emitters.lights[r.emitters.pickLight(u[0])];
-    const Equiangular eq(r.origin, ray.v, lb.centre, ray.tHit);
-    if (!eq.valid()) return {};
-    const double t = eq.sample(u[3]);
+// Traces x → w to its first hit; the contribution when that is an emitting
+// side of an emitter (of light `onlyLight` unless it is −1).
+Vec3 airlightAlong(const ReferenceScene& r, const PixelRay& ray, double t, const Vec3& w, std::int64_t onlyLight) {
+    if (!std::isfinite(t)) return {};
     const Vec3 x = r.origin + ray.v * t;
-    const Vec3 w = coneDirection(lb, x, u[1], u[2]);
-    const scene::Hit lh =
-        std::isfinite(t) ? r.geometry.tracer().intersect(detail::makeRay(x, w, 0.f, detail::kInfinity)) : scene::Hit{};
-    if (!lh.hit() || lh.geometryId != lb.object) return {};
+    const scene::Hit lh = r.geometry.tracer().intersect(detail::makeRay(x, w, 0.f, detail::kInfinity));
+    if (!lh.hit()) return {};
     const std::int32_t ei = r.emitters.triangleIndex[lh.geometryId][lh.primitiveId];
     if (ei < 0) return {};
     const EmitterTriangle& eh = r.emitters.triangles[std::size_t(ei)];
-    const double dist = double(lh.t);
+    if (onlyLight >= 0 && eh.light != std::uint32_t(onlyLight)) return {};
     double cosE = -dot(eh.normal, w);
     if (eh.doubleSided) cosE = std::abs(cosE);
     if (!(cosE > 0 && (lh.frontFacing || eh.doubleSided))) return {};
-    const Vec3 yh = x + w * dist;
-    const double pA = Equiangular(r.origin, ray.v, yh, ray.tHit).pdf(t) * r.emitters.probability[std::size_t(ei)] /
-                      eh.area * dist * dist / cosE;
-    const double pB = lb.probability * eq.pdf(t) * coneDensity(lb, x, w);
-    const double f = r.sigmaS * henyeyGreenstein(r.g, dot(w, ray.v)) * std::exp(-r.sigmaT * (t + dist)) / (pA + pB);
-    return eh.emission * f;
+    return contribution(r, ray, Path{t, x, w, &eh, std::size_t(ei), double(lh.t), cosE});
+}
+
+// Airlight, strategy B: a light by power, t equiangular toward its bounding
+// sphere, a direction in the cone it subtends.
+Vec3 airlightByCone(const ReferenceScene& r, const PixelRay& ray, const double* u) {
+    const std::size_t l = r.emitters.pickLight(u[0]);
+    const Equiangular& eq = ray.toCentre[l];
+    if (!eq.valid()) return {};
+    const double t = eq.sample(u[3]);
+    const Vec3 x = r.origin + ray.v * t;
+    return airlightAlong(r, ray, t, coneDirection(r.emitters.lights[l], x, u[1], u[2]), std::int64_t(l));
+}
+
+// Airlight, strategy C: a light by power, t by its phase distance, w by the
+// Henyey–Greenstein lobe around v; a hit on any light counts.
+Vec3 airlightByPhase(const ReferenceScene& r, const PixelRay& ray, const double* u) {
+    const PhaseDistance& q = ray.byPhase[r.emitters.pickLight(u[0])];
+    if (!q.valid()) return {};
+    return airlightAlong(r, ray, q.sample(u[1]), aroundAxis(ray.v, sampleHenyeyGreenstein(r.g, u[2]), u[3]), -1);
+}
+
+// Airlight, strategy D: a light by power, t by its phase distance, w in the
+// cone of its bounding sphere.
+Vec3 airlightByPhaseCone(const ReferenceScene& r, const PixelRay& ray, const double* u) {
+    const std::size_t l = r.emitters.pickLight(u[0]);
+    const PhaseDistance& q = ray.byPhase[l];
+    if (!q.valid()) return {};
+    const double t = q.sample(u[1]);
+    const Vec3 x = r.origin + ray.v * t;
+    return airlightAlong(r, ray, t, coneDirection(r.emitters.lights[l], x, u[2], u[3]), std::int64_t(l));
 }
 
 // Surface: direct light from y at the surface point xs (unscaled by albedo).
@@ -309,26 +480,31 @@ PixelValue shadePixel(const ReferenceScene& r, const PinholeCamera& camera, int 
         hit.frontFacing = h.frontFacing;
     }
     const bool surfaceHit = hit.object != scene::Hit::kInvalidId;
-    const PixelRay ray{v, double(hit.t)};
     Vec3 xs, normal, albedo, sDirect;
     double eps = 0;
     if (surfaceHit) {
-        xs = r.origin + v * ray.tHit;
+        xs = r.origin + v * double(hit.t);
         normal = detail::shadingNormal(r.geometry, hit, v);
         const scene::Material& m = r.geometry.material(hit.object, hit.triangle);
         albedo = m.baseColor;
         eps = 1e-4 * (1 + std::max({std::abs(xs.x), std::abs(xs.y), std::abs(xs.z)}));
         if (detail::seesEmittingSide(m, hit.frontFacing)) sDirect = m.emission;
     }
+    // A and B alone keep their original 4-D lattice: the estimator as it was before C and D.
+    const bool onlyAB = (r.strategies & ~unsigned(detail::kStrategyArea | detail::kStrategyCone)) == 0;
+    const int dimensions = onlyAB ? kDimensionsAB : kDimensions;
+    const double* alpha = onlyAB ? kAlphaAB : kAlpha;
     double shift[kDimensions];
-    for (int k = 0; k < kDimensions; ++k) shift[k] = toUnit(mix64(seedHash ^ mix64(pixel * kDimensions + std::uint64_t(k))));
+    for (int k = 0; k < dimensions; ++k)
+        shift[k] = toUnit(mix64(seedHash ^ mix64(pixel * std::uint64_t(dimensions) + std::uint64_t(k))));
 
     Vec3 air, surf;
-    if (!r.emitters.empty())
+    if (!r.emitters.empty()) {
+        const PixelRay ray(r, v, double(hit.t));
         for (int s = 0; s < spp; ++s) {
             double u[kDimensions];
-            for (int k = 0; k < kDimensions; ++k) {
-                const double x = shift[k] + double(s + 1) * kAlpha[k];
+            for (int k = 0; k < dimensions; ++k) {
+                const double x = shift[k] + double(s + 1) * alpha[k];
                 u[k] = x - std::floor(x);
             }
             double rest;
@@ -337,16 +513,19 @@ PixelValue shadePixel(const ReferenceScene& r, const PinholeCamera& camera, int 
             const double su = std::sqrt(u[1]);
             const Vec3 y = e.p0 + e.e1 * (su * (1 - u[2])) + e.e2 * (su * u[2]);
             const double pdfY = r.emitters.probability[ti] / e.area;
-            air += airlightByArea(r, ray, e, y, pdfY, u[3]);
-            air += airlightByCone(r, ray, u);
+            if (has(r.strategies, detail::kStrategyArea)) air += airlightByArea(r, ray, ti, y, u[3]);
+            if (has(r.strategies, detail::kStrategyCone)) air += airlightByCone(r, ray, u);
+            if (has(r.strategies, detail::kStrategyPhase)) air += airlightByPhase(r, ray, u + 4);
+            if (has(r.strategies, detail::kStrategyPhaseCone)) air += airlightByPhaseCone(r, ray, u + 8);
             if (surfaceHit) surf += surfaceFromPoint(r, xs, normal, eps, e, y, pdfY);
         }
+    }
     const double invSpp = 1.0 / spp;
     PixelValue out;
     out.airlight = air * invSpp;
     if (surfaceHit) {
         out.surface = Vec3(surf.x * albedo.x, surf.y * albedo.y, surf.z * albedo.z) * invSpp + sDirect;
-        out.surface *= std::exp(-r.sigmaT * ray.tHit);
+        out.surface *= std::exp(-r.sigmaT * double(hit.t));
     }
     out.depth = hit.t;
     return out;
@@ -354,22 +533,28 @@ PixelValue shadePixel(const ReferenceScene& r, const PinholeCamera& camera, int 
 
 } // namespace
 
-Image renderReference(const scene::Scene& scene, const RenderSettings& settings, const RenderCallbacks& callbacks) {
-    detail::checkSettings(settings);
+namespace detail {
+
+Image renderReference(const scene::Scene& scene, const RenderSettings& settings, unsigned strategies,
+                      const RenderCallbacks& callbacks) {
+    checkSettings(settings);
+    if ((strategies & ~unsigned(kStrategyAll)) != 0 || (strategies & (kStrategyArea | kStrategyCone)) == 0)
+        throw Error("render: reference strategies " + std::to_string(strategies) +
+                    " are not a set of A, B, C, D containing A or B");
     const Medium medium = resolveMedium(scene, settings);
     const PinholeCamera camera(selectCamera(scene, settings.camera), settings.width, settings.height);
     const int width = settings.width, height = settings.height;
-    const detail::SceneGeometry geometry(scene);
+    const SceneGeometry geometry(scene);
     const Emitters emitters = collectEmitters(geometry);
-    const ReferenceScene r{geometry, emitters, camera.origin(), medium.sigmaT, medium.sigmaS, medium.g};
+    const ReferenceScene r{geometry, emitters, camera.origin(), medium.sigmaT, medium.sigmaS, medium.g, strategies};
     const std::uint64_t seedHash = mix64(settings.seed ^ 0x68617a652d726566ull); // "haze-ref"
 
-    Image image = detail::makeImage(width, height);
+    Image image = makeImage(width, height);
     float* airlight = image.find("airlight")->pixels.data();
     float* surface = image.find("surface")->pixels.data();
     float* combined = image.find("combined")->pixels.data();
     float* depth = image.find("depth")->pixels.data();
-    parallelFor(std::size_t(height), detail::stageOptions(settings.threads, 1, callbacks, "reference"),
+    parallelFor(std::size_t(height), stageOptions(settings.threads, 1, callbacks, "reference"),
                 [&](std::size_t begin, std::size_t end, int) {
         for (std::size_t py = begin; py < end; ++py)
             for (int px = 0; px < width; ++px) {
@@ -384,6 +569,12 @@ Image renderReference(const scene::Scene& scene, const RenderSettings& settings,
             }
     });
     return image;
+}
+
+} // namespace detail
+
+Image renderReference(const scene::Scene& scene, const RenderSettings& settings, const RenderCallbacks& callbacks) {
+    return detail::renderReference(scene, settings, detail::kStrategyDefault, callbacks);
 }
 
 } // namespace haze::view
