@@ -4,16 +4,20 @@
 // (issue 16). Per estimator: two seeds at a stated spp, the seconds of each
 // render, the two-seed relative noise 0.5·relRMSE(seed 1, seed 2) of the
 // airlight layer (the noise of one render is RMSE/√2; of their mean, RMSE/2),
-// and the variance-at-equal-time ratio (noise_old²·time_old)/(noise_new²·time_new).
+// and the variance-at-equal-time ratio (noise_old²·time_old)/(noise_new²·time_new),
+// times in CPU seconds of the process (one thread by default), so that the
+// load of a shared machine does not enter the ratio.
 //
 //   haze-reference-mis [--spp N] [--width W] [--height H] [--g G] [--threads T]
+// Defaults: 256 spp, 128×96 pixels (enough pixels on the light's halo that
+// a few of them do not decide the two-seed noise), g = 0.9, one thread.
 
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <string>
+#include <time.h>
 #include <vector>
 
 #include "haze/format/error.h"
@@ -91,8 +95,11 @@ scene::Scene misScene(double g) {
     return s;
 }
 
-double seconds() {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+// CPU seconds of this process: on a shared machine the work, not the wait.
+double cpuSeconds() {
+    timespec ts{};
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
 }
 
 struct Run {
@@ -104,9 +111,9 @@ Run measure(const scene::Scene& s, view::RenderSettings settings, unsigned strat
     std::vector<view::Image> images;
     for (std::uint64_t seed : {1, 2}) {
         settings.seed = seed;
-        const double t0 = seconds();
+        const double t0 = cpuSeconds();
         images.push_back(view::detail::renderReference(s, settings, strategies));
-        out.seconds += (seconds() - t0) / 2;
+        out.seconds += (cpuSeconds() - t0) / 2;
     }
     view::CompareOptions options;
     options.layers = {"airlight"};
@@ -119,7 +126,7 @@ Run measure(const scene::Scene& s, view::RenderSettings settings, unsigned strat
 } // namespace
 
 int main(int argc, char** argv) {
-    int spp = 256, width = 64, height = 48, threads = 0;
+    int spp = 256, width = 128, height = 96, threads = 1;
     double g = 0.9;
     for (int i = 1; i < argc; ++i) {
         const bool more = i + 1 < argc;
@@ -143,14 +150,14 @@ int main(int argc, char** argv) {
         settings.threads = threads;
         std::printf("reference airlight, %dx%d pixels, g = %g, 0.2 m light (L_e = 40), two boxes, two seeds each\n",
                     width, height, g);
-        std::printf("| strategies | spp | seconds/render | airlight RMS | two-seed relative noise |\n|---|---|---|---|---|\n");
+        std::printf("| strategies | spp | CPU seconds/render | airlight RMS | two-seed relative noise |\n|---|---|---|---|---|\n");
         const struct {
             const char* name;
             unsigned set;
         } sets[] = {{"A+B (before)", view::detail::kStrategyArea | view::detail::kStrategyCone},
                     {"A+B+C", view::detail::kStrategyArea | view::detail::kStrategyCone | view::detail::kStrategyPhase},
-                    {"A+B+D", view::detail::kStrategyArea | view::detail::kStrategyCone | view::detail::kStrategyPhaseCone},
-                    {"A+B+C+D (default)", view::detail::kStrategyAll}};
+                    {"A+B+C+D", view::detail::kStrategyAll},
+                    {"A+C+D (default)", view::detail::kStrategyDefault}};
         std::vector<Run> runs;
         for (const auto& set : sets) {
             runs.push_back(measure(s, settings, set.set));

@@ -246,8 +246,8 @@ TEST(RenderReference, ConvergesWithSamples) {
 }
 
 // Strong forward (g = 0.9) and backward (g = −0.5) scattering from a small
-// spherical emitter (r = 0.2 m) seen from 4 m, for the default strategies and
-// for A + B + C and A + B + D alone (each set is unbiased by itself), against
+// spherical emitter (r = 0.2 m) seen from 4 m, for the default strategies
+// (A + C + D) and for A + B + C and A + B + C + D (each set is unbiased by itself), against
 // quadrature at two resolutions (their difference bounds the quadrature's
 // error, asserted below 1e-3). Tolerance: 4 standard errors from 8 seeds ×
 // 512 spp plus the faceting of the UV sphere (2e-3, as above).
@@ -266,9 +266,9 @@ TEST(RenderReference, MatchesQuadratureAtStrongForwardAndBackwardScattering) {
     const struct {
         const char* name;
         unsigned set;
-    } sets[] = {{"A+B+C+D", detail::kStrategyDefault},
+    } sets[] = {{"A+C+D (default)", detail::kStrategyDefault},
                 {"A+B+C", detail::kStrategyArea | detail::kStrategyCone | detail::kStrategyPhase},
-                {"A+B+D", detail::kStrategyArea | detail::kStrategyCone | detail::kStrategyPhaseCone}};
+                {"A+B+C+D", detail::kStrategyAll}};
     for (const double g : {0.9, -0.5}) {
         const scene::Scene s = emitterScene(emission, cam, sigmaT, sigmaS, g, radius);
         std::vector<double> quad;
@@ -295,7 +295,7 @@ TEST(RenderReference, MatchesQuadratureAtStrongForwardAndBackwardScattering) {
 }
 
 // With an occluder (a ball between the lamp and the rays, g = 0.9): the
-// default strategies agree with the two-strategy estimator A + B within 4
+// default strategies (A + C + D) agree with the two-strategy estimator A + B within 4
 // combined standard errors (8 seeds × 512 spp each), in the shadow, at its
 // edge and outside it.
 TEST(RenderReference, AllStrategiesAgreeWithTwoStrategiesBehindAnOccluder) {
@@ -313,11 +313,11 @@ TEST(RenderReference, AllStrategiesAgreeWithTwoStrategiesBehindAnOccluder) {
         estimatePixels(s, settings, 8, pixels, "airlight", detail::kStrategyArea | detail::kStrategyCone);
     for (std::size_t p = 0; p < pixels.size(); ++p) {
         const double se = std::sqrt(all[p].standardError * all[p].standardError + two[p].standardError * two[p].standardError);
-        std::printf("occluded, pixel (%d,%d): A+B+C+D %.6g ± %.2g, A+B %.6g ± %.2g (%.2f combined SE)\n", pixels[p].first,
+        std::printf("occluded, pixel (%d,%d): A+C+D %.6g ± %.2g, A+B %.6g ± %.2g (%.2f combined SE)\n", pixels[p].first,
                     pixels[p].second, all[p].mean, all[p].standardError, two[p].mean, two[p].standardError,
                     (all[p].mean - two[p].mean) / se);
         EXPECT_LT(std::abs(all[p].mean - two[p].mean), 4 * se)
-            << "A+B+C+D " << all[p].mean << " ± " << all[p].standardError << ", A+B " << two[p].mean << " ± "
+            << "A+C+D " << all[p].mean << " ± " << all[p].standardError << ", A+B " << two[p].mean << " ± "
             << two[p].standardError;
     }
 }

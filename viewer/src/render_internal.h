@@ -83,7 +83,7 @@ enum ReferenceStrategy : unsigned {
     kStrategyPhase = 4,     ///< (C) t by the phase distance, direction by the Henyey–Greenstein lobe
     kStrategyPhaseCone = 8, ///< (D) t by the phase distance, direction in the light's cone
     kStrategyAll = 15,
-    kStrategyDefault = kStrategyAll,
+    kStrategyDefault = kStrategyArea | kStrategyPhase | kStrategyPhaseCone, ///< D subsumes B (equal at g = 0)
 };
 
 /// The reference method with a chosen set of airlight strategies (each set is

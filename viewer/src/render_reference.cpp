@@ -204,6 +204,13 @@ double henyeyGreenstein(double g, double mu) {
     return (1 - g * g) / (4 * kPi * denom * std::sqrt(denom));
 }
 
+// P(ω·axis ≤ μ) under HG(g): (1 − g)(1 + μ) / (s(1 + g + s)), s = √(1 + g² − 2gμ)
+// (the usual form without its 1/g).
+double henyeyGreensteinCdf(double g, double mu) {
+    const double s = std::sqrt(1 + g * g - 2 * g * mu);
+    return std::clamp((1 - g) * (1 + mu) / (s * (1 + g + s)), 0.0, 1.0);
+}
+
 // μ = ω·axis distributed as HG(g, μ): the exact inverse CDF, written as
 // μ = (2(1 + g²)·u·(1 − g + g·u) − (1 − g)²) / (1 − g + 2g·u)², which has no
 // 1/g (so no cancellation as g → 0, where it is 2u − 1) and stays accurate
@@ -231,24 +238,32 @@ Vec3 aroundAxis(const Vec3& axis, double mu, double u) {
 // would stay unbiased (B covers every t); this one only has to be close.
 class PhaseDistance {
 public:
-    static constexpr int kBins = 128;
+    static constexpr int kBins = 64;
 
     PhaseDistance(const Equiangular& eq, double radius, double sigmaT, double g) : mEq(eq) {
         if (!eq.valid()) return;
         mWidth = (eq.thetaB - eq.thetaA) / kBins;
         const auto h = [&](double theta) {
-            const double c = std::cos(theta);
+            const double c = std::cos(theta), sn = std::sin(theta);
             if (!(c > 0)) return 0.0;
-            const double r = eq.dd / c, t = eq.delta + eq.dd * std::tan(theta);
+            const double r = eq.dd / c, t = eq.delta + r * sn;
             const double transmittance = sigmaT > 0 ? (std::isfinite(t) ? std::exp(-sigmaT * (t + r)) : 0.0) : 1.0;
-            const double phiCentre = theta + 0.5 * kPi; // the angle between v and x → centre
-            double solidAngle = 4 * kPi, phiMin = 0;
+            // The angle φ between the lobe's peak (v, or −v for g < 0) and
+            // x → centre has cos φ = ∓sin θ, sin φ = cos θ.
+            const double cosPhi = g >= 0 ? -sn : sn;
+            double solidAngle = 4 * kPi, cosPhiMin = 1, capMass = 1;
             if (r > radius) {
-                const double x = radius * radius / (r * r);
-                solidAngle = 2 * kPi * x / (1 + std::sqrt(1 - x));
-                phiMin = std::max(0.0, phiCentre - std::asin(radius / r));
+                const double x = radius * radius / (r * r), cosAlpha = std::sqrt(1 - x);
+                solidAngle = 2 * kPi * x / (1 + cosAlpha);
+                // cos(max(0, φ − α)): the cone's direction nearest the peak.
+                if (cosPhi < cosAlpha) cosPhiMin = cosPhi * cosAlpha + c * (radius / r);
+                capMass = 1 - henyeyGreensteinCdf(std::abs(g), cosAlpha);
             }
-            return henyeyGreenstein(g, std::cos(phiMin)) * solidAngle * r * r / eq.dd * transmittance;
+            // ∫ of the lobe over the cone: at most (its largest value × the
+            // solid angle) and at most the lobe's mass in a cone of the same
+            // size about its peak (what a light close to x receives).
+            const double lobe = std::min(henyeyGreenstein(std::abs(g), cosPhiMin) * solidAngle, capMass);
+            return lobe * r * r / eq.dd * transmittance;
         };
         double running = 0, left = h(eq.thetaA);
         for (int i = 0; i < kBins; ++i) {
