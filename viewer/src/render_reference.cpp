@@ -19,7 +19,8 @@
 // plus the visible emitter's own radiance e^(−σt·t_hit)·L_e (deterministic).
 //
 // Sample numbers come from a rank-1 lattice (Kronecker sequence of the
-// generalised golden ratio, Roberts 2018) in 4-D, Cranley–Patterson shifted
+// generalised golden ratio, Roberts 2018) in 4-D, one per strategy group
+// (see kAlpha), Cranley–Patterson shifted
 // per pixel by a hash of (seed, pixel index): deterministic per seed,
 // independent of the thread count, stratified in every dimension, and
 // unbiased (the random shift) so that different seeds give independent
@@ -185,19 +186,18 @@ std::uint64_t mix64(std::uint64_t z) {
 }
 double toUnit(std::uint64_t bits) { return double(bits >> 11) * (1.0 / 9007199254740992.0); }
 
-// Sample dimensions: (A, B) 0–3, (C) 4–7, (D) 8–11.
+// Sample numbers: strategies A and B share the 4 numbers u0..u3 of a rank-1
+// lattice, C has u4..u7 and D u8..u11. Each group of four is the same 4-D
+// Kronecker lattice α_k = φ_4^−(k+1), φ_4 = 1.1673039782614187 the real root
+// of x^5 = x + 1 (Roberts' R_d, 2018), with its own Cranley–Patterson shift.
+// Not R_12 over all twelve: φ_12 = 1.0570505752212284 puts α_0 = 0.946 and
+// α_1 = 0.895 ≈ α_0², so 2α_0 − α_1 ≈ 1 and the (u1, u2) pairs of a few
+// hundred samples lie on a few stripes (the error at 1024 spp fell only
+// 2.6× from 64 spp instead of 4×); each 4-D group keeps R_4's projections.
+constexpr int kLatticeDimensions = 4;
 constexpr int kDimensions = 12;
-// α_k = φ_12^−(k+1) with φ_12 = 1.0570505752212284, the real root of
-// x^13 = x + 1 (Roberts' R_d, 2018).
-const double kAlpha[kDimensions] = {0.9460285282856136, 0.894969976330244,  0.8466671295675112,
-                                    0.8009712585325576, 0.7577416609086312, 0.7168452282900888,
-                                    0.6781560363278375, 0.6415549569952292, 0.6069292917805368,
-                                    0.574172424676571,  0.5431834938989588, 0.5138670813222696};
-// The two-strategy estimator (A, B) keeps its own 4-D lattice, α_k = φ_4^−(k+1)
-// with φ_4 the real root of x^5 = x + 1, so that it renders as it always did.
-constexpr int kDimensionsAB = 4;
-const double kAlphaAB[kDimensionsAB] = {0.8566748838545029, 0.733891856627126, 0.6287067210378086,
-                                        0.53859725722361};
+const double kAlpha[kLatticeDimensions] = {0.8566748838545029, 0.733891856627126, 0.6287067210378086,
+                                           0.53859725722361};
 
 double henyeyGreenstein(double g, double mu) {
     const double denom = 1 + g * g - 2 * g * mu;
@@ -505,10 +505,9 @@ PixelValue shadePixel(const ReferenceScene& r, const PinholeCamera& camera, int 
         eps = 1e-4 * (1 + std::max({std::abs(xs.x), std::abs(xs.y), std::abs(xs.z)}));
         if (detail::seesEmittingSide(m, hit.frontFacing)) sDirect = m.emission;
     }
-    // A and B alone keep their original 4-D lattice: the estimator as it was before C and D.
+    // A and B alone draw u0..u3 with the shifts they always had.
     const bool onlyAB = (r.strategies & ~unsigned(detail::kStrategyArea | detail::kStrategyCone)) == 0;
-    const int dimensions = onlyAB ? kDimensionsAB : kDimensions;
-    const double* alpha = onlyAB ? kAlphaAB : kAlpha;
+    const int dimensions = onlyAB ? kLatticeDimensions : kDimensions;
     double shift[kDimensions];
     for (int k = 0; k < dimensions; ++k)
         shift[k] = toUnit(mix64(seedHash ^ mix64(pixel * std::uint64_t(dimensions) + std::uint64_t(k))));
@@ -519,7 +518,7 @@ PixelValue shadePixel(const ReferenceScene& r, const PinholeCamera& camera, int 
         for (int s = 0; s < spp; ++s) {
             double u[kDimensions];
             for (int k = 0; k < dimensions; ++k) {
-                const double x = shift[k] + double(s + 1) * alpha[k];
+                const double x = shift[k] + double(s + 1) * kAlpha[k % kLatticeDimensions];
                 u[k] = x - std::floor(x);
             }
             double rest;
