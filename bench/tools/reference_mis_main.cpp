@@ -117,7 +117,8 @@ Run measure(const scene::Scene& s, view::RenderSettings settings, unsigned strat
     }
     view::CompareOptions options;
     options.layers = {"airlight"};
-    const view::LayerMetrics* m = view::compareImages(images[0], images[1], options, "seed 1", "seed 2").find("airlight");
+    const view::CompareResult compared = view::compareImages(images[0], images[1], options, "seed 1", "seed 2");
+    const view::LayerMetrics* m = compared.find("airlight");
     out.noise = 0.5 * m->relativeRmse;
     out.mean = m->referenceRms;
     return out;
@@ -136,7 +137,8 @@ int main(int argc, char** argv) {
         else if (!std::strcmp(argv[i], "--threads") && more) threads = std::atoi(argv[++i]);
         else if (!std::strcmp(argv[i], "--g") && more) g = std::atof(argv[++i]);
         else {
-            std::fprintf(stderr, "usage: haze-reference-mis [--spp N] [--width W] [--height H] [--g G] [--threads T]\n");
+            std::fprintf(stderr,
+                         "usage: haze-reference-mis [--spp N] [--width W] [--height H] [--g G] [--threads T]\n");
             return 2;
         }
     }
@@ -150,7 +152,8 @@ int main(int argc, char** argv) {
         settings.threads = threads;
         std::printf("reference airlight, %dx%d pixels, g = %g, 0.2 m light (L_e = 40), two boxes, two seeds each\n",
                     width, height, g);
-        std::printf("| strategies | spp | CPU seconds/render | airlight RMS | two-seed relative noise |\n|---|---|---|---|---|\n");
+        std::printf("| strategies | spp | CPU seconds/render | airlight RMS | two-seed relative noise |\n");
+        std::printf("|---|---|---|---|---|\n");
         const struct {
             const char* name;
             unsigned set;
@@ -168,7 +171,8 @@ int main(int argc, char** argv) {
         std::printf("\nvariance-at-equal-time ratio (noise_old^2 * time_old) / (noise_new^2 * time_new):\n");
         for (std::size_t k = 1; k < runs.size(); ++k)
             std::printf("  %s: %.2f\n", sets[k].name,
-                        runs[0].noise * runs[0].noise * runs[0].seconds / (runs[k].noise * runs[k].noise * runs[k].seconds));
+                        (runs[0].noise * runs[0].noise * runs[0].seconds) /
+                            (runs[k].noise * runs[k].noise * runs[k].seconds));
     } catch (const Error& e) {
         std::fprintf(stderr, "haze-reference-mis: %s\n", e.what());
         return 1;

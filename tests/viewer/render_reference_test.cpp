@@ -247,7 +247,8 @@ TEST(RenderReference, ConvergesWithSamples) {
 
 // Strong forward (g = 0.9) and backward (g = −0.5) scattering from a small
 // spherical emitter (r = 0.2 m) seen from 4 m, for the default strategies
-// (A + C + D) and for A + B + C and A + B + C + D (each set is unbiased by itself), against
+// (A + C + D) and for A + B + C and A + B + D (each set is unbiased by itself:
+// C's and D's densities next to B's), against
 // quadrature at two resolutions (their difference bounds the quadrature's
 // error, asserted below 1e-3). Tolerance: 4 standard errors from 8 seeds ×
 // 512 spp plus the faceting of the UV sphere (2e-3, as above).
@@ -268,16 +269,19 @@ TEST(RenderReference, MatchesQuadratureAtStrongForwardAndBackwardScattering) {
         unsigned set;
     } sets[] = {{"A+C+D (default)", detail::kStrategyDefault},
                 {"A+B+C", detail::kStrategyArea | detail::kStrategyCone | detail::kStrategyPhase},
-                {"A+B+C+D", detail::kStrategyAll}};
+                {"A+B+D", detail::kStrategyArea | detail::kStrategyCone | detail::kStrategyPhaseCone}};
     for (const double g : {0.9, -0.5}) {
         const scene::Scene s = emitterScene(emission, cam, sigmaT, sigmaS, g, radius);
         std::vector<double> quad;
         for (const auto& px : pixels) {
             const Vec3 v = camera.pixelDirection(px.first, px.second);
             const double tMax = sphereHit(camera.origin(), v, {0, 0, 0}, radius);
-            const double coarse = airlightQuadratureFine(camera.origin(), v, {0, 0, 0}, radius, sigmaT, sigmaS, g, tMax, 32);
-            const double fine = airlightQuadratureFine(camera.origin(), v, {0, 0, 0}, radius, sigmaT, sigmaS, g, tMax, 64);
-            EXPECT_LT(std::abs(fine - coarse), 1e-3 * fine) << "quadrature at g = " << g << ": " << coarse << " vs " << fine;
+            const auto quadrature = [&](int n) {
+                return airlightQuadratureFine(camera.origin(), v, {0, 0, 0}, radius, sigmaT, sigmaS, g, tMax, n);
+            };
+            const double coarse = quadrature(32), fine = quadrature(64);
+            EXPECT_LT(std::abs(fine - coarse), 1e-3 * fine)
+                << "quadrature at g = " << g << ": " << coarse << " vs " << fine;
             quad.push_back(emission.x * fine);
         }
         for (const auto& set : sets) {
@@ -312,7 +316,7 @@ TEST(RenderReference, AllStrategiesAgreeWithTwoStrategiesBehindAnOccluder) {
     const std::vector<Estimate> two =
         estimatePixels(s, settings, 8, pixels, "airlight", detail::kStrategyArea | detail::kStrategyCone);
     for (std::size_t p = 0; p < pixels.size(); ++p) {
-        const double se = std::sqrt(all[p].standardError * all[p].standardError + two[p].standardError * two[p].standardError);
+        const double se = std::hypot(all[p].standardError, two[p].standardError);
         std::printf("occluded, pixel (%d,%d): A+C+D %.6g ± %.2g, A+B %.6g ± %.2g (%.2f combined SE)\n", pixels[p].first,
                     pixels[p].second, all[p].mean, all[p].standardError, two[p].mean, two[p].standardError,
                     (all[p].mean - two[p].mean) / se);

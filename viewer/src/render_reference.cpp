@@ -2,29 +2,50 @@
 // Embree, the integrand of docs/method.md §2 without any field.
 //
 // Per pixel (one primary ray through the pixel centre), spp samples, each:
-// - airlight, two strategies combined by the balance heuristic (Veach 1997):
+// - airlight f(t, ω) = σs·ρ(ω·v)·L_e·e^(−σt(t+d)) over the distance t along
+//   the view ray v and the direction ω at x = o + t·v (d: distance from x to
+//   the emitter along ω), by strategies combined with the balance heuristic
+//   (Veach 1997); the default set is A, C, D:
 //   (A) an emitter point y over all emitting triangles with probability
 //       ∝ area · luminance(L_e) (× 2 for doubleSided), i.e. a light by power
 //       and a point on it by area, then a distance t on [0, t_hit) by
 //       equiangular sampling toward y (Kulla & Fajardo 2012), and a shadow
 //       ray x → y through every object (the emitter too, tFar = d·(1 − 1e−4));
 //   (B) a light by the same power, t equiangular toward its bounding
-//       sphere's centre, and a direction uniform in the cone the sphere
-//       subtends at x, traced to its first hit (which must be an emitting
-//       side of that light). (A) alone has unbounded variance where x comes
-//       close to the emitter (rays that end on a light); (B) is bounded there.
-//   Both evaluate σs·ρ(ω·v)·L_e·e^(−σt(t+d)) (solid-angle measure at x);
+//       sphere's centre, and ω uniform in the cone the sphere subtends at x,
+//       traced to its first hit (which must be an emitting side of that
+//       light). (A) alone has unbounded variance where x comes close to the
+//       emitter (rays that end on a light); (B) is bounded there;
+//   (C) a light by power, t by its phase distance q_l (class PhaseDistance:
+//       ∝ the lobe's integral over the light's bounding cone × transmittance,
+//       tabulated in the equiangular angle), ω from the Henyey–Greenstein
+//       lobe about v (exact inverse CDF), traced to its first hit, which may
+//       be an emitting side of any light: the strategy for a lobe narrower
+//       than the light (x near a light in front of it);
+//   (D) a light by power, t by q_l, ω uniform in its cone as in (B): (B) with
+//       the phase lobe in the distance, which equiangular sampling ignores
+//       (at g = 0.9 the lobe spans 2600×); at g = 0 q_l is (B)'s equiangular
+//       density times transmittance, so (D) replaces (B) in the default set.
+//   Densities, all in the measure dt·dω (solid angle at x), for a path that
+//   reaches the emitting triangle e of light l at y = x + d·ω:
+//     pA = eq_y(t) · P_e/area_e · d²/cosθ_e,    pB = P_l · eq_l(t) · cone_l(x, ω),
+//     pC = Σ_l' P_l' · q_l'(t) · ρ(ω·v),        pD = P_l · q_l(t) · cone_l(x, ω),
+//   where (B) and (D) count a hit only on the light they picked (so their
+//   density for light l has one term) and (C) counts any (so its density
+//   sums over the light it picked for t). Every sample of every strategy
+//   adds f / (sum of the set's densities at its (t, ω)); each set that
+//   contains A or B covers every path, so each is unbiased.
 // - surface: the point y of (A) lights the primary hit (Lambertian
 //   baseColor/π, shadow ray, e^(−σt(t_hit + d)));
 // plus the visible emitter's own radiance e^(−σt·t_hit)·L_e (deterministic).
 //
 // Sample numbers come from a rank-1 lattice (Kronecker sequence of the
 // generalised golden ratio, Roberts 2018) in 4-D, one per strategy group
-// (see kAlpha), Cranley–Patterson shifted
-// per pixel by a hash of (seed, pixel index): deterministic per seed,
-// independent of the thread count, stratified in every dimension, and
-// unbiased (the random shift) so that different seeds give independent
-// estimates whose spread measures the error.
+// (see kAlpha), Cranley–Patterson shifted per pixel by a hash of (seed,
+// pixel index, dimension): deterministic per seed, independent of the
+// thread count, stratified in every dimension, and unbiased (the random
+// shift) so that different seeds give independent estimates whose spread
+// measures the error.
 
 #include <algorithm>
 #include <array>
