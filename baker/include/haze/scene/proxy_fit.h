@@ -31,4 +31,32 @@ namespace haze::scene {
 /// orders). An object without emitting triangles gets None too.
 LightProxy fitLightProxy(const Object& object, const std::vector<Material>& materials);
 
+/// Largest accepted occluder fit error, (volume of the pieces' union − the
+/// object's volume) / the object's volume (proxy.h). For a proxy that is the
+/// object dilated evenly, 5% of volume is 1.6% of its size and 3.3% of its
+/// silhouette's area: small beside the band-limited OOF it stands in for,
+/// where a larger proxy would cast visibly wrong umbras.
+constexpr double kMaxOccluderFitError = 0.05;
+
+/// The convex pieces that stand for a closed mesh as an occluder (SPEC §6.9),
+/// each containing its part of the mesh (conservative), in the mesh's object
+/// frame. Rules, first that fits:
+/// - one piece for the whole mesh: a sphere (about the volume centroid,
+///   radius to the farthest vertex) or an oriented box (aligned with a face
+///   of the convex hull, its other axes from the least-area rectangle of the
+///   hull projected on that face), whichever has the smaller error, if that
+///   error is ≤ kMaxOccluderFitError; else the convex hull when its error is
+///   within it, its own planes when it has ≤ kMaxHullPlanes, otherwise the
+///   best box cut greedily by the hull planes that remove the most volume;
+/// - a decomposition: each connected component (triangles sharing
+///   vertices) fitted as above; a component that fits no piece is cut by the
+///   plane of a face at a concave edge (the cut whose two sides' hulls are
+///   the smallest) and each side fitted again, until every piece fits; at
+///   most kMaxOccluderProxyPieces pieces.
+/// Otherwise Method::None with a one-line reason: not closed (an edge used
+/// unevenly by the two windings), no enclosed volume, more than 8 pieces,
+/// or a piece that fits nothing. Volumes are signed tetrahedron sums.
+/// Deterministic (no randomness, stable orders).
+OccluderProxy fitOccluderProxy(const Object& object);
+
 } // namespace haze::scene
