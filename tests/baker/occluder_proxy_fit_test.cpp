@@ -9,6 +9,14 @@
 #include <cmath>
 #include <map>
 
+#include <filesystem>
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+
+#include "bake_fixtures.h"
+#include "haze/bake/bake.h"
+#include "haze/format/field_io.h"
 #include "haze/scene/proxy_fit.h"
 #include "haze/scene/repair.h"
 
@@ -349,6 +357,60 @@ TEST(OccluderProxyFit, IsDeterministic) {
     const Object l = voxels({{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}});
     EXPECT_EQ(encodeOccluderProxy(fitOccluderProxy(l)), encodeOccluderProxy(fitOccluderProxy(l)));
 }
+
+// The bake writes the fitted proxy into every OOF (format 1.1) and names it
+// in the manifest; with proxies off, OOFs are 1.0 without one.
+void checkExampleBake(bool proxies) {
+    const Scene scene = loadScene(std::string(HAZE_SOURCE_DIR) + "/examples/table/scene.gltf");
+    bake::BakeParameters p;
+    p.nShells = 2;
+    p.nTheta = 4;
+    p.nPhi = 4;
+    p.raysPerSample = 64;
+    p.proxies = proxies;
+    const std::string dir = test::freshDirectory(std::string("occluder-proxy-bake-") + (proxies ? "on" : "off"));
+    const bake::BakeReport report = bake::bake(scene, p, dir);
+    std::ifstream in(report.manifestPath);
+    const nlohmann::json manifest = nlohmann::json::parse(in);
+    std::map<std::string, Object> repaired;
+    for (Object o : scene.objects) {
+        repairObject(o, "table");
+        repaired[o.name] = o;
+    }
+    int oofs = 0;
+    for (const bake::AssetRecord& a : report.jobs.at(0).assets) {
+        if (a.kind != FieldKind::ObjectOcclusion) continue;
+        ++oofs;
+        const FieldFileInfo info = readFieldInfo(a.path);
+        const std::optional<OccluderProxy>& stored = info.header.metadata.occluderProxy;
+        const std::string path = std::filesystem::path(a.path).filename().string();
+        nlohmann::json record;
+        for (const auto& r : manifest.at("jobs").at(0).at("assets"))
+            if (std::filesystem::path(r.at("path").get<std::string>()).filename() == path) record = r;
+        ASSERT_FALSE(record.is_null()) << path << " missing from the manifest";
+        EXPECT_EQ(info.versionMajor, 1) << path;
+        if (!proxies) {
+            EXPECT_EQ(info.versionMinor, 0) << path;
+            EXPECT_FALSE(stored) << path;
+            EXPECT_FALSE(record.contains("proxy")) << path;
+            continue;
+        }
+        EXPECT_EQ(info.versionMinor, 1) << path;
+        ASSERT_TRUE(stored) << path;
+        const OccluderProxy fitted = fitOccluderProxy(repaired.at(a.objectName));
+        EXPECT_EQ(encodeOccluderProxy(*stored), encodeOccluderProxy(fitted)) << path;
+        EXPECT_EQ(record.value("proxy", ""), describe(fitted)) << path;
+        EXPECT_EQ(a.proxyMissing, fitted.method == OccluderProxy::Method::None) << path;
+        if (a.objectName == "Table") {
+            EXPECT_EQ(stored->method, OccluderProxy::Method::Decomposition);
+            EXPECT_EQ(stored->boxes.size(), 5u);
+        }
+    }
+    EXPECT_EQ(oofs, 3); // floor, table and the light (an occluder of other lights)
+}
+
+TEST(OccluderProxyBake, ExampleOofsCarryTheirProxyInFormat11) { checkExampleBake(true); }
+TEST(OccluderProxyBake, WithoutProxiesOofsAreFormat10) { checkExampleBake(false); }
 
 } // namespace
 } // namespace haze::scene

@@ -117,7 +117,10 @@ void logBake(const AssetTask& t, const PlannedProjection& planned, const AssetBa
     if (!record.proxy.empty())
         context.log(record.proxyMissing ? LogLevel::Warning : LogLevel::Info,
                     t.path + ": proxy " + record.proxy +
-                        (record.proxyMissing ? " (renderers use the plain SH path for this object)" : ""));
+                        (!record.proxyMissing ? ""
+                         : t.recipe.kind == FieldKind::SourceRadiance
+                             ? " (renderers use the plain SH path for this light)"
+                             : " (its OOF alone stands for this occluder)"));
     if (record.projectionNoise <= p.noiseTarget) return;
     const bool monteCarlo = planned.plan.method == ProjectionPlan::Method::MonteCarlo;
     const std::string remedy = monteCarlo && p.raysPerSample > 0 ? "; raise --rays"
@@ -160,6 +163,8 @@ void bakeAsset(AssetTask& t, const AssetBakeContext& context) {
     onProgress(std::int64_t(samples));
     if (srf) makeMonochrome(field, target);
     if (srf && p.proxies) field.metadata.lightProxy = scene::fitLightProxy(object.repaired, o.job->scene->materials);
+    // Every OOF, a light's too: an emitter occludes the other lights.
+    if (!srf && p.proxies) field.metadata.occluderProxy = scene::fitOccluderProxy(object.repaired);
     // Monte Carlo: its ray count; the others: the rays they traced, per sample.
     const int rays = planned.plan.method == ProjectionPlan::Method::MonteCarlo
                          ? planned.plan.raysPerSample
@@ -185,6 +190,10 @@ void bakeAsset(AssetTask& t, const AssetBakeContext& context) {
     if (const std::optional<LightProxy>& proxy = field.metadata.lightProxy) {
         record.proxy = describe(*proxy);
         record.proxyMissing = proxy->shape == LightProxy::Shape::None;
+    }
+    if (const std::optional<OccluderProxy>& proxy = field.metadata.occluderProxy) {
+        record.proxy = describe(*proxy);
+        record.proxyMissing = proxy->method == OccluderProxy::Method::None;
     }
     logBake(t, planned, context);
 }

@@ -89,6 +89,8 @@ std::string AssetRecipe::cacheKey() const {
     // another seed have other bytes: a new key rebakes them.
     j["estimator"] = toString(p.estimator);
     j["seed"] = p.seed;
+    // OOFs baked with proxies on before occluder proxies were fitted carry none.
+    if (kind == FieldKind::ObjectOcclusion && p.proxies) j["occluder_proxy"] = true;
     return sha256Hex(j.dump());
 }
 

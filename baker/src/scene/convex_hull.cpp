@@ -1,14 +1,14 @@
 // The 3-D convex hull of a point set (convex_hull.h).
 #include "convex_hull.h"
 
-#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Exact_predicates_exact_constructions_kernel.h>
 #include <CGAL/Surface_mesh.h>
 #include <CGAL/convex_hull_3.h>
 
 namespace haze::scene::detail {
 
 ConvexHull3 convexHull3(const std::vector<Vec3>& points) {
-    using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+    using Kernel = CGAL::Exact_predicates_exact_constructions_kernel;
     using Point = Kernel::Point_3;
     ConvexHull3 hull;
     if (points.size() < 4) return hull;
@@ -24,7 +24,7 @@ ConvexHull3 convexHull3(const std::vector<Vec3>& points) {
     if (!solid) return hull;
     CGAL::Surface_mesh<Point> mesh;
     CGAL::convex_hull_3(input.begin(), input.end(), mesh);
-    auto toVec = [](const Point& p) { return Vec3(p.x(), p.y(), p.z()); };
+    auto toVec = [](const Point& p) { return Vec3(CGAL::to_double(p.x()), CGAL::to_double(p.y()), CGAL::to_double(p.z())); };
     for (auto v : mesh.vertices()) hull.vertices.push_back(toVec(mesh.point(v)));
     for (auto f : mesh.faces()) {
         std::array<Vec3, 3> t;
