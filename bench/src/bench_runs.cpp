@@ -476,14 +476,17 @@ Section paperRender(const RunConfig& config) {
     const view::FieldSet fields = loadFields(scene, config.outputDir + "/fields");
     const view::RenderSettings settings = paperSettings(config.threads);
 
-    // Fields method: frame time and its stages.
+    // Fields method: frame time and its stages, the default (light proxies)
+    // and the paper's plain SH product in the same run.
     const FrameTiming timing = fieldsFrameTiming(scene, fields, settings, config.quick ? 2 : 15);
     const double frame = timing.seconds;
+    view::RenderSettings plainSettings = settings;
+    plainSettings.inScatter = InScatterMethod::PlainSh;
+    const FrameTiming plainTiming = fieldsFrameTiming(scene, fields, plainSettings, config.quick ? 2 : 15);
 
     // Lattice points per second on one core: every plane of every lattice ray
-    // between the light's support bounds (no surface culling).
-    double pointsPerSecond = 0;
-    {
+    // between the light's support bounds (no surface culling), both methods.
+    auto latticePointsPerSecond = [&](InScatterMethod method) {
         const view::PinholeCamera camera(view::selectCamera(scene, ""), 512, 512);
         double zNear = 1e300, zFar = 0;
         for (const FieldEvaluator::Support& s : fields.evaluator().lightSupports()) {
@@ -494,6 +497,7 @@ Section paperRender(const RunConfig& config) {
         zFar = std::min(zFar, zNear + 10.0); // the example's surfaces end within 10 m
         FieldEvaluator::Scratch scratch(fields.evaluator());
         std::vector<Vec3> points(32), values(32);
+        std::vector<int> viewOf(32, 0);
         float rho[64];
         const double dz = (zFar - zNear) / 32;
         std::int64_t count = 0;
@@ -505,11 +509,16 @@ Section paperRender(const RunConfig& config) {
                     fields.evaluator().phaseCoefficients(d, 0.3, rho);
                     for (int p = 0; p < 32; ++p)
                         points[std::size_t(p)] = camera.origin() + d * ((zNear + (p + 0.5) * dz) / dot(d, camera.forward()));
-                    fields.evaluator().integrateMany(points.data(), 32, rho, 0, -1, scratch, values.data());
+                    // One view per ray, as the renderer batches a lattice row.
+                    const PointViews views{&d, rho, viewOf.data()};
+                    fields.evaluator().inScatteringMany(points.data(), 32, views, 1.0, 0.3, method, scratch,
+                                                        values.data());
                     count += 32;
                 }
-        pointsPerSecond = double(count) / (nowSeconds() - t0);
-    }
+        return double(count) / (nowSeconds() - t0);
+    };
+    const double pointsPerSecond = latticePointsPerSecond(InScatterMethod::Proxy);
+    const double plainPointsPerSecond = latticePointsPerSecond(InScatterMethod::PlainSh);
 
     // Reference at equal error (airlight, against a high-spp reference at
     // 128 × 128, where that is affordable); time at 512 × 512 scales with spp.
@@ -526,6 +535,9 @@ Section paperRender(const RunConfig& config) {
     ref.seed = 12345;
     const view::Image truth = view::renderReference(scene, ref);
     const double fieldsError = airlightError(view::renderFields(scene, fields, small), truth);
+    view::RenderSettings smallPlain = small;
+    smallPlain.inScatter = InScatterMethod::PlainSh;
+    const double plainError = airlightError(view::renderFields(scene, fields, smallPlain), truth);
     std::vector<int> spps = {4, 16, 64};
     double c2 = 0;
     json curve = json::array();
@@ -560,12 +572,18 @@ Section paperRender(const RunConfig& config) {
                  {"method", "seconds/frame", "frames/s", "airlight rel. RMSE vs high-spp reference", "speed-up"},
                  {},
                  ""};
-    render.rows.push_back({"fields", formatNumber(frame), formatNumber(1 / frame), formatNumber(fieldsError), "1"});
+    render.rows.push_back({"fields (light proxies, the default)", formatNumber(frame), formatNumber(1 / frame),
+                           formatNumber(fieldsError), "1"});
+    render.rows.push_back({"fields-sh (the paper's plain SH product)", formatNumber(plainTiming.seconds),
+                           formatNumber(1 / plainTiming.seconds), formatNumber(plainError), ""});
     render.rows.push_back({"reference @ " + formatNumber(sppEqual) + (bounded ? "+" : "") + " spp (equal error)",
                            formatNumber(referenceSeconds), formatNumber(1 / referenceSeconds), formatNumber(fieldsError),
                            formatNumber(speedup)});
-    render.note = "Fields stages of one frame (median): " + timing.describe() + ". Lattice points per second on one core (1 light, 2 occluders, L = 4): " +
-                  formatNumber(pointsPerSecond * 1e-6) + " M. Error measured at 128 × 128 against the reference at " +
+    render.note = "Frame time of the default over fields-sh, same run: " + formatNumber(frame / plainTiming.seconds) +
+                  " (medians). Fields stages of one frame (median): " + timing.describe() + ". Lattice points per second on one core (1 light, 2 occluders, L = 4, g = 0.3): " +
+                  formatNumber(pointsPerSecond * 1e-6) + " M with light proxies, " +
+                  formatNumber(plainPointsPerSecond * 1e-6) + " M with the plain SH product (fields-sh frame stages: " +
+                  plainTiming.describe() + "). Error measured at 128 × 128 against the reference at " +
                   std::to_string(truthSpp) + " spp; reference MC error fitted as c/√spp at 4, 16, 64 spp; reference " +
                   "time at 512 × 512 = (measured seconds per spp at 4 spp, fastest of 3) × spp; speed-up = that time / the fastest of the " +
                   std::to_string(config.quick ? 2 : 15) + " fields frames (" + formatNumber(timing.fastest) + " s; seconds/frame is their median)" +
@@ -574,6 +592,11 @@ Section paperRender(const RunConfig& config) {
     out.json = {{"fields_seconds_per_frame", frame},
                 {"fields_stage_seconds", timing.stagesJson()},
                 {"lattice_points_per_second_one_core", pointsPerSecond},
+                {"plain_sh_seconds_per_frame", plainTiming.seconds},
+                {"plain_sh_fastest_seconds_per_frame", plainTiming.fastest},
+                {"plain_sh_lattice_points_per_second_one_core", plainPointsPerSecond},
+                {"plain_sh_airlight_relative_rmse", plainError},
+                {"proxy_over_plain_frame_time", frame / plainTiming.seconds},
                 {"fields_airlight_relative_rmse", fieldsError},
                 {"truth_spp", truthSpp},
                 {"reference_curve", curve},

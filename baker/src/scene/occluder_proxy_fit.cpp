@@ -496,6 +496,9 @@ OccluderProxy fitOccluderProxy(const Object& object) {
     const auto open = std::count_if(balance.begin(), balance.end(), [](const auto& e) { return e.second != 0; });
     if (open > 0) return none("not closed (" + std::to_string(open) + " open or inconsistently wound edges)");
     if (object.triangles.empty()) return none("no triangles");
+    if (object.triangles.size() > kMaxOccluderProxyTriangles)
+        return none(std::to_string(object.triangles.size()) + " triangles, more than " +
+                    std::to_string(kMaxOccluderProxyTriangles) + ": no proxy fitted");
 
     // Connected components (triangles sharing vertices), in first-triangle order.
     std::vector<std::uint32_t> parent(object.positions.size());
@@ -560,6 +563,10 @@ OccluderProxy fitOccluderProxy(const Object& object) {
         wholeWhy = whole.why;
     }
 
+    if (object.triangles.size() > kMaxDecompositionTriangles)
+        return none("not near-convex (as one piece: " + wholeWhy + "); decomposition is tried up to " +
+                    std::to_string(kMaxDecompositionTriangles) + " triangles, it has " +
+                    std::to_string(object.triangles.size()));
     // Decomposition: components, cut at concave edges until every part fits a piece.
     const std::string tooMany = "not near-convex (as one piece: " + wholeWhy + ") and needs more than " +
                                 std::to_string(kMaxOccluderProxyPieces) + " convex pieces";

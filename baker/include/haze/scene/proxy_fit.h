@@ -38,6 +38,13 @@ LightProxy fitLightProxy(const Object& object, const std::vector<Material>& mate
 /// where a larger proxy would cast visibly wrong umbras.
 constexpr double kMaxOccluderFitError = 0.05;
 
+/// Meshes above this many triangles get no occluder proxy (the fit's hulls
+/// and cuts grow with the mesh; a studio asset of 10⁶ triangles would spend
+/// minutes here for a shape its OOF already holds).
+constexpr std::size_t kMaxOccluderProxyTriangles = 20000;
+/// Decomposition (cutting at concave edges) is tried up to this many triangles.
+constexpr std::size_t kMaxDecompositionTriangles = 1000;
+
 /// The convex pieces that stand for a closed mesh as an occluder (SPEC §6.9),
 /// each containing its part of the mesh (conservative), in the mesh's object
 /// frame. Rules, first that fits:
@@ -55,7 +62,7 @@ constexpr double kMaxOccluderFitError = 0.05;
 ///   most kMaxOccluderProxyPieces pieces.
 /// Otherwise Method::None with a one-line reason: not closed (an edge used
 /// unevenly by the two windings), no enclosed volume, more than 8 pieces,
-/// or a piece that fits nothing. Volumes are signed tetrahedron sums.
+/// a piece that fits nothing, or more triangles than the limits above. Volumes are signed tetrahedron sums.
 /// Deterministic (no randomness, stable orders).
 OccluderProxy fitOccluderProxy(const Object& object);
 
