@@ -336,6 +336,34 @@ TEST(OccluderProxyFit, WhatNeedsTooManyPiecesOrIsNotClosedIsSaidWhy) {
     std::printf("torus %dx%d: %s in %.2f ms\n", nu, nv, describe(ring).c_str(), seconds * 1e3);
     EXPECT_EQ(ring.method, Method::None);
     EXPECT_FALSE(ring.reason.empty());
+    // A torus with more triangles than decomposition is tried for, and a
+    // mesh above the whole fit's limit: said, not attempted.
+    Object fine;
+    const int fu = 48, fv = 24; // 2304 triangles
+    for (int i = 0; i < fu; ++i)
+        for (int j = 0; j < fv; ++j) {
+            const double u = 2 * kPi * i / fu, w = 2 * kPi * j / fv;
+            fine.positions.push_back(
+                Vec3((1 + 0.3 * std::cos(w)) * std::cos(u), 0.3 * std::sin(w), (1 + 0.3 * std::cos(w)) * std::sin(u)));
+        }
+    auto fineAt = [&](int i, int j) { return std::uint32_t((i % fu) * fv + (j % fv)); };
+    for (int i = 0; i < fu; ++i)
+        for (int j = 0; j < fv; ++j) {
+            fine.triangles.push_back({fineAt(i, j), fineAt(i, j + 1), fineAt(i + 1, j)});
+            fine.triangles.push_back({fineAt(i + 1, j), fineAt(i, j + 1), fineAt(i + 1, j + 1)});
+        }
+    if (signedVolume(fine) < 0)
+        for (Triangle& t : fine.triangles) std::swap(t[1], t[2]);
+    fine.triangleMaterials.assign(fine.triangles.size(), 0);
+    const OccluderProxy fineRing = fitOccluderProxy(fine);
+    EXPECT_EQ(fineRing.method, Method::None);
+    EXPECT_NE(fineRing.reason.find("decomposition is tried up to 1000 triangles, it has 2304"), std::string::npos)
+        << fineRing.reason;
+    Object big;
+    for (int i = 0; i < 1700; ++i) addBox(big, {2.0 * i, 0, 0}, {0.5, 0.5, 0.5}); // 20400 triangles
+    const OccluderProxy bigFit = fitOccluderProxy(big);
+    EXPECT_EQ(bigFit.method, Method::None);
+    EXPECT_EQ(bigFit.reason, "20400 triangles, more than 20000: no proxy fitted");
     // A cube without its top: open.
     Object open;
     addBox(open, {0, 0, 0}, {0.5, 0.5, 0.5});
