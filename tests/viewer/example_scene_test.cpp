@@ -203,19 +203,50 @@ TEST_F(ExampleScene, AirlightErrorFallsWithOrder) {
 // The band limit of light × phase (docs/method.md §6): the same assets, the
 // phase's g swept. The reference is two seeds of kSpp at every g.
 TEST_F(ExampleScene, AirlightErrorVersusG) {
-    std::vector<double> e4;
+    std::vector<double> e4, proxy, noise;
     for (double g : {0.0, 0.3, 0.6, 0.9}) {
         const Reference ref = referenceMean(scene(), settings(g, 1), settings(g, 2));
         const double a = relativeRmse(renderFields(scene(), fieldsAt(4), settings(g)), ref.image, "airlight");
         const double b = relativeRmse(renderFields(scene(), fieldsAt(6), settings(g)), ref.image, "airlight");
+        const double p = relativeRmse(renderFields(scene(), fieldsAt(4), settings(g, 1, InScatterMethod::Proxy)),
+                                      ref.image, "airlight");
         e4.push_back(a);
-        std::printf("example scene, g = %.1f: airlight relative RMSE L = 4 %.2f%%, L = 6 %.2f%% (reference noise "
-                    "%.2f%%)\n",
-                    g, 100 * a, 100 * b, 100 * ref.noise);
+        proxy.push_back(p);
+        noise.push_back(ref.noise);
+        std::printf("example scene, g = %.1f: airlight relative RMSE L = 4 %.2f%%, L = 6 %.2f%%, L = 4 with light "
+                    "proxies %.2f%% (reference noise %.2f%%)\n",
+                    g, 100 * a, 100 * b, 100 * p, 100 * ref.noise);
     }
     EXPECT_LT(e4[1], e4[2]) << "g = 0.3 vs 0.6";
     EXPECT_LT(e4[2], e4[3]) << "g = 0.6 vs 0.9";
     EXPECT_LT(e4[0], e4[3]) << "g = 0 vs 0.9";
+    // With light proxies the error does not grow with g beyond the noise of
+    // the two references (3σ of the difference, the noises in quadrature).
+    for (std::size_t i = 1; i < proxy.size(); ++i)
+        EXPECT_LT(proxy[i], proxy[0] + 3 * std::hypot(noise[0], noise[i])) << "light proxies, g index " << i;
+}
+
+// The proxy method (docs/method.md §4.1) where the plain product fails: g =
+// 0.9, the same assets at L = 4. The reference is raised to 2 x kSppAtG09
+// spp so that its noise is at most a third of the bound.
+TEST_F(ExampleScene, AirlightErrorAtG09WithProxies) {
+    constexpr double kBound = 0.05;
+    constexpr int kSppAtG09 = 2048;
+    const double g = 0.9;
+    RenderSettings r1 = settings(g, 1, InScatterMethod::Proxy), r2 = settings(g, 2, InScatterMethod::Proxy);
+    r1.spp = r2.spp = kSppAtG09;
+    const Reference ref = referenceMean(scene(), r1, r2);
+    const FieldSet fields = fieldsAt(4);
+    for (const FieldEvaluator::LightNote& note : fields.evaluator().lightNotes())
+        ASSERT_TRUE(note.usesProxy) << note.object << ": " << note.text;
+    const double proxy = relativeRmse(renderFields(scene(), fields, r1), ref.image, "airlight");
+    const double plain = relativeRmse(renderFields(scene(), fields, settings(g)), ref.image, "airlight");
+    std::printf("example scene, g = 0.9, L = 4: airlight relative RMSE proxy %.2f%%, plain SH %.2f%% (reference 2 x "
+                "%d spp, noise %.2f%%)\n",
+                100 * proxy, 100 * plain, kSppAtG09, 100 * ref.noise);
+    EXPECT_LT(ref.noise, kBound / 3) << "the reference is too noisy to measure the bound";
+    EXPECT_LT(proxy, kBound);
+    EXPECT_GT(plain, 5 * proxy);
 }
 
 // World point seen by each pixel, from the reference's depth layer.

@@ -33,6 +33,9 @@ const Vec3 kLampCentre(0, 2.5, 0);
 constexpr double kSigmaT = 0.25, kSigmaS = 0.2;
 /// The bound of issue 14 on the sphere-light scene, every g.
 constexpr double kBound = 0.03;
+/// Reference samples per pixel and seed: its two-seed noise (printed) is
+/// about 0.2-0.3% here, well below the kBound / 3 it must stay under.
+constexpr int kSpp = 1024;
 
 scene::Scene lampScene(double g, bool ball) {
     scene::Scene s = test::baseScene({5, 4, 3});
@@ -120,23 +123,27 @@ Reference reference(const scene::Scene& s, int spp) {
 }
 
 void sweep(bool ball) {
-    std::vector<double> proxy, plain;
+    std::vector<double> proxy, plain, noise;
     for (double g : {0.0, 0.3, 0.6, 0.9}) {
         const scene::Scene s = lampScene(g, ball);
         const FieldSet fields = bakedFields(s);
         for (const FieldEvaluator::LightNote& note : fields.evaluator().lightNotes())
             ASSERT_TRUE(note.usesProxy) << note.object << ": " << note.text;
-        const Reference ref = reference(s, 2048);
+        const Reference ref = reference(s, kSpp);
         proxy.push_back(relativeRmse(renderFields(s, fields, settings(1, 1)), ref.image));
         plain.push_back(relativeRmse(renderFields(s, fields, settings(1, 1, InScatterMethod::PlainSh)), ref.image));
         std::printf("sphere light%s (baked, L = 4), g = %.1f: airlight relative RMSE proxy %.2f%%, plain SH %.2f%% "
-                    "(reference 2 x 2048 spp, noise %.2f%%)\n",
-                    ball ? " + ball" : "", g, 100 * proxy.back(), 100 * plain.back(), 100 * ref.noise);
+                    "(reference 2 x %d spp, noise %.2f%%)\n",
+                    ball ? " + ball" : "", g, 100 * proxy.back(), 100 * plain.back(), kSpp, 100 * ref.noise);
+        noise.push_back(ref.noise);
         EXPECT_LT(ref.noise, kBound / 3) << "g " << g << ": the reference is too noisy to measure the bound";
         EXPECT_LT(proxy.back(), kBound) << "g " << g;
     }
-    // The plain product's band limit grows with g; the proxy's error must not.
+    // The plain product's band limit grows with g; the proxy's error must not
+    // beyond the references' noise (3σ of the difference).
     EXPECT_GT(plain[3], 3 * proxy[3]);
+    for (std::size_t i = 1; i < proxy.size(); ++i)
+        EXPECT_LT(proxy[i], proxy[0] + 3 * std::hypot(noise[0], noise[i])) << "g index " << i;
 }
 
 TEST(ProxyAccuracy, BakedSphereLightWithinThreePercentAtEveryG) { sweep(false); }
