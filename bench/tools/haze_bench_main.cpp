@@ -56,6 +56,10 @@ int main(int argc, char** argv) {
     std::string frameOnlyDir;
     app.add_option("--frame-only", frameOnlyDir,
                    "only time fields frames with the assets already baked in DIR (no bake, no reference)");
+    bool renderOnly = false;
+    app.add_flag("--render-only", renderOnly,
+                 "only the paper render (fields with light proxies and fields-sh, reference at equal error) with the "
+                 "assets a previous run baked into OUTPUT/fields (no bake, no sweeps)");
     app.set_version_flag("-V,--version", haze::versionText("haze-bench"));
     CLI11_PARSE(app, argc, argv);
     threads = haze::resolveThreadCount(threads);
@@ -67,6 +71,13 @@ int main(int argc, char** argv) {
         std::vector<std::pair<std::string, haze::bench::Section>> sections;
         if (!frameOnlyDir.empty()) {
             sections.push_back({"frame", haze::bench::frameOnly(config, frameOnlyDir)});
+        } else if (renderOnly) {
+            if (!std::filesystem::is_directory(outputDir + "/fields"))
+                throw haze::Error("haze-bench --render-only: " + outputDir +
+                                  "/fields holds no assets; run haze-bench (or --bake-only) with -o " + outputDir +
+                                  " first");
+            std::cerr << "haze-bench: paper render...\n";
+            sections.push_back({"paper_render", haze::bench::paperRender(config)});
         } else {
             std::cerr << "haze-bench: paper bake...\n";
             sections.push_back({"paper_bake", haze::bench::paperBake(config)});
@@ -75,7 +86,7 @@ int main(int argc, char** argv) {
                 sections.push_back({"paper_render", haze::bench::paperRender(config)});
             }
         }
-        if (!noScaling && !bakeOnly && frameOnlyDir.empty()) {
+        if (!noScaling && !bakeOnly && !renderOnly && frameOnlyDir.empty()) {
             std::cerr << "haze-bench: scaling sweeps...\n";
             sections.push_back({"scaling", haze::bench::scaling(config)});
         }

@@ -74,10 +74,10 @@ struct BakeParameters {
     std::optional<double> rMin;     ///< r_min: metres; default 0.2·R
     std::optional<double> rMax;     ///< r_max: metres; default 8·R (OOF), from srf_cutoff (SRF)
     /// srf_cutoff: SRF r_max is where the light's DC bound falls below this
-    /// fraction of its peak. 1e-5: toward the light an HG phase of g = 0.9
+    /// fraction of its peak. 1e-4: toward the light an HG phase of g = 0.9
     /// weighs the in-scatter up to 190x the isotropic 1/4π, so the fog beyond
     /// r_max must carry far less than the DC bound alone suggests.
-    double srfCutoff = 1e-5;
+    double srfCutoff = 1e-4;
     bool repair = true;             ///< repair: CGAL repair before baking
     /// storage_tolerance: ε of error-bounded quantisation (format/SPEC.md §6.7),
     /// 0..0.01. > 0 (the default): every stored coefficient is within ε·D of
