@@ -124,6 +124,27 @@ Mat3 rotation(const Vec3& axis, double angle) {
     return r;
 }
 
+// A torus (R = 1, r = 0.3) of nu × nv quads, wound outward.
+Object torusMesh(int nu, int nv) {
+    Object torus;
+    for (int i = 0; i < nu; ++i)
+        for (int j = 0; j < nv; ++j) {
+            const double u = 2 * kPi * i / nu, w = 2 * kPi * j / nv;
+            torus.positions.push_back(
+                Vec3((1 + 0.3 * std::cos(w)) * std::cos(u), 0.3 * std::sin(w), (1 + 0.3 * std::cos(w)) * std::sin(u)));
+        }
+    auto at = [&](int i, int j) { return std::uint32_t((i % nu) * nv + (j % nv)); };
+    for (int i = 0; i < nu; ++i)
+        for (int j = 0; j < nv; ++j) {
+            torus.triangles.push_back({at(i, j), at(i, j + 1), at(i + 1, j)});
+            torus.triangles.push_back({at(i + 1, j), at(i, j + 1), at(i + 1, j + 1)});
+        }
+    if (signedVolume(torus) < 0)
+        for (Triangle& t : torus.triangles) std::swap(t[1], t[2]);
+    torus.triangleMaterials.assign(torus.triangles.size(), 0);
+    return torus;
+}
+
 TEST(OccluderProxyFit, AUnitCubeIsItsBox) {
     Object o;
     addBox(o, {0, 0, 0}, {0.5, 0.5, 0.5});
@@ -313,23 +334,8 @@ TEST(OccluderProxyFit, WhatNeedsTooManyPiecesOrIsNotClosedIsSaidWhy) {
     EXPECT_EQ(many.method, Method::None);
     EXPECT_NE(many.reason.find("needs more than 8 convex pieces"), std::string::npos) << many.reason;
     // A torus (R = 1, r = 0.3): no piece fits its hole and its ring needs more than 8.
-    Object torus;
     const int nu = 24, nv = 12;
-    for (int i = 0; i < nu; ++i)
-        for (int j = 0; j < nv; ++j) {
-            const double u = 2 * kPi * i / nu, w = 2 * kPi * j / nv;
-            torus.positions.push_back(
-                Vec3((1 + 0.3 * std::cos(w)) * std::cos(u), 0.3 * std::sin(w), (1 + 0.3 * std::cos(w)) * std::sin(u)));
-        }
-    auto at = [&](int i, int j) { return std::uint32_t((i % nu) * nv + (j % nv)); };
-    for (int i = 0; i < nu; ++i)
-        for (int j = 0; j < nv; ++j) {
-            torus.triangles.push_back({at(i, j), at(i, j + 1), at(i + 1, j)});
-            torus.triangles.push_back({at(i + 1, j), at(i, j + 1), at(i + 1, j + 1)});
-        }
-    if (signedVolume(torus) < 0)
-        for (Triangle& t : torus.triangles) std::swap(t[1], t[2]);
-    torus.triangleMaterials.assign(torus.triangles.size(), 0);
+    const Object torus = torusMesh(nu, nv);
     const auto start = std::chrono::steady_clock::now();
     const OccluderProxy ring = fitOccluderProxy(torus);
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -338,23 +344,7 @@ TEST(OccluderProxyFit, WhatNeedsTooManyPiecesOrIsNotClosedIsSaidWhy) {
     EXPECT_FALSE(ring.reason.empty());
     // A torus with more triangles than decomposition is tried for, and a
     // mesh above the whole fit's limit: said, not attempted.
-    Object fine;
-    const int fu = 48, fv = 24; // 2304 triangles
-    for (int i = 0; i < fu; ++i)
-        for (int j = 0; j < fv; ++j) {
-            const double u = 2 * kPi * i / fu, w = 2 * kPi * j / fv;
-            fine.positions.push_back(
-                Vec3((1 + 0.3 * std::cos(w)) * std::cos(u), 0.3 * std::sin(w), (1 + 0.3 * std::cos(w)) * std::sin(u)));
-        }
-    auto fineAt = [&](int i, int j) { return std::uint32_t((i % fu) * fv + (j % fv)); };
-    for (int i = 0; i < fu; ++i)
-        for (int j = 0; j < fv; ++j) {
-            fine.triangles.push_back({fineAt(i, j), fineAt(i, j + 1), fineAt(i + 1, j)});
-            fine.triangles.push_back({fineAt(i + 1, j), fineAt(i, j + 1), fineAt(i + 1, j + 1)});
-        }
-    if (signedVolume(fine) < 0)
-        for (Triangle& t : fine.triangles) std::swap(t[1], t[2]);
-    fine.triangleMaterials.assign(fine.triangles.size(), 0);
+    const Object fine = torusMesh(48, 24); // 2304 triangles
     const OccluderProxy fineRing = fitOccluderProxy(fine);
     EXPECT_EQ(fineRing.method, Method::None);
     EXPECT_NE(fineRing.reason.find("decomposition is tried up to 1000 triangles, it has 2304"), std::string::npos)

@@ -1,7 +1,7 @@
 #pragma once
-// The 3-D convex hull of a point set (CGAL, exact predicates), for the
-// occluder proxies (occluder_proxy_fit.cpp). Kept in its own file because
-// CGAL's hull is a slow translation unit.
+// Convex hulls for the proxy fits: 3-D (CGAL, exact predicates, for the
+// occluder proxies; its own translation unit because CGAL's hull compiles
+// slowly) and 2-D (light and occluder proxies).
 
 #include <array>
 #include <vector>
@@ -19,5 +19,10 @@ struct ConvexHull3 {
 };
 
 ConvexHull3 convexHull3(const std::vector<Vec3>& points);
+
+/// The 2-D convex hull (Andrew's monotone chain), counter-clockwise,
+/// collinear and repeated points dropped; indices into `points`
+/// (convex_hull_2d.cpp).
+std::vector<std::size_t> convexHull2d(const std::vector<std::array<double, 2>>& points);
 
 } // namespace haze::scene::detail

@@ -5,6 +5,7 @@
 #include <numeric>
 #include <string>
 
+#include "convex_hull.h"
 #include "haze/format/light_integral.h"
 #include "haze/format/text.h"
 #include "haze/scene/proxy_fit.h"
@@ -51,33 +52,6 @@ Emitter collect(const Object& object, const std::vector<Material>& materials) {
     return e;
 }
 
-// 2-D convex hull (Andrew's monotone chain), counter-clockwise, collinear
-// points dropped; indices into `points`.
-std::vector<std::size_t> convexHull2d(const std::vector<std::array<double, 2>>& points) {
-    std::vector<std::size_t> order(points.size());
-    std::iota(order.begin(), order.end(), std::size_t(0));
-    std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return points[a] < points[b]; });
-    order.erase(std::unique(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return points[a] == points[b]; }),
-                order.end());
-    if (order.size() < 3) return order;
-    auto turn = [&](std::size_t o, std::size_t a, std::size_t b) {
-        return (points[a][0] - points[o][0]) * (points[b][1] - points[o][1]) -
-               (points[a][1] - points[o][1]) * (points[b][0] - points[o][0]);
-    };
-    std::vector<std::size_t> hull(2 * order.size());
-    std::size_t k = 0;
-    for (std::size_t i = 0; i < order.size(); ++i) {
-        while (k >= 2 && turn(hull[k - 2], hull[k - 1], order[i]) <= 0) --k;
-        hull[k++] = order[i];
-    }
-    for (std::size_t i = order.size() - 1, lower = k + 1; i-- > 0;) {
-        while (k >= lower && turn(hull[k - 2], hull[k - 1], order[i]) <= 0) --k;
-        hull[k++] = order[i];
-    }
-    hull.resize(k - 1);
-    return hull;
-}
-
 double polygonArea2d(const std::vector<std::array<double, 2>>& p) {
     double a = 0;
     for (std::size_t i = 0; i < p.size(); ++i) {
@@ -122,7 +96,7 @@ std::vector<Vec3> planarHull(const std::vector<Vec3>& points, const Vec3& n, dou
     planeBasis(n, u, w);
     std::vector<std::array<double, 2>> flat;
     for (const Vec3& p : points) flat.push_back({dot(p, u), dot(p, w)});
-    const std::vector<std::size_t> hullIndex = convexHull2d(flat);
+    const std::vector<std::size_t> hullIndex = detail::convexHull2d(flat);
     std::vector<std::array<double, 2>> hull;
     for (std::size_t i : hullIndex) hull.push_back(flat[i]);
     hullArea = polygonArea2d(hull);

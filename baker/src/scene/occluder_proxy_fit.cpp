@@ -38,25 +38,10 @@ void planeBasis(const Vec3& n, Vec3& u, Vec3& w) {
     w = cross(n, u);
 }
 
-// 2-D convex hull (Andrew's monotone chain), counter-clockwise, collinear points dropped.
-std::vector<std::array<double, 2>> convexHull2d(std::vector<std::array<double, 2>> points) {
-    std::sort(points.begin(), points.end());
-    points.erase(std::unique(points.begin(), points.end()), points.end());
-    if (points.size() < 3) return points;
-    auto turn = [](const auto& o, const auto& a, const auto& b) {
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]);
-    };
-    std::vector<std::array<double, 2>> hull(2 * points.size());
-    std::size_t k = 0;
-    for (std::size_t i = 0; i < points.size(); ++i) {
-        while (k >= 2 && turn(hull[k - 2], hull[k - 1], points[i]) <= 0) --k;
-        hull[k++] = points[i];
-    }
-    for (std::size_t i = points.size() - 1, lower = k + 1; i-- > 0;) {
-        while (k >= lower && turn(hull[k - 2], hull[k - 1], points[i]) <= 0) --k;
-        hull[k++] = points[i];
-    }
-    hull.resize(k - 1);
+// The 2-D convex hull's points, counter-clockwise.
+std::vector<std::array<double, 2>> convexHull2d(const std::vector<std::array<double, 2>>& points) {
+    std::vector<std::array<double, 2>> hull;
+    for (std::size_t i : detail::convexHull2d(points)) hull.push_back(points[i]);
     return hull;
 }
 
