@@ -11,6 +11,7 @@
 
 #include "haze/format/error.h"
 #include "haze/format/light_integral.h"
+#include "haze/format/occluder_clip.h"
 #include "haze/format/scalar_srf.h"
 #include "haze/format/sh.h"
 #include "haze/format/sh_plan.h"
@@ -53,12 +54,34 @@ struct Asset {
     Vec3 toField(const Vec3& x) const { return moved ? bakeFromRender.applyPoint(x) : x; }
 };
 
+// One polygon of a light's proxy with the occluder proxies that can shadow
+// it (occluder_clip.h), in the light's lobe frame, and the object each
+// occluder piece came from (per side of the light's plane).
+struct PolygonShadowers {
+    lobe::LightPolygonF polygon;
+    lobe::LightOccludersF occluders;
+    std::vector<int> frontOwner, backOwner;
+};
+
 // A light's proxy in the render frame, relative to `origin` (the SRF's
 // centre, so that the float lobe kernels see small coordinates).
 struct LightLobe {
     Vec3 origin;
     std::vector<detail::LobeLanePolygon> polygons; // solid angles that cannot overlap: lobes add
     std::optional<detail::LobeLaneSphere> sphere;
+    std::vector<lobe::LightPolygon> exactPolygons; // the same polygons, double precision
+    // Occluder clipping (polygon proxies): per polygon its shadowers, and per
+    // object whether its occluder proxy stands for its OOF for this light.
+    std::vector<PolygonShadowers> shadowers;
+    std::vector<std::uint8_t> proxied;
+    bool anyProxied = false;
+};
+
+// An object's occluder proxy in the render frame: its convex pieces as
+// half-spaces, and its spheres.
+struct PosedOccluder {
+    std::vector<std::vector<lobe::Plane>> polytopes;
+    std::vector<lobe::OccluderSphere> spheres;
 };
 
 struct ObjectSlot {
@@ -67,6 +90,8 @@ struct ObjectSlot {
     std::unique_ptr<Asset> oof;
     ObjectBounds bounds;        // render frame
     std::optional<LightLobe> lobe;        // lights with a usable proxy
+    std::optional<PosedOccluder> occluder; // objects with a usable occluder proxy
+    std::string occluderNote;              // why an occluder proxy is not used (empty: none recorded or used)
     FieldEvaluator::LightNote note;       // lights
 };
 
@@ -247,6 +272,7 @@ void prepareLightLobe(ObjectSlot& slot, const Affine& worldFromObject) {
             const lobe::LightPolygon polygon = lobe::makeLightPolygon(
                 vertices, proxy->twoSided, a.label + ": light proxy polygon " + std::to_string(i) + " in the render pose");
             lobe.polygons.push_back(detail::lobeLanePolygon(lobe::toFloat(polygon)));
+            lobe.exactPolygons.push_back(polygon);
         }
     } else {
         const double s0 = length(c0), s1 = length(c1), s2 = length(c2);
@@ -263,6 +289,135 @@ void prepareLightLobe(ObjectSlot& slot, const Affine& worldFromObject) {
     slot.lobe = std::move(lobe);
     note.usesProxy = true;
     note.text = "light proxy " + describe(*proxy);
+}
+
+// Whether the linear part of a pose is a rotation times one scale (returned).
+bool similarityScale(const Mat3& m, double& scale) {
+    const Vec3 c0(m.m[0][0], m.m[1][0], m.m[2][0]), c1(m.m[0][1], m.m[1][1], m.m[2][1]), c2(m.m[0][2], m.m[1][2], m.m[2][2]);
+    const double s0 = length(c0), s1 = length(c1), s2 = length(c2);
+    scale = (s0 + s1 + s2) / 3;
+    return std::abs(s0 - scale) <= 1e-6 * scale && std::abs(s1 - scale) <= 1e-6 * scale &&
+           std::abs(s2 - scale) <= 1e-6 * scale && std::abs(dot(c0, c1)) <= 1e-6 * scale * scale &&
+           std::abs(dot(c1, c2)) <= 1e-6 * scale * scale && std::abs(dot(c0, c2)) <= 1e-6 * scale * scale;
+}
+
+// The object's occluder proxy (format/SPEC.md §6.9, object frame) in the
+// render pose: a half-space n·p ≤ d of the object frame is (Bᵀn)·q ≤ d − n·b
+// in the render frame, with p = B·q + b the inverse pose (any affine pose
+// keeps a polytope convex); a sphere needs a similarity.
+void prepareOccluder(ObjectSlot& slot, const Affine& worldFromObject) {
+    const std::optional<OccluderProxy>& proxy = slot.oof->field.metadata.occluderProxy;
+    if (!proxy || proxy->method == OccluderProxy::Method::None) return;
+    Affine objectFromWorld;
+    if (!invert(worldFromObject, objectFromWorld)) {
+        slot.occluderNote = "the pose is singular";
+        return;
+    }
+    const Mat3 bt = objectFromWorld.linear.transposed();
+    PosedOccluder posed;
+    auto addPlane = [&](std::vector<lobe::Plane>& planes, const Vec3& n, double d) {
+        const Vec3 normal = bt * n;
+        const double norm = length(normal);
+        planes.push_back({normal / norm, (d - dot(n, objectFromWorld.translation)) / norm});
+    };
+    for (const OccluderProxy::Box& box : proxy->boxes) {
+        std::vector<lobe::Plane> planes;
+        for (int i = 0; i < 3; ++i) {
+            const Vec3& axis = box.axes[i];
+            addPlane(planes, axis, dot(axis, box.centre) + box.halfExtents[i]);
+            addPlane(planes, -axis, -dot(axis, box.centre) + box.halfExtents[i]);
+        }
+        posed.polytopes.push_back(std::move(planes));
+    }
+    for (const OccluderProxy::Hull& hull : proxy->hulls) {
+        std::vector<lobe::Plane> planes;
+        for (std::size_t i = 0; i < hull.normals.size(); ++i) addPlane(planes, hull.normals[i], hull.offsets[i]);
+        posed.polytopes.push_back(std::move(planes));
+    }
+    if (!proxy->spheres.empty()) {
+        double scale = 1;
+        if (!similarityScale(worldFromObject.linear, scale)) {
+            slot.occluderNote = "the pose scales non-uniformly, which a sphere piece cannot follow";
+            return;
+        }
+        for (const OccluderProxy::Sphere& sphere : proxy->spheres)
+            posed.spheres.push_back({worldFromObject.applyPoint(sphere.centre), sphere.radius * scale});
+    }
+    slot.occluder = std::move(posed);
+}
+
+// The occluder proxies of the other objects, prepared for each polygon of
+// light `l` (occluder_clip.h: clipped to the light's sides). A light whose
+// occluders cannot be prepared (e.g. more silhouettes than occluder_clip
+// supports) keeps the SH ratio for all of them, and its note says so.
+void prepareShadowers(std::vector<ObjectSlot>& objects, int l) {
+    ObjectSlot& slot = objects[std::size_t(l)];
+    LightLobe& lobe = *slot.lobe;
+    lobe.proxied.assign(objects.size(), 0);
+    if (lobe.exactPolygons.empty()) return;
+    std::vector<lobe::ConvexPolytope> polytopes;
+    std::vector<lobe::OccluderSphere> spheres;
+    std::vector<int> polytopeOwner, sphereOwner;
+    std::vector<std::string> skipped;
+    try {
+        for (std::size_t o = 0; o < objects.size(); ++o) {
+            if (int(o) == l) continue;
+            if (!objects[o].occluderNote.empty()) skipped.push_back(objects[o].name + ": " + objects[o].occluderNote);
+            if (!objects[o].occluder) continue;
+            const PosedOccluder& posed = *objects[o].occluder;
+            for (const std::vector<lobe::Plane>& planes : posed.polytopes) {
+                std::vector<lobe::Plane> local = planes;
+                for (lobe::Plane& plane : local) plane.offset -= dot(plane.normal, lobe.origin);
+                polytopes.push_back(lobe::makeConvexPolytope(
+                    local, objects[o].oof->label + ": occluder proxy of \"" + objects[o].name + "\""));
+                polytopeOwner.push_back(int(o));
+            }
+            for (const lobe::OccluderSphere& sphere : posed.spheres) {
+                spheres.push_back({sphere.center - lobe.origin, sphere.radius});
+                sphereOwner.push_back(int(o));
+            }
+            lobe.proxied[o] = 1;
+        }
+        for (std::size_t i = 0; i < lobe.exactPolygons.size(); ++i) {
+            const lobe::LightPolygon& polygon = lobe.exactPolygons[i];
+            // All at once: refuses more silhouettes than occluder_clip supports.
+            (void)lobe::prepareOccluders(polygon, polytopes, spheres, slot.srf->label);
+            // Then object by object, so that each piece knows its object.
+            lobe::LightOccluders prepared;
+            PolygonShadowers shadowers;
+            shadowers.polygon = lobe::toFloat(polygon);
+            std::size_t p = 0, q = 0;
+            for (std::size_t o = 0; o < objects.size(); ++o) {
+                const std::size_t p0 = p, q0 = q;
+                while (p < polytopes.size() && polytopeOwner[p] == int(o)) ++p;
+                while (q < spheres.size() && sphereOwner[q] == int(o)) ++q;
+                if (p == p0 && q == q0) continue;
+                const lobe::LightOccluders mine = lobe::prepareOccluders(
+                    polygon, std::span(polytopes).subspan(p0, p - p0), std::span(spheres).subspan(q0, q - q0),
+                    slot.srf->label);
+                for (const lobe::Occluder& occluder : mine.front) prepared.front.push_back(occluder);
+                for (const lobe::Occluder& occluder : mine.back) prepared.back.push_back(occluder);
+                shadowers.frontOwner.insert(shadowers.frontOwner.end(), mine.front.size(), int(o));
+                shadowers.backOwner.insert(shadowers.backOwner.end(), mine.back.size(), int(o));
+            }
+            shadowers.occluders = lobe::toFloat(prepared);
+            lobe.shadowers.push_back(std::move(shadowers));
+        }
+    } catch (const Error& e) {
+        lobe.shadowers.clear();
+        for (const lobe::LightPolygon& polygon : lobe.exactPolygons)
+            lobe.shadowers.push_back({lobe::toFloat(polygon), {}, {}, {}});
+        lobe.proxied.assign(objects.size(), 0);
+        slot.note.text += "; occluder proxies not used (" + std::string(e.what()) + "): every occluder by the SH ratio";
+        return;
+    }
+    for (std::uint8_t p : lobe.proxied) lobe.anyProxied |= p != 0;
+    int count = 0;
+    for (std::uint8_t p : lobe.proxied) count += p;
+    if (lobe.anyProxied)
+        slot.note.text += "; the occluder proxies of " + std::to_string(count) + (count == 1 ? " object" : " objects") +
+                          " clip it exactly";
+    for (const std::string& why : skipped) slot.note.text += "; occluder proxy of " + why + ": its OOF is used";
 }
 
 } // namespace
@@ -298,6 +453,11 @@ struct FieldEvaluator::LobeContext {
     const detail::LobeLaneCapTable* capTable = nullptr;
     const Vec3* directions = nullptr;
     const int* viewOf = nullptr;
+    // Occluder clipping: the scalar tables of g (airlight), or the surface
+    // normals (irradianceMany: Lambert's irradiance instead of the lobe).
+    const lobe::HgEdgeTable* hgEdge = nullptr;
+    const lobe::HgCapTable* hgCap = nullptr;
+    const Vec3* normals = nullptr;
 };
 
 struct FieldEvaluator::Impl {
@@ -306,6 +466,8 @@ struct FieldEvaluator::Impl {
     std::vector<int> lights;         // indices into objects
     std::vector<int> nonLights;
     int maxStride = 0;
+    bool anyClipping = false;       // some light is clipped by occluder proxies
+    bool anySphereOccluder = false; // some occluder proxy has a sphere piece
 };
 
 FieldEvaluator::FieldEvaluator(std::vector<Object> objects) : mImpl(std::make_unique<Impl>()) {
@@ -336,8 +498,15 @@ FieldEvaluator::FieldEvaluator(std::vector<Object> objects) : mImpl(std::make_un
                              in.worldFromObject);
         checkOrder(*slot.oof);
         slot.bounds = in.bounds ? *in.bounds : layoutBounds(*slot.oof);
+        prepareOccluder(slot, in.worldFromObject);
         (slot.srf ? impl.lights : impl.nonLights).push_back(int(o));
     }
+    for (int l : impl.lights)
+        if (impl.objects[std::size_t(l)].lobe) {
+            prepareShadowers(impl.objects, l);
+            impl.anyClipping |= impl.objects[std::size_t(l)].lobe->anyProxied;
+        }
+    for (const ObjectSlot& slot : impl.objects) impl.anySphereOccluder |= slot.occluder && !slot.occluder->spheres.empty();
     if (impl.order == 0) impl.order = 1;
 }
 
@@ -384,6 +553,8 @@ struct FieldEvaluator::Scratch::Data {
     std::vector<float> srf;                  // 3 × N × lanes
     std::vector<float> kernel;               // N × lanes
     std::vector<float> prodA, prodB, prodC, chain; // N × lanes each
+    std::vector<float> prodD, prodE;         // N × lanes: the OOFs without occluder proxies
+    lobe::LightOccludersF laneOccluders;     // the occluder pieces that apply at one lane
     // The lights' OOF chains: the lights in them, prefix and suffix products
     // (pointers into the buffers or to an OOF) and their lanes.
     std::vector<int> chainLights;
@@ -413,6 +584,14 @@ FieldEvaluator::Scratch::Scratch(const FieldEvaluator& evaluator) : mData(std::m
     d.prodB.assign(n * kLanes, 0.f);
     d.prodC.assign(n * kLanes, 0.f);
     d.chain.assign(n * kLanes, 0.f);
+    d.prodD.assign(n * kLanes, 0.f);
+    d.prodE.assign(n * kLanes, 0.f);
+    for (const ObjectSlot& slot : impl.objects)
+        if (slot.lobe)
+            for (const PolygonShadowers& shadowers : slot.lobe->shadowers) {
+                d.laneOccluders.front.reserve(std::max(d.laneOccluders.front.capacity(), shadowers.occluders.front.size()));
+                d.laneOccluders.back.reserve(std::max(d.laneOccluders.back.capacity(), shadowers.occluders.back.size()));
+            }
     const std::size_t lights = impl.lights.size();
     d.chainLights.assign(lights, -1);
     d.prefix.assign(lights + 2, nullptr);
@@ -537,6 +716,10 @@ void multiplyLanes(const LaneKernels& k, const sh::ProductPlan& plan, int n, con
 
 } // namespace
 
+// Inclusion–exclusion depth of the occluder clipping (occluder_clip.h):
+// exact for two overlapping silhouettes.
+constexpr int kClipDepth = 2;
+
 // The stages of one 16-lane block of integrateMany.
 struct FieldEvaluator::LaneBlock {
     const Impl& impl;
@@ -558,8 +741,40 @@ struct FieldEvaluator::LaneBlock {
     const detail::LobeLaneCapTable* capTable = nullptr;
     const detail::LobeKernels* lobeKernels = nullptr;
     float vx[kLanes] = {}, vy[kLanes] = {}, vz[kLanes] = {};
+    // Occluder clipping (occluder_clip.h): on or off, the scalar tables, and
+    // in surface mode (irradianceMany) the lanes' normals.
+    bool occluderProxies = false;
+    bool surface = false;
+    const lobe::HgEdgeTable* hgEdge = nullptr;
+    const lobe::HgCapTable* hgCap = nullptr;
+    float nx[kLanes] = {}, ny[kLanes] = {}, nz[kLanes] = {};
 
-    bool usesLobe(int l) const { return edgeTable && impl.objects[std::size_t(l)].lobe.has_value(); }
+    bool usesLobe(int l) const {
+        const std::optional<LightLobe>& lobe = impl.objects[std::size_t(l)].lobe;
+        if (surface) return lobe && !lobe->shadowers.empty();
+        return edgeTable && lobe.has_value();
+    }
+
+    // Whether object o's OOF applies at lane p (set by interpolateOccluders).
+    bool appliesAt(int o, int p) const {
+        return s.anyRelevant[std::size_t(o)] && s.relevant[std::size_t(o) * kLanes + std::size_t(p)];
+    }
+    // The occluder pieces of `shadowers` whose object's OOF applies at lane
+    // p: all of them, or the applying ones copied into the scratch.
+    const lobe::LightOccludersF& occludersAt(const PolygonShadowers& shadowers, int p) {
+        bool all = true;
+        for (int o : shadowers.frontOwner) all = all && appliesAt(o, p);
+        for (int o : shadowers.backOwner) all = all && appliesAt(o, p);
+        if (all) return shadowers.occluders;
+        lobe::LightOccludersF& out = s.laneOccluders;
+        out.front.clear();
+        out.back.clear();
+        for (std::size_t i = 0; i < shadowers.frontOwner.size(); ++i)
+            if (appliesAt(shadowers.frontOwner[i], p)) out.front.push_back(shadowers.occluders.front[i]);
+        for (std::size_t i = 0; i < shadowers.backOwner.size(); ++i)
+            if (appliesAt(shadowers.backOwner[i], p)) out.back.push_back(shadowers.occluders.back[i]);
+        return out;
+    }
 
     // Lights whose SRF reaches some lane; returns how many.
     int findActiveLights() {
@@ -731,6 +946,21 @@ struct FieldEvaluator::LaneBlock {
                             s.chain.data(), valid);
     }
 
+    // The product of the OOFs light l sees except those its occluder proxies
+    // stand for (each occluder counted once: clipped exactly, or in V).
+    const float* unproxiedOcclusionOf(int l, std::uint8_t* valid) {
+        const std::vector<std::uint8_t>& proxied = impl.objects[std::size_t(l)].lobe->proxied;
+        const float* product = nullptr;
+        std::fill(valid, valid + kLanes, std::uint8_t(0));
+        for (int o : impl.nonLights)
+            if (s.anyRelevant[std::size_t(o)] && !proxied[std::size_t(o)])
+                multiplyFactor(product, valid, o, s.prodD.data(), s.prodE.data());
+        for (int o : impl.lights)
+            if (o != l && s.anyRelevant[std::size_t(o)] && !proxied[std::size_t(o)])
+                multiplyFactor(product, valid, o, s.prodD.data(), s.prodE.data());
+        return product;
+    }
+
     // Adds light l's U·R to result (InScatterMethod::Proxy): U_c =
     // √(4π)·S_c,00·I/Ω from the exact lobe I over the proxy and its solid
     // angle Ω, R_c = clamp(S_c·V / (√(4π)·S_c,00), 0, 1), V the occlusion the
@@ -743,8 +973,15 @@ struct FieldEvaluator::LaneBlock {
         interpolateLanes(k, a, X, Y, Z, lanes, s.inSupport.data() + std::size_t(l) * kLanes,
                          &s.srfCoordinates[std::size_t(l)], s.aos.data(), s.tmp.data(), s.tmp2.data(), srfInside,
                          s.srf.data());
+        // Occluder clipping: the lanes where some occluder proxy of this light applies.
+        const bool clip = occluderProxies && lobe.anyProxied;
+        std::uint8_t clipLane[kLanes] = {};
+        if (clip)
+            for (int p = 0; p < lanes; ++p)
+                for (std::size_t o = 0; o < impl.objects.size() && !clipLane[p]; ++o)
+                    clipLane[p] = lobe.proxied[o] && appliesAt(int(o), p);
         std::uint8_t valid[kLanes];
-        const float* occlusion = occlusionOf(l, valid);
+        const float* occlusion = clip ? unproxiedOcclusionOf(l, valid) : occlusionOf(l, valid);
         bool anyValid = false;
         for (int p = 0; p < kLanes; ++p) anyValid |= valid[p] != 0;
         const int channels = a.monochrome ? 1 : 3;
@@ -760,11 +997,35 @@ struct FieldEvaluator::LaneBlock {
         auto accumulate = [&] {
             for (int p = 0; p < kLanes; ++p) integral[p] += partI[p], solidAngle[p] += partOmega[p];
         };
-        for (const detail::LobeLanePolygon& polygon : lobe.polygons) {
-            lobeKernels->polygonLobeLanes(polygon, *edgeTable, x, y, z, vx, vy, vz, partI, partOmega);
+        if (surface) {
+            // Lambert's irradiance of the (clipped) polygons in place of the lobe.
+            for (int p = 0; p < lanes; ++p) {
+                if (!srfInside[p]) continue;
+                const lobe::Vec3f xp(x[p], y[p], z[p]), np(nx[p], ny[p], nz[p]);
+                for (const PolygonShadowers& shadowers : lobe.shadowers) {
+                    solidAngle[p] += double(lobe::solidAngle(shadowers.polygon, xp));
+                    integral[p] += double(clipLane[p] ? lobe::visibleIrradiance(shadowers.polygon,
+                                                                                occludersAt(shadowers, p), xp, np,
+                                                                                kClipDepth)
+                                                            .visible
+                                                      : lobe::polygonIrradiance(shadowers.polygon, xp, np));
+                }
+            }
+        }
+        for (std::size_t i = 0; i < lobe.polygons.size() && !surface; ++i) {
+            lobeKernels->polygonLobeLanes(lobe.polygons[i], *edgeTable, x, y, z, vx, vy, vz, partI, partOmega);
+            if (clip)
+                for (int p = 0; p < lanes; ++p) {
+                    if (!clipLane[p] || !srfInside[p] || !(partI[p] > 0)) continue;
+                    const PolygonShadowers& shadowers = lobe.shadowers[i];
+                    partI[p] *= lobe::visibleLobe(shadowers.polygon, occludersAt(shadowers, p),
+                                                  lobe::Vec3f(x[p], y[p], z[p]), lobe::Vec3f(vx[p], vy[p], vz[p]),
+                                                  *hgEdge, hgCap, kClipDepth)
+                                    .ratio();
+                }
             accumulate();
         }
-        if (lobe.sphere) {
+        if (lobe.sphere && !surface) {
             lobeKernels->sphereLobeLanes(*lobe.sphere, *capTable, x, y, z, vx, vy, vz, partI, partOmega);
             accumulate();
         }
@@ -810,7 +1071,7 @@ struct FieldEvaluator::LaneBlock {
 // light takes the plain product), the chains, and each light's shading.
 void FieldEvaluator::evaluateBlocks(const Vec3* points, int count, const float* kernels, int kernelStride,
                                     const int* kernelOf, int excludeObject, const LobeContext* lobe, Scratch& scratch,
-                                    Vec3* out) const {
+                                    Vec3* out, bool useOccluderProxies) const {
     const int n = mImpl->order * mImpl->order;
     LaneBlock b{*mImpl, *scratch.mData, detail::laneKernels(), sh::productPlan(mImpl->order), n,
                 std::size_t(n) * kLanes, excludeObject};
@@ -818,6 +1079,10 @@ void FieldEvaluator::evaluateBlocks(const Vec3* points, int count, const float* 
         b.edgeTable = lobe->edgeTable;
         b.capTable = lobe->capTable;
         b.lobeKernels = &detail::lobeKernels();
+        b.occluderProxies = useOccluderProxies;
+        b.surface = lobe->normals != nullptr;
+        b.hgEdge = lobe->hgEdge;
+        b.hgCap = lobe->hgCap;
     }
     for (int first = 0; first < count; first += kLanes) {
         b.lanes = std::min(kLanes, count - first);
@@ -831,11 +1096,16 @@ void FieldEvaluator::evaluateBlocks(const Vec3* points, int count, const float* 
         bool anyPlain = false;
         for (int l : mImpl->lights) anyPlain |= b.s.lightActive[std::size_t(l)] && !b.usesLobe(l);
         if (anyPlain) b.gatherKernels(kernels, kernelStride, kernelOf, first);
-        if (lobe)
+        if (lobe && lobe->directions)
             for (int p = 0; p < kLanes; ++p) {
                 const int q = first + (p < b.lanes ? p : 0);
                 const Vec3& d = lobe->directions[lobe->viewOf ? lobe->viewOf[q] : q];
                 b.vx[p] = float(d.x), b.vy[p] = float(d.y), b.vz[p] = float(d.z);
+            }
+        if (lobe && lobe->normals)
+            for (int p = 0; p < kLanes; ++p) {
+                const Vec3& nrm = lobe->normals[first + (p < b.lanes ? p : 0)];
+                b.nx[p] = float(nrm.x), b.ny[p] = float(nrm.y), b.nz[p] = float(nrm.z);
             }
         b.startChains();
         double result[3][kLanes] = {};
@@ -880,7 +1150,8 @@ void FieldEvaluator::cosineCoefficients(const Vec3& normal, float* out) const {
 }
 
 void FieldEvaluator::inScatteringMany(const Vec3* points, int count, const PointViews& views, double sigmaS,
-                                      double g, InScatterMethod method, Scratch& scratch, Vec3* out) const {
+                                      double g, InScatterMethod method, Scratch& scratch, Vec3* out,
+                                      bool useOccluderProxies) const {
     const int n = coefficientCount();
     // The lobe tables of g (built once per process and g).
     std::optional<LobeContext> lobe;
@@ -901,9 +1172,14 @@ void FieldEvaluator::inScatteringMany(const Vec3* points, int count, const Point
             }
             lobe->directions = views.directions;
             lobe->viewOf = views.viewOf;
+            if (useOccluderProxies && mImpl->anyClipping) {
+                lobe->hgEdge = &lobe::HgEdgeTable::get(g);
+                if (mImpl->anySphereOccluder) lobe->hgCap = &lobe::HgCapTable::get(g);
+            }
         }
     }
-    evaluateBlocks(points, count, views.phase, n, views.viewOf, -1, lobe ? &*lobe : nullptr, scratch, out);
+    evaluateBlocks(points, count, views.phase, n, views.viewOf, -1, lobe ? &*lobe : nullptr, scratch, out,
+                   useOccluderProxies);
     for (int p = 0; p < count; ++p) {
         const Vec3& r = out[p];
         out[p] = Vec3(std::max(0.0, r.x), std::max(0.0, r.y), std::max(0.0, r.z)) * sigmaS;
@@ -927,6 +1203,23 @@ Vec3 FieldEvaluator::inScattering(const Vec3& x, const Vec3& viewDirection, doub
     Vec3 out;
     inScatteringMany(&x, &viewDirection, 1, sigmaS, g, scratch, &out, method);
     return out;
+}
+
+void FieldEvaluator::irradianceMany(const Vec3* points, const Vec3* normals, int count, const float* cosineKernels,
+                                    int kernelStride, int excludeObject, bool useOccluderProxies, Scratch& scratch,
+                                    Vec3* out) const {
+    bool anyPolygons = false;
+    for (int l : mImpl->lights) {
+        const std::optional<LightLobe>& light = mImpl->objects[std::size_t(l)].lobe;
+        anyPolygons |= light && !light->shadowers.empty();
+    }
+    if (!useOccluderProxies || !anyPolygons) {
+        evaluateBlocks(points, count, cosineKernels, kernelStride, nullptr, excludeObject, nullptr, scratch, out);
+        return;
+    }
+    LobeContext lobe;
+    lobe.normals = normals;
+    evaluateBlocks(points, count, cosineKernels, kernelStride, nullptr, excludeObject, &lobe, scratch, out, true);
 }
 
 Vec3 FieldEvaluator::irradiance(const Vec3& x, const Vec3& normal, int excludeObject) const {

@@ -115,15 +115,17 @@ bool sameSmoothPiece(const SurfaceNode& node, std::uint32_t object, const Vec3& 
 // that each group is one integrateMany() call.
 struct SurfaceBatch {
     std::vector<int> order, pixel;
-    std::vector<Vec3> points, normals, groupPoints, groupIrradiance, irradiance;
+    std::vector<Vec3> points, normals, groupPoints, groupNormals, groupIrradiance, irradiance;
     std::vector<float> kernels;
     std::vector<std::uint32_t> object;
     SurfaceBatch(std::size_t size, int n)
-        : order(size), pixel(size), points(size), normals(size), groupPoints(size), groupIrradiance(size),
+        : order(size), pixel(size), points(size), normals(size), groupPoints(size), groupNormals(size),
+          groupIrradiance(size),
           irradiance(size), kernels(size * std::size_t(n)), object(size) {}
 
-    /// Fills irradiance[0, count) from points, normals and object.
-    void evaluate(const FieldSet& fields, int count, FieldEvaluator::Scratch& scratch) {
+    /// Fills irradiance[0, count) from points, normals and object (with
+    /// occluder proxies: FieldEvaluator::irradianceMany).
+    void evaluate(const FieldSet& fields, int count, bool occluderProxies, FieldEvaluator::Scratch& scratch) {
         const int n = fields.coefficientCount();
         for (int q = 0; q < count; ++q) order[std::size_t(q)] = q;
         std::stable_sort(order.begin(), order.begin() + count,
@@ -135,10 +137,11 @@ struct SurfaceBatch {
                 const int q = order[std::size_t(g + size)];
                 if (object[std::size_t(q)] != group) break;
                 groupPoints[std::size_t(size)] = points[std::size_t(q)];
+                groupNormals[std::size_t(size)] = normals[std::size_t(q)];
                 fields.evaluator().cosineCoefficients(normals[std::size_t(q)], kernels.data() + std::size_t(size) * std::size_t(n));
             }
-            fields.evaluator().integrateMany(groupPoints.data(), size, kernels.data(), n, int(group), scratch,
-                                 groupIrradiance.data());
+            fields.evaluator().irradianceMany(groupPoints.data(), groupNormals.data(), size, kernels.data(), n,
+                                              int(group), occluderProxies, scratch, groupIrradiance.data());
             for (int k = 0; k < size; ++k) irradiance[std::size_t(order[std::size_t(g + k)])] = groupIrradiance[std::size_t(k)];
             g += size;
         }
@@ -181,6 +184,8 @@ struct Frame {
           latticeCount(std::size_t(lw) * std::size_t(lh)), workers(resolveThreadCount(s.threads)),
           origin(camera.origin()), forward(camera.forward()) {}
     std::size_t rayStride() const { return std::size_t(settings.planes + 1) * 6; }
+    /// Occluder proxies clip polygon lights (airlight and surfaces) in the proxy method.
+    bool occluderProxies() const { return settings.inScatter == InScatterMethod::Proxy && settings.useOccluderProxies; }
     /// About eight chunks per worker: enough to balance the load, few enough
     /// that each chunk's row buffers are allocated a handful of times a frame.
     std::size_t grainFor(int rows) const { return std::size_t(std::max(1, rows / (8 * workers))); }
@@ -422,7 +427,7 @@ void FieldsRenderer::Impl::samplePlanesOfRow(const Frame& f, std::size_t b, Fiel
     views.phase = row.rhos.data();
     views.viewOf = row.rayOf.data();
     fields.evaluator().inScatteringMany(row.points.data(), count, views, 1.0, f.medium.g, f.settings.inScatter, scratch,
-                                        row.values.data());
+                                        row.values.data(), f.settings.useOccluderProxies);
     row.evaluated += count;
     const std::size_t rayStride = f.rayStride();
     const double sigmaT = f.medium.sigmaT;
@@ -484,7 +489,7 @@ void FieldsRenderer::Impl::surfaceNodes(Frame& f, const RenderCallbacks& callbac
                 batch.pixel[std::size_t(count)] = i;
                 ++count;
             }
-            batch.evaluate(*fields, count, scratch[std::size_t(worker)]);
+            batch.evaluate(*fields, count, f.occluderProxies(), scratch[std::size_t(worker)]);
             nodeHits.fetch_add(count, std::memory_order_relaxed);
             for (int q = 0; q < count; ++q)
                 nodes[j * std::size_t(nodesX) + std::size_t(batch.pixel[std::size_t(q)])].irradiance =
@@ -532,7 +537,7 @@ void FieldsRenderer::Impl::rowIrradiance(const Frame& f, std::size_t py, Surface
         fallback.pixel[std::size_t(count)] = px;
         ++count;
     }
-    fallback.evaluate(*fields, count, scratch);
+    fallback.evaluate(*fields, count, f.occluderProxies(), scratch);
     for (int q = 0; q < count; ++q)
         irradiance[std::size_t(fallback.pixel[std::size_t(q)])] = fallback.irradiance[std::size_t(q)];
     mFallbacks.fetch_add(count, std::memory_order_relaxed);

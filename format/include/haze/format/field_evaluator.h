@@ -49,6 +49,14 @@ enum class InScatterMethod {
     /// other objects' OOFs (the ratio estimator of Heitz et al. 2018 with the
     /// fields supplying the ratio). Lights without a proxy, and every light
     /// when |g| > lobe::kMaxTableG, use PlainSh.
+    ///
+    /// Occluder proxies (format/SPEC.md §6.9, occluder_clip.h), unless the
+    /// call turns them off: for a light with a polygon proxy, the objects
+    /// with an occluder proxy whose OOF applies at x are clipped out of the
+    /// light exactly instead, U_c·I_vis/I with I_vis = lobe::visibleLobe over
+    /// their silhouettes from x, and V is the product of the other objects'
+    /// OOFs only (each occluder counted once). Sphere light proxies keep the
+    /// SH ratio for every occluder.
     Proxy,
     /// The paper's plain product ∫ S·ΠO·ρ_g dω (SH triple products) for
     /// every light.
@@ -169,8 +177,10 @@ public:
     /// (the inner integral of the paper's eq. (1)) by `method`, clamped at 0,
     /// at `count` points with their views. Single precision, 16 points per
     /// SIMD pass; a point's result does not depend on the other points.
+    /// useOccluderProxies false: every occluder through the SH ratio (the
+    /// proxy method without occluder clipping, for comparison).
     void inScatteringMany(const Vec3* points, int count, const PointViews& views, double sigmaS, double g,
-                          InScatterMethod method, Scratch& scratch, Vec3* out) const;
+                          InScatterMethod method, Scratch& scratch, Vec3* out, bool useOccluderProxies = true) const;
     /// inScatteringMany with one view direction per point (computes their phase coefficients).
     void inScatteringMany(const Vec3* points, const Vec3* viewDirections, int count, double sigmaS, double g,
                           Scratch& scratch, Vec3* out, InScatterMethod method = InScatterMethod::Proxy) const;
@@ -191,10 +201,26 @@ public:
     /// Irradiance ∫ L(x, ω) max(0, ω·n) dω from the fields, excluding
     /// `excludeObject` as in integrate(), clamped at 0 (allocates its scratch).
     Vec3 irradiance(const Vec3& x, const Vec3& normal, int excludeObject) const;
+    /// Surface irradiance at `count` points with unit normals (render
+    /// frame), excluding `excludeObject` as in integrate(); `cosineKernels`:
+    /// cosineCoefficients(normals[p]) at kernelStride·p (N floats each).
+    /// useOccluderProxies false: integrateMany with those kernels (the SH
+    /// irradiance of every light). True: a light with a polygon proxy gives
+    /// E_c = (√(4π)·S_c,00/Ω)·E_vis·R_c, the field's mean radiance over the
+    /// proxy's solid angle Ω times Lambert's irradiance of the proxy clipped
+    /// by the occluder proxies that apply at x (lobe::visibleIrradiance),
+    /// times the SH ratio R_c of the OOFs of the objects without one (as in
+    /// InScatterMethod::Proxy); other lights the SH irradiance. Not clamped
+    /// (SH ringing may leave it slightly negative); never allocates after
+    /// the scratch's first use.
+    void irradianceMany(const Vec3* points, const Vec3* normals, int count, const float* cosineKernels,
+                        int kernelStride, int excludeObject, bool useOccluderProxies, Scratch& scratch,
+                        Vec3* out) const;
 
 private:
     void evaluateBlocks(const Vec3* points, int count, const float* kernels, int kernelStride, const int* kernelOf,
-                        int excludeObject, const LobeContext* lobe, Scratch& scratch, Vec3* out) const;
+                        int excludeObject, const LobeContext* lobe, Scratch& scratch, Vec3* out,
+                        bool useOccluderProxies = false) const;
     std::unique_ptr<Impl> mImpl;
 };
 

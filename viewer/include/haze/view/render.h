@@ -75,6 +75,11 @@ struct RenderSettings {
     /// fields' shadow ratio, the plain product for lights without a proxy)
     /// or PlainSh (the paper's triple product for every light).
     InScatterMethod inScatter = InScatterMethod::Proxy;
+    /// Fields, proxy method: objects with an occluder proxy clip the polygon
+    /// lights exactly, for the airlight and the surfaces' irradiance
+    /// (FieldEvaluator::irradianceMany); false: every occluder through the
+    /// fields' SH ratio and surfaces by the SH irradiance (for comparison).
+    bool useOccluderProxies = true;
 
     // Reference method.
     int spp = 64;          ///< samples per pixel (≥ 1)
