@@ -134,13 +134,13 @@ TEST(OccluderProxyRender, EclipseAirlightWithinFivePercent) {
         clipped |= note.text.find("occluder proxies of 1 object clip it") != std::string::npos;
     }
     ASSERT_TRUE(clipped) << "the ball's occluder proxy is not used";
-    const Reference ref = referenceMean(s, smallSettings(2048));
+    const Reference ref = referenceMean(s, smallSettings(3072));
     RenderSettings r = smallSettings(1);
     const double with = relativeRmse(renderFields(s, fields, r), ref.image);
     r.useOccluderProxies = false;
     const double without = relativeRmse(renderFields(s, fields, r), ref.image);
     std::printf("eclipse (quad light, ball, g = 0.9, L = 4): airlight relative RMSE with occluder proxies %.2f%%, "
-                "without %.2f%% (reference 2 x 2048 spp, noise %.2f%%)\n",
+                "without %.2f%% (reference 2 x 3072 spp, noise %.2f%%)\n",
                 100 * with, 100 * without, 100 * ref.noise);
     EXPECT_LT(ref.noise, kEclipseBound / 3) << "the reference is too noisy to measure the bound";
     EXPECT_LT(with, kEclipseBound);
@@ -270,6 +270,8 @@ TEST_F(OccluderProxyTable, ShadowShaftFactorWithinThreePercent) {
     auto darkening = [&](const Image& a, const Image& b) {
         const double fb = meanOver(a, hits, behind, "airlight", nBehind) / meanOver(b, hits, behind, "airlight", nBehind);
         const double fs = meanOver(a, hits, beside, "airlight", nBeside) / meanOver(b, hits, beside, "airlight", nBeside);
+        std::printf("  airlight with/without the table: behind %.4f, beside %.4f (behind %.4g vs %.4g)\n", fb, fs,
+                    meanOver(a, hits, behind, "airlight", nBehind), meanOver(b, hits, behind, "airlight", nBehind));
         return fb / fs;
     };
     const double refFactor = darkening(ref.image, refOpen.image);
