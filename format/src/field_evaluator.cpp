@@ -293,7 +293,8 @@ void prepareLightLobe(ObjectSlot& slot, const Affine& worldFromObject) {
 
 // Whether the linear part of a pose is a rotation times one scale (returned).
 bool similarityScale(const Mat3& m, double& scale) {
-    const Vec3 c0(m.m[0][0], m.m[1][0], m.m[2][0]), c1(m.m[0][1], m.m[1][1], m.m[2][1]), c2(m.m[0][2], m.m[1][2], m.m[2][2]);
+    const Vec3 c0(m.m[0][0], m.m[1][0], m.m[2][0]), c1(m.m[0][1], m.m[1][1], m.m[2][1]),
+        c2(m.m[0][2], m.m[1][2], m.m[2][2]);
     const double s0 = length(c0), s1 = length(c1), s2 = length(c2);
     scale = (s0 + s1 + s2) / 3;
     return std::abs(s0 - scale) <= 1e-6 * scale && std::abs(s1 - scale) <= 1e-6 * scale &&
@@ -331,7 +332,8 @@ void prepareOccluder(ObjectSlot& slot, const Affine& worldFromObject) {
     }
     for (const OccluderProxy::Hull& hull : proxy->hulls) {
         std::vector<lobe::Plane> planes;
-        for (std::size_t i = 0; i < hull.normals.size(); ++i) addPlane(planes, hull.normals[i], hull.offsets[i]);
+        for (std::size_t i = 0; i < hull.normals.size(); ++i)
+            addPlane(planes, hull.normals[i], hull.offsets[i]);
         posed.polytopes.push_back(std::move(planes));
     }
     if (!proxy->spheres.empty()) {
@@ -362,7 +364,8 @@ void prepareShadowers(std::vector<ObjectSlot>& objects, int l) {
     try {
         for (std::size_t o = 0; o < objects.size(); ++o) {
             if (int(o) == l) continue;
-            if (!objects[o].occluderNote.empty()) skipped.push_back(objects[o].name + ": " + objects[o].occluderNote);
+            if (!objects[o].occluderNote.empty())
+                skipped.push_back(objects[o].name + ": " + objects[o].occluderNote);
             if (!objects[o].occluder) continue;
             const PosedOccluder& posed = *objects[o].occluder;
             for (const std::vector<lobe::Plane>& planes : posed.polytopes) {
@@ -408,16 +411,18 @@ void prepareShadowers(std::vector<ObjectSlot>& objects, int l) {
         for (const lobe::LightPolygon& polygon : lobe.exactPolygons)
             lobe.shadowers.push_back({lobe::toFloat(polygon), {}, {}, {}});
         lobe.proxied.assign(objects.size(), 0);
-        slot.note.text += "; occluder proxies not used (" + std::string(e.what()) + "): every occluder by the SH ratio";
+        slot.note.text +=
+            "; occluder proxies not used (" + std::string(e.what()) + "): every occluder by the SH ratio";
         return;
     }
     for (std::uint8_t p : lobe.proxied) lobe.anyProxied |= p != 0;
     int count = 0;
     for (std::uint8_t p : lobe.proxied) count += p;
     if (lobe.anyProxied)
-        slot.note.text += "; the occluder proxies of " + std::to_string(count) + (count == 1 ? " object" : " objects") +
-                          " clip it exactly";
-    for (const std::string& why : skipped) slot.note.text += "; occluder proxy of " + why + ": its OOF is used";
+        slot.note.text += "; the occluder proxies of " + std::to_string(count) +
+                          (count == 1 ? " object" : " objects") + " clip it exactly";
+    for (const std::string& why : skipped)
+        slot.note.text += "; occluder proxy of " + why + ": its OOF is used";
 }
 
 } // namespace
@@ -506,7 +511,8 @@ FieldEvaluator::FieldEvaluator(std::vector<Object> objects) : mImpl(std::make_un
             prepareShadowers(impl.objects, l);
             impl.anyClipping |= impl.objects[std::size_t(l)].lobe->anyProxied;
         }
-    for (const ObjectSlot& slot : impl.objects) impl.anySphereOccluder |= slot.occluder && !slot.occluder->spheres.empty();
+    for (const ObjectSlot& slot : impl.objects)
+        impl.anySphereOccluder |= slot.occluder && !slot.occluder->spheres.empty();
     if (impl.order == 0) impl.order = 1;
 }
 
@@ -589,8 +595,10 @@ FieldEvaluator::Scratch::Scratch(const FieldEvaluator& evaluator) : mData(std::m
     for (const ObjectSlot& slot : impl.objects)
         if (slot.lobe)
             for (const PolygonShadowers& shadowers : slot.lobe->shadowers) {
-                d.laneOccluders.front.reserve(std::max(d.laneOccluders.front.capacity(), shadowers.occluders.front.size()));
-                d.laneOccluders.back.reserve(std::max(d.laneOccluders.back.capacity(), shadowers.occluders.back.size()));
+                d.laneOccluders.front.reserve(
+                    std::max(d.laneOccluders.front.capacity(), shadowers.occluders.front.size()));
+                d.laneOccluders.back.reserve(
+                    std::max(d.laneOccluders.back.capacity(), shadowers.occluders.back.size()));
             }
     const std::size_t lights = impl.lights.size();
     d.chainLights.assign(lights, -1);
@@ -1005,23 +1013,25 @@ struct FieldEvaluator::LaneBlock {
                 for (const PolygonShadowers& shadowers : lobe.shadowers) {
                     solidAngle[p] += double(lobe::solidAngle(shadowers.polygon, xp));
                     integral[p] += double(clipLane[p] ? lobe::visibleIrradiance(shadowers.polygon,
-                                                                                occludersAt(shadowers, p), xp, np,
-                                                                                kClipDepth)
+                                                                                occludersAt(shadowers, p), xp,
+                                                                                np, kClipDepth)
                                                             .visible
                                                       : lobe::polygonIrradiance(shadowers.polygon, xp, np));
                 }
             }
         }
         for (std::size_t i = 0; i < lobe.polygons.size() && !surface; ++i) {
-            lobeKernels->polygonLobeLanes(lobe.polygons[i], *edgeTable, x, y, z, vx, vy, vz, partI, partOmega);
+            lobeKernels->polygonLobeLanes(lobe.polygons[i], *edgeTable, x, y, z, vx, vy, vz, partI,
+                                          partOmega);
             if (clip)
                 for (int p = 0; p < lanes; ++p) {
                     if (!clipLane[p] || !srfInside[p] || !(partI[p] > 0)) continue;
                     const PolygonShadowers& shadowers = lobe.shadowers[i];
-                    partI[p] *= lobe::visibleLobe(shadowers.polygon, occludersAt(shadowers, p),
-                                                  lobe::Vec3f(x[p], y[p], z[p]), lobe::Vec3f(vx[p], vy[p], vz[p]),
-                                                  *hgEdge, hgCap, kClipDepth)
-                                    .ratio();
+                    partI[p] *=
+                        lobe::visibleLobe(shadowers.polygon, occludersAt(shadowers, p),
+                                          lobe::Vec3f(x[p], y[p], z[p]), lobe::Vec3f(vx[p], vy[p], vz[p]),
+                                          *hgEdge, hgCap, kClipDepth)
+                            .ratio();
                 }
             accumulate();
         }
@@ -1205,21 +1215,23 @@ Vec3 FieldEvaluator::inScattering(const Vec3& x, const Vec3& viewDirection, doub
     return out;
 }
 
-void FieldEvaluator::irradianceMany(const Vec3* points, const Vec3* normals, int count, const float* cosineKernels,
-                                    int kernelStride, int excludeObject, bool useOccluderProxies, Scratch& scratch,
-                                    Vec3* out) const {
+void FieldEvaluator::irradianceMany(const Vec3* points, const Vec3* normals, int count,
+                                    const float* cosineKernels, int kernelStride, int excludeObject,
+                                    bool useOccluderProxies, Scratch& scratch, Vec3* out) const {
     bool anyPolygons = false;
     for (int l : mImpl->lights) {
         const std::optional<LightLobe>& light = mImpl->objects[std::size_t(l)].lobe;
         anyPolygons |= light && !light->shadowers.empty();
     }
     if (!useOccluderProxies || !anyPolygons) {
-        evaluateBlocks(points, count, cosineKernels, kernelStride, nullptr, excludeObject, nullptr, scratch, out);
+        evaluateBlocks(points, count, cosineKernels, kernelStride, nullptr, excludeObject, nullptr, scratch,
+                       out);
         return;
     }
     LobeContext lobe;
     lobe.normals = normals;
-    evaluateBlocks(points, count, cosineKernels, kernelStride, nullptr, excludeObject, &lobe, scratch, out, true);
+    evaluateBlocks(points, count, cosineKernels, kernelStride, nullptr, excludeObject, &lobe, scratch, out,
+                   true);
 }
 
 Vec3 FieldEvaluator::irradiance(const Vec3& x, const Vec3& normal, int excludeObject) const {

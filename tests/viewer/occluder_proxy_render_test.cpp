@@ -139,9 +139,10 @@ TEST(OccluderProxyRender, EclipseAirlightWithinFivePercent) {
     const double with = relativeRmse(renderFields(s, fields, r), ref.image);
     r.useOccluderProxies = false;
     const double without = relativeRmse(renderFields(s, fields, r), ref.image);
-    std::printf("eclipse (quad light, ball, g = 0.9, L = 4): airlight relative RMSE with occluder proxies %.2f%%, "
-                "without %.2f%% (reference 2 x 3072 spp, noise %.2f%%)\n",
-                100 * with, 100 * without, 100 * ref.noise);
+    std::printf(
+        "eclipse (quad light, ball, g = 0.9, L = 4): airlight relative RMSE with occluder proxies %.2f%%, "
+        "without %.2f%% (reference 2 x 3072 spp, noise %.2f%%)\n",
+        100 * with, 100 * without, 100 * ref.noise);
     EXPECT_LT(ref.noise, kEclipseBound / 3) << "the reference is too noisy to measure the bound";
     EXPECT_LT(with, kEclipseBound);
 }
@@ -150,14 +151,15 @@ TEST(OccluderProxyRender, EclipseAirlightWithinFivePercent) {
 class OccluderProxyTable : public ::testing::Test {
 protected:
     static void SetUpTestSuite() {
-        sScene = new scene::Scene(scene::loadScene(std::string(HAZE_SOURCE_DIR) + "/examples/table/scene.gltf"));
+        sScene =
+            new scene::Scene(scene::loadScene(std::string(HAZE_SOURCE_DIR) + "/examples/table/scene.gltf"));
         sAssets = new std::vector<NamedField>();
         for (const bool lights : {true, false}) {
             std::vector<std::string> only;
             for (const scene::Object& object : sScene->objects)
                 if (object.isLight(sScene->materials) == lights) only.push_back(object.name);
-            std::vector<NamedField> part =
-                bakeInto(*sScene, std::string("occluder_proxy_table/") + (lights ? "lights" : "objects"), 4, only);
+            std::vector<NamedField> part = bakeInto(
+                *sScene, std::string("occluder_proxy_table/") + (lights ? "lights" : "objects"), 4, only);
             for (NamedField& f : part)
                 if (std::find(only.begin(), only.end(), f.field.metadata.nodeName) != only.end())
                     sAssets->push_back(std::move(f));
@@ -196,7 +198,8 @@ std::vector<std::optional<Vec3>> hitPoints(const scene::Scene& s, const Image& i
     for (int y = 0; y < image.height; ++y)
         for (int x = 0; x < image.width; ++x) {
             const std::size_t i = std::size_t(y) * std::size_t(image.width) + std::size_t(x);
-            if (std::isfinite(depth[i])) out[i] = camera.origin() + camera.pixelDirection(x, y) * double(depth[i]);
+            if (std::isfinite(depth[i]))
+                out[i] = camera.origin() + camera.pixelDirection(x, y) * double(depth[i]);
         }
     return out;
 }
@@ -204,10 +207,13 @@ std::vector<std::optional<Vec3>> hitPoints(const scene::Scene& s, const Image& i
 // The floor in the table's umbra and beside it, as in
 // ExampleScene.ShadowShaftFactorMatchesReference (example_scene_test.cpp).
 bool behind(const Vec3& p) { return p.y < 0.01 && std::abs(p.x) < 0.45 && std::abs(p.z) < 0.3; }
-bool beside(const Vec3& p) { return p.y < 0.01 && std::abs(p.x) > 1.2 && std::abs(p.x) < 1.7 && std::abs(p.z) < 0.3; }
+bool beside(const Vec3& p) {
+    return p.y < 0.01 && std::abs(p.x) > 1.2 && std::abs(p.x) < 1.7 && std::abs(p.z) < 0.3;
+}
 
 template <class In>
-double meanOver(const Image& im, const std::vector<std::optional<Vec3>>& hits, In&& in, const char* layer, int& count) {
+double meanOver(const Image& im, const std::vector<std::optional<Vec3>>& hits, In&& in, const char* layer,
+                int& count) {
     const std::vector<float>& v = im.find(layer)->pixels;
     double sum = 0;
     count = 0;
@@ -237,12 +243,14 @@ TEST_F(OccluderProxyTable, FloorUnderTheTableIsInUmbra) {
     const Image without = renderFields(s, f, r);
     const std::vector<std::optional<Vec3>> hits = hitPoints(s, with);
     int nBehind = 0, nBeside = 0;
-    const double ratioWith = meanOver(with, hits, behind, "surface", nBehind) / meanOver(with, hits, beside, "surface", nBeside);
-    const double ratioWithout =
-        meanOver(without, hits, behind, "surface", nBehind) / meanOver(without, hits, beside, "surface", nBeside);
-    std::printf("floor under the table / beside it, surface radiance: with occluder proxies %.4f, without %.4f "
-                "(%d pixels under, %d beside)\n",
-                ratioWith, ratioWithout, nBehind, nBeside);
+    const double ratioWith =
+        meanOver(with, hits, behind, "surface", nBehind) / meanOver(with, hits, beside, "surface", nBeside);
+    const double ratioWithout = meanOver(without, hits, behind, "surface", nBehind) /
+                                meanOver(without, hits, beside, "surface", nBeside);
+    std::printf(
+        "floor under the table / beside it, surface radiance: with occluder proxies %.4f, without %.4f "
+        "(%d pixels under, %d beside)\n",
+        ratioWith, ratioWithout, nBehind, nBeside);
     ASSERT_GE(nBehind, 20);
     ASSERT_GE(nBeside, 20);
     EXPECT_LT(ratioWith, kUmbraBound);
@@ -268,19 +276,24 @@ TEST_F(OccluderProxyTable, ShadowShaftFactorWithinThreePercent) {
     const std::vector<std::optional<Vec3>> hits = hitPoints(s, ref.image);
     int nBehind = 0, nBeside = 0;
     auto darkening = [&](const Image& a, const Image& b) {
-        const double fb = meanOver(a, hits, behind, "airlight", nBehind) / meanOver(b, hits, behind, "airlight", nBehind);
-        const double fs = meanOver(a, hits, beside, "airlight", nBeside) / meanOver(b, hits, beside, "airlight", nBeside);
-        std::printf("  airlight with/without the table: behind %.4f, beside %.4f (behind %.4g vs %.4g)\n", fb, fs,
-                    meanOver(a, hits, behind, "airlight", nBehind), meanOver(b, hits, behind, "airlight", nBehind));
+        const double fb =
+            meanOver(a, hits, behind, "airlight", nBehind) / meanOver(b, hits, behind, "airlight", nBehind);
+        const double fs =
+            meanOver(a, hits, beside, "airlight", nBeside) / meanOver(b, hits, beside, "airlight", nBeside);
+        std::printf("  airlight with/without the table: behind %.4f, beside %.4f (behind %.4g vs %.4g)\n", fb,
+                    fs, meanOver(a, hits, behind, "airlight", nBehind),
+                    meanOver(b, hits, behind, "airlight", nBehind));
         return fb / fs;
     };
     const double refFactor = darkening(ref.image, refOpen.image);
-    const double noise = 0.5 * std::abs(darkening(ref.first, refOpen.first) - darkening(ref.second, refOpen.second));
+    const double noise =
+        0.5 * std::abs(darkening(ref.first, refOpen.first) - darkening(ref.second, refOpen.second));
     const double factorWith = darkening(with, withOpen), factorWithout = darkening(without, withoutOpen);
-    std::printf("shadow shaft darkening: reference %.4f (seed noise %.4f), with occluder proxies %.4f (%.2f%%), "
-                "without %.4f (%.2f%%); %d pixels behind, %d beside\n",
-                refFactor, noise, factorWith, 100 * (factorWith / refFactor - 1), factorWithout,
-                100 * (factorWithout / refFactor - 1), nBehind, nBeside);
+    std::printf(
+        "shadow shaft darkening: reference %.4f (seed noise %.4f), with occluder proxies %.4f (%.2f%%), "
+        "without %.4f (%.2f%%); %d pixels behind, %d beside\n",
+        refFactor, noise, factorWith, 100 * (factorWith / refFactor - 1), factorWithout,
+        100 * (factorWithout / refFactor - 1), nBehind, nBeside);
     ASSERT_GE(nBehind, 20);
     ASSERT_GE(nBeside, 20);
     EXPECT_LT(refFactor, 0.95);

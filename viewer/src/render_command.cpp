@@ -80,9 +80,10 @@ int runRender(int argc, char** argv) {
                    "Carlo)");
     detail::addRenderOptions(app, options.settings, options.fieldsDir, false);
     bool noOccluderProxies = false;
-    app.add_flag("--no-occluder-proxies", noOccluderProxies,
-                 "--method fields: ignore the objects' occluder proxies (every shadow from the fields' SH ratio, "
-                 "surfaces by the SH irradiance), for comparison with the default exact clipping of polygon lights");
+    app.add_flag(
+        "--no-occluder-proxies", noOccluderProxies,
+        "--method fields: ignore the objects' occluder proxies (every shadow from the fields' SH ratio, "
+        "surfaces by the SH irradiance), for comparison with the default exact clipping of polygon lights");
     app.add_option("--png", options.png, "also write a tone-mapped sRGB preview of the combined layer");
     app.add_option("-e,--exposure", options.exposure, "preview exposure in stops")->capture_default_str();
     app.add_flag("--half", options.half, "write half-float EXR channels (default: float)");
@@ -98,7 +99,8 @@ int runRender(int argc, char** argv) {
     options.settings.method = method == "reference" ? RenderMethod::Reference : RenderMethod::Fields;
     options.settings.inScatter = method == "fields-sh" ? InScatterMethod::PlainSh : InScatterMethod::Proxy;
     if (noOccluderProxies && method != "fields") {
-        std::fprintf(stderr, "error: --no-occluder-proxies applies to --method fields only (not %s)\n", method.c_str());
+        std::fprintf(stderr, "error: --no-occluder-proxies applies to --method fields only (not %s)\n",
+                     method.c_str());
         return 2;
     }
     options.settings.useOccluderProxies = !noOccluderProxies;

@@ -140,8 +140,9 @@ struct SurfaceBatch {
                 groupNormals[std::size_t(size)] = normals[std::size_t(q)];
                 fields.evaluator().cosineCoefficients(normals[std::size_t(q)], kernels.data() + std::size_t(size) * std::size_t(n));
             }
-            fields.evaluator().irradianceMany(groupPoints.data(), groupNormals.data(), size, kernels.data(), n,
-                                              int(group), occluderProxies, scratch, groupIrradiance.data());
+            fields.evaluator().irradianceMany(groupPoints.data(), groupNormals.data(), size, kernels.data(),
+                                              n, int(group), occluderProxies, scratch,
+                                              groupIrradiance.data());
             for (int k = 0; k < size; ++k) irradiance[std::size_t(order[std::size_t(g + k)])] = groupIrradiance[std::size_t(k)];
             g += size;
         }
@@ -185,7 +186,9 @@ struct Frame {
           origin(camera.origin()), forward(camera.forward()) {}
     std::size_t rayStride() const { return std::size_t(settings.planes + 1) * 6; }
     /// Occluder proxies clip polygon lights (airlight and surfaces) in the proxy method.
-    bool occluderProxies() const { return settings.inScatter == InScatterMethod::Proxy && settings.useOccluderProxies; }
+    bool occluderProxies() const {
+        return settings.inScatter == InScatterMethod::Proxy && settings.useOccluderProxies;
+    }
     /// About eight chunks per worker: enough to balance the load, few enough
     /// that each chunk's row buffers are allocated a handful of times a frame.
     std::size_t grainFor(int rows) const { return std::size_t(std::max(1, rows / (8 * workers))); }

@@ -180,7 +180,8 @@ public:
     /// useOccluderProxies false: every occluder through the SH ratio (the
     /// proxy method without occluder clipping, for comparison).
     void inScatteringMany(const Vec3* points, int count, const PointViews& views, double sigmaS, double g,
-                          InScatterMethod method, Scratch& scratch, Vec3* out, bool useOccluderProxies = true) const;
+                          InScatterMethod method, Scratch& scratch, Vec3* out,
+                          bool useOccluderProxies = true) const;
     /// inScatteringMany with one view direction per point (computes their phase coefficients).
     void inScatteringMany(const Vec3* points, const Vec3* viewDirections, int count, double sigmaS, double g,
                           Scratch& scratch, Vec3* out, InScatterMethod method = InScatterMethod::Proxy) const;
