@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -254,6 +255,45 @@ TEST_F(OccluderProxyTable, FloorUnderTheTableIsInUmbra) {
     ASSERT_GE(nBehind, 20);
     ASSERT_GE(nBeside, 20);
     EXPECT_LT(ratioWith, kUmbraBound);
+
+    // The per-point cost of the airlight with and without the clipping, on a
+    // 64 x 64 grid of points in the plane z = 0.1 around the table (one
+    // thread), and a point's value not depending on the batch it is in.
+    const FieldEvaluator& e = f.evaluator();
+    std::vector<Vec3> points, views;
+    for (int i = 0; i < 64; ++i)
+        for (int j = 0; j < 64; ++j) {
+            points.push_back(Vec3(-1.6 + 3.2 * (i + 0.5) / 64, 1.9 * (j + 0.5) / 64, 0.1));
+            views.push_back(normalize(points.back() - Vec3(0, 1.2, 4)));
+        }
+    const int count = int(points.size());
+    std::vector<Vec3> out(points.size()), outWithout(points.size());
+    FieldEvaluator::Scratch scratch(e);
+    std::vector<float> phase(points.size() * std::size_t(e.coefficientCount()));
+    for (int p = 0; p < count; ++p)
+        e.phaseCoefficients(views[std::size_t(p)], 0.3, phase.data() + std::size_t(p) * std::size_t(e.coefficientCount()));
+    PointViews pv;
+    pv.directions = views.data();
+    pv.phase = phase.data();
+    auto time = [&](bool proxies, std::vector<Vec3>& into) {
+        const auto start = std::chrono::steady_clock::now();
+        for (int rep = 0; rep < 5; ++rep)
+            e.inScatteringMany(points.data(), count, pv, 1.0, 0.3, InScatterMethod::Proxy, scratch, into.data(), proxies);
+        return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / (5.0 * count);
+    };
+    const double withCost = time(true, out), withoutCost = time(false, outWithout);
+    std::printf("airlight per point (%d points around the table, one thread): with occluder proxies %.0f ns, "
+                "without %.0f ns\n",
+                count, 1e9 * withCost, 1e9 * withoutCost);
+    for (int p = 0; p < count; p += 97) {
+        Vec3 one;
+        PointViews single;
+        single.directions = &views[std::size_t(p)];
+        single.phase = phase.data() + std::size_t(p) * std::size_t(e.coefficientCount());
+        e.inScatteringMany(&points[std::size_t(p)], 1, single, 1.0, 0.3, InScatterMethod::Proxy, scratch, &one, true);
+        EXPECT_EQ(one.x, out[std::size_t(p)].x) << "point " << p;
+        EXPECT_EQ(one.z, out[std::size_t(p)].z) << "point " << p;
+    }
 }
 
 /// The shadow shaft's darkening (behind / beside, each with the table over
