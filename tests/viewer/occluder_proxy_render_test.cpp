@@ -271,15 +271,18 @@ TEST_F(OccluderProxyTable, FloorUnderTheTableIsInUmbra) {
     FieldEvaluator::Scratch scratch(e);
     std::vector<float> phase(points.size() * std::size_t(e.coefficientCount()));
     for (int p = 0; p < count; ++p)
-        e.phaseCoefficients(views[std::size_t(p)], 0.3, phase.data() + std::size_t(p) * std::size_t(e.coefficientCount()));
+        e.phaseCoefficients(views[std::size_t(p)], 0.3,
+                            phase.data() + std::size_t(p) * std::size_t(e.coefficientCount()));
     PointViews pv;
     pv.directions = views.data();
     pv.phase = phase.data();
     auto time = [&](bool proxies, std::vector<Vec3>& into) {
         const auto start = std::chrono::steady_clock::now();
         for (int rep = 0; rep < 5; ++rep)
-            e.inScatteringMany(points.data(), count, pv, 1.0, 0.3, InScatterMethod::Proxy, scratch, into.data(), proxies);
-        return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / (5.0 * count);
+            e.inScatteringMany(points.data(), count, pv, 1.0, 0.3, InScatterMethod::Proxy, scratch,
+                               into.data(), proxies);
+        return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() /
+               (5.0 * count);
     };
     const double withCost = time(true, out), withoutCost = time(false, outWithout);
     std::printf("airlight per point (%d points around the table, one thread): with occluder proxies %.0f ns, "
@@ -290,7 +293,8 @@ TEST_F(OccluderProxyTable, FloorUnderTheTableIsInUmbra) {
         PointViews single;
         single.directions = &views[std::size_t(p)];
         single.phase = phase.data() + std::size_t(p) * std::size_t(e.coefficientCount());
-        e.inScatteringMany(&points[std::size_t(p)], 1, single, 1.0, 0.3, InScatterMethod::Proxy, scratch, &one, true);
+        e.inScatteringMany(&points[std::size_t(p)], 1, single, 1.0, 0.3, InScatterMethod::Proxy, scratch,
+                           &one, true);
         EXPECT_EQ(one.x, out[std::size_t(p)].x) << "point " << p;
         EXPECT_EQ(one.z, out[std::size_t(p)].z) << "point " << p;
     }
