@@ -483,6 +483,9 @@ Section paperRender(const RunConfig& config) {
     view::RenderSettings plainSettings = settings;
     plainSettings.inScatter = InScatterMethod::PlainSh;
     const FrameTiming plainTiming = fieldsFrameTiming(scene, fields, plainSettings, config.quick ? 2 : 15);
+    view::RenderSettings noClipSettings = settings;
+    noClipSettings.useOccluderProxies = false;
+    const FrameTiming noClipTiming = fieldsFrameTiming(scene, fields, noClipSettings, config.quick ? 2 : 15);
 
     // Lattice points per second on one core: every plane of every lattice ray
     // between the light's support bounds (no surface culling), both methods.
@@ -574,12 +577,15 @@ Section paperRender(const RunConfig& config) {
                  ""};
     render.rows.push_back({"fields (light proxies, the default)", formatNumber(frame), formatNumber(1 / frame),
                            formatNumber(fieldsError), "1"});
+    render.rows.push_back({"fields without occluder proxies (--no-occluder-proxies)", formatNumber(noClipTiming.seconds),
+                           formatNumber(1 / noClipTiming.seconds), "", ""});
     render.rows.push_back({"fields-sh (the paper's plain SH product)", formatNumber(plainTiming.seconds),
                            formatNumber(1 / plainTiming.seconds), formatNumber(plainError), ""});
     render.rows.push_back({"reference @ " + formatNumber(sppEqual) + (bounded ? "+" : "") + " spp (equal error)",
                            formatNumber(referenceSeconds), formatNumber(1 / referenceSeconds), formatNumber(fieldsError),
                            formatNumber(speedup)});
     render.note = "Frame time of the default over fields-sh, same run: " + formatNumber(frame / plainTiming.seconds) +
+                  "; over the default without occluder proxies: " + formatNumber(frame / noClipTiming.seconds) +
                   " (medians). Fields stages of one frame (median): " + timing.describe() + ". Lattice points per second on one core (1 light, 2 occluders, L = 4, g = 0.3): " +
                   formatNumber(pointsPerSecond * 1e-6) + " M with light proxies, " +
                   formatNumber(plainPointsPerSecond * 1e-6) + " M with the plain SH product (fields-sh frame stages: " +
@@ -597,6 +603,7 @@ Section paperRender(const RunConfig& config) {
                 {"plain_sh_lattice_points_per_second_one_core", plainPointsPerSecond},
                 {"plain_sh_airlight_relative_rmse", plainError},
                 {"proxy_over_plain_frame_time", frame / plainTiming.seconds},
+                {"no_occluder_proxies_seconds_per_frame", noClipTiming.seconds},
                 {"fields_airlight_relative_rmse", fieldsError},
                 {"truth_spp", truthSpp},
                 {"reference_curve", curve},
