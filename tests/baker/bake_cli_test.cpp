@@ -185,7 +185,9 @@ TEST(BakeCli, AutomaticEstimatorIsRecordedAndTheManifestValidates) {
                   " --estimator monte-carlo --only AreaLight")
                   .exitCode,
               0);
-    for (const auto& asset : nlohmann::json::parse(readText(mc + "/manifest.json"))["jobs"][0]["assets"])
+    // Named: a range-for over a member of a temporary would outlive it.
+    const nlohmann::json mcManifest = nlohmann::json::parse(readText(mc + "/manifest.json"));
+    for (const auto& asset : mcManifest["jobs"][0]["assets"])
         EXPECT_EQ(asset["parameters"]["estimator"], asset["kind"] == "srf" ? "monte-carlo-mis" : "monte-carlo-cone");
 }
 
