@@ -18,11 +18,7 @@
 #include <vector>
 
 #include "analytic_fields.h"
-#include "haze/bake/bake.h"
-#include "haze/format/asset_name.h"
-#include "haze/format/field_io.h"
-#include "haze/view/compare.h"
-#include "haze/view/render.h"
+#include "baked_scene_util.h"
 
 namespace haze::view {
 namespace {
@@ -37,57 +33,13 @@ std::vector<NamedField> bakeInto(const scene::Scene& s, const std::string& name,
     parameters.nPhi = 48;
     parameters.shOrder = order;
     parameters.only = only;
-    const fs::path dir = fs::path(HAZE_BINARY_DIR) / "test-cache" / name;
-    bake::RunOptions options;
-    options.threads = 2;
-    bake::bake(s, parameters, dir.string(), options);
-    std::vector<NamedField> out;
-    for (const scene::Object& object : s.objects)
-        for (FieldKind kind : {FieldKind::SourceRadiance, FieldKind::ObjectOcclusion}) {
-            const fs::path file = dir / haze::assetFileName(object.name, kind);
-            if (fs::exists(file)) out.push_back({file.string(), readField(file.string())});
-        }
-    return out;
+    return test::bakeAssets(s, parameters, fs::path(HAZE_BINARY_DIR) / "test-cache" / name);
 }
 
-// The assets of the objects of `s` among `all`.
-FieldSet fieldsOf(const scene::Scene& s, const std::vector<NamedField>& all, double sigmaT) {
-    std::vector<NamedField> fields;
-    for (const NamedField& f : all)
-        for (const scene::Object& object : s.objects)
-            if (f.field.metadata.nodeName == object.name) fields.push_back(f);
-    FieldSet::Options options;
-    options.sigmaT = sigmaT;
-    return FieldSet::fromFields(s, std::move(fields), options);
-}
-
-double relativeRmse(const Image& a, const Image& b, const std::string& layer = "airlight") {
-    CompareOptions options;
-    options.layers = {layer};
-    return compareImages(a, b, options, "fields", "reference").find(layer)->relativeRmse;
-}
-
-// The mean of two seeds and its relative noise, 0.5 × RMSE(seed 1, seed 2).
-struct Reference {
-    Image image, first, second;
-    double noise = 0;
-};
-Reference referenceMean(const scene::Scene& s, RenderSettings r) {
-    Reference out;
-    r.method = RenderMethod::Reference;
-    r.seed = 1;
-    out.first = renderReference(s, r);
-    r.seed = 2;
-    out.second = renderReference(s, r);
-    out.image = out.first;
-    for (Layer& layer : out.image.layers) {
-        const Layer* other = out.second.find(layer.name);
-        for (std::size_t i = 0; i < layer.pixels.size(); ++i)
-            layer.pixels[i] = 0.5f * (layer.pixels[i] + other->pixels[i]);
-    }
-    out.noise = 0.5 * relativeRmse(out.first, out.second);
-    return out;
-}
+using haze::test::fieldsOf;
+using haze::test::Reference;
+using haze::test::referenceMean;
+using haze::test::relativeRmse;
 
 // ---- (a) An eclipse: a 0.6 m square light facing down, a ball on the line
 // from the camera to it, g = 0.9 (the forward lobe sees the ball's silhouette

@@ -17,11 +17,7 @@
 #include <vector>
 
 #include "analytic_fields.h"
-#include "haze/bake/bake.h"
-#include "haze/format/asset_name.h"
-#include "haze/format/field_io.h"
-#include "haze/view/compare.h"
-#include "haze/view/render.h"
+#include "baked_scene_util.h"
 
 namespace haze::view {
 namespace {
@@ -31,10 +27,10 @@ namespace fs = std::filesystem;
 constexpr double kLampRadius = 0.4;
 const Vec3 kLampCentre(0, 2.5, 0);
 constexpr double kSigmaT = 0.25, kSigmaS = 0.2;
-/// The bound of issue 14 on the sphere-light scene, every g.
+/// The bound on the sphere-light scene's airlight error, every g.
 constexpr double kBound = 0.03;
-/// Reference samples per pixel and seed: its two-seed noise (printed) is
-/// about 0.2-0.3% here, well below the kBound / 3 it must stay under.
+/// Reference samples per pixel and seed: enough that its two-seed noise
+/// (printed; README "Accuracy" has the figures) stays below kBound / 3, as asserted.
 constexpr int kSpp = 1024;
 
 scene::Scene lampScene(double g, bool ball) {
@@ -59,30 +55,9 @@ const std::vector<NamedField>& bakedAssets() {
         parameters.nTheta = 24;
         parameters.nPhi = 48;
         parameters.shOrder = 4;
-        const fs::path dir = fs::path(HAZE_BINARY_DIR) / "test-cache" / "proxy_accuracy";
-        bake::RunOptions options;
-        options.threads = 2;
-        bake::bake(s, parameters, dir.string(), options);
-        std::vector<NamedField> out;
-        for (const scene::Object& object : s.objects)
-            for (FieldKind kind : {FieldKind::SourceRadiance, FieldKind::ObjectOcclusion}) {
-                const fs::path file = dir / haze::assetFileName(object.name, kind);
-                if (fs::exists(file)) out.push_back({file.string(), readField(file.string())});
-            }
-        return out;
+        return test::bakeAssets(s, parameters, fs::path(HAZE_BINARY_DIR) / "test-cache" / "proxy_accuracy");
     }();
     return assets;
-}
-
-// The assets of the objects of `s`.
-FieldSet bakedFields(const scene::Scene& s) {
-    std::vector<NamedField> fields;
-    for (const NamedField& f : bakedAssets())
-        for (const scene::Object& object : s.objects)
-            if (f.field.metadata.nodeName == object.name) fields.push_back(f);
-    FieldSet::Options options;
-    options.sigmaT = kSigmaT;
-    return FieldSet::fromFields(s, std::move(fields), options);
 }
 
 RenderSettings settings(std::uint64_t seed, int spp, InScatterMethod method = InScatterMethod::Proxy) {
@@ -99,39 +74,16 @@ RenderSettings settings(std::uint64_t seed, int spp, InScatterMethod method = In
     return r;
 }
 
-double relativeRmse(const Image& a, const Image& b) {
-    CompareOptions options;
-    options.layers = {"airlight"};
-    return compareImages(a, b, options, "fields", "reference").find("airlight")->relativeRmse;
-}
-
-// The mean of two seeds and its noise, 0.5 × RMSE(seed 1, seed 2) relative
-// (the mean has half the variance of one render, the difference twice it).
-struct Reference {
-    Image image;
-    double noise = 0;
-};
-Reference reference(const scene::Scene& s, int spp) {
-    const Image a = renderReference(s, settings(1, spp)), b = renderReference(s, settings(2, spp));
-    Reference out{a, 0.5 * relativeRmse(a, b)};
-    for (Layer& layer : out.image.layers) {
-        const Layer* other = b.find(layer.name);
-        for (std::size_t i = 0; i < layer.pixels.size(); ++i)
-            layer.pixels[i] = 0.5f * (layer.pixels[i] + other->pixels[i]);
-    }
-    return out;
-}
-
 void sweep(bool ball) {
     std::vector<double> proxy, plain, noise;
     for (double g : {0.0, 0.3, 0.6, 0.9}) {
         const scene::Scene s = lampScene(g, ball);
-        const FieldSet fields = bakedFields(s);
+        const FieldSet fields = test::fieldsOf(s, bakedAssets(), kSigmaT);
         for (const FieldEvaluator::LightNote& note : fields.evaluator().lightNotes())
             ASSERT_TRUE(note.usesProxy) << note.object << ": " << note.text;
-        const Reference ref = reference(s, kSpp);
-        proxy.push_back(relativeRmse(renderFields(s, fields, settings(1, 1)), ref.image));
-        plain.push_back(relativeRmse(renderFields(s, fields, settings(1, 1, InScatterMethod::PlainSh)), ref.image));
+        const test::Reference ref = test::referenceMean(s, settings(1, kSpp));
+        proxy.push_back(test::relativeRmse(renderFields(s, fields, settings(1, 1)), ref.image));
+        plain.push_back(test::relativeRmse(renderFields(s, fields, settings(1, 1, InScatterMethod::PlainSh)), ref.image));
         std::printf("sphere light%s (baked, L = 4), g = %.1f: airlight relative RMSE proxy %.2f%%, plain SH %.2f%% "
                     "(reference 2 x %d spp, noise %.2f%%)\n",
                     ball ? " + ball" : "", g, 100 * proxy.back(), 100 * plain.back(), kSpp, 100 * ref.noise);
