@@ -969,6 +969,14 @@ struct FieldEvaluator::LaneBlock {
         return product;
     }
 
+    // Light l's SRF `a` at the lanes of its support, into s.srf; `inside`
+    // gets the lanes within its shells.
+    void interpolateSrf(int l, const Asset& a, std::uint8_t* inside) {
+        interpolateLanes(k, a, X, Y, Z, lanes, s.inSupport.data() + std::size_t(l) * kLanes,
+                         &s.srfCoordinates[std::size_t(l)], s.aos.data(), s.tmp.data(), s.tmp2.data(), inside,
+                         s.srf.data());
+    }
+
     // Adds light l's U·R to result (InScatterMethod::Proxy): U_c =
     // √(4π)·S_c,00·I/Ω from the exact lobe I over the proxy and its solid
     // angle Ω, R_c = clamp(S_c·V / (√(4π)·S_c,00), 0, 1), V the occlusion the
@@ -978,9 +986,7 @@ struct FieldEvaluator::LaneBlock {
         const Asset& a = *slot.srf;
         const LightLobe& lobe = *slot.lobe;
         std::uint8_t srfInside[kLanes];
-        interpolateLanes(k, a, X, Y, Z, lanes, s.inSupport.data() + std::size_t(l) * kLanes,
-                         &s.srfCoordinates[std::size_t(l)], s.aos.data(), s.tmp.data(), s.tmp2.data(), srfInside,
-                         s.srf.data());
+        interpolateSrf(l, a, srfInside);
         // Occluder clipping: the lanes where some occluder proxy of this light applies.
         const bool clip = occluderProxies && lobe.anyProxied;
         std::uint8_t clipLane[kLanes] = {};
@@ -1056,9 +1062,7 @@ struct FieldEvaluator::LaneBlock {
     void shadeLight(int l, double (*result)[kLanes]) {
         const Asset& a = *impl.objects[std::size_t(l)].srf;
         std::uint8_t srfInside[kLanes];
-        interpolateLanes(k, a, X, Y, Z, lanes, s.inSupport.data() + std::size_t(l) * kLanes,
-                         &s.srfCoordinates[std::size_t(l)], s.aos.data(), s.tmp.data(), s.tmp2.data(), srfInside,
-                         s.srf.data());
+        interpolateSrf(l, a, srfInside);
         std::uint8_t valid[kLanes];
         const float* occlusion = occlusionOf(l, valid);
         bool anyValid = false;
